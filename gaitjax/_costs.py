@@ -1,0 +1,91 @@
+"""Batched angular-acceleration costs of candidate triples (paper III), in JAX.
+
+For segment s and candidates a, b, c of frames i, i+1, i+2 the paper's cost is
+``f_i(a, b, c) = sum_s |AB_s(b) x AB_s(c) - AB_s(a) x AB_s(b)| / dt^2``.  The pair tensor
+``W_i[s, k, a, b] = (AB_s(a) x AB_s(b))_k`` is computed once per frame pair; the triple cost
+is a fused difference-norm-sum of two pair tensors.  Layout: segments and components
+outermost, the successor candidate innermost (contiguous for the vector units).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._body import SEGMENTS
+
+_A = np.array([s[0] for s in SEGMENTS])
+_B = np.array([s[1] for s in SEGMENTS])
+
+
+def segment_vectors_np(positions: np.ndarray) -> np.ndarray:
+    """``[..., 14, 3] -> [..., 17, 3]`` segment vectors AB = B - A (numpy, float64)."""
+    return positions[..., _B, :] - positions[..., _A, :]
+
+
+def to_kernel_layout(positions: np.ndarray, dtype=None) -> jax.Array:
+    """Candidate positions ``[frames, M, 14, 3]`` -> segment vectors ``[frames, 17, 3, M]``.
+
+    Differences are taken in float64 before the cast, so float32 loses nothing to the
+    camera distance.
+    """
+    ab = segment_vectors_np(np.asarray(positions, dtype=np.float64))
+    return jnp.asarray(np.moveaxis(ab, -3, -1), dtype=dtype or jnp.result_type(float))
+
+
+def pair_tensor(ab_i: jax.Array, ab_j: jax.Array) -> jax.Array:
+    """``W[s, k, a, b] = (AB_s(a) x AB_s(b))_k``: ``[17, 3, M] x [17, 3, M] -> [17, 3, M, M]``."""
+    x1, y1, z1 = ab_i[:, 0, :, None], ab_i[:, 1, :, None], ab_i[:, 2, :, None]
+    x2, y2, z2 = ab_j[:, 0, None, :], ab_j[:, 1, None, :], ab_j[:, 2, None, :]
+    return jnp.stack([y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2], axis=1)
+
+
+def triple_rows(w0_rows: jax.Array, w1: jax.Array, dt) -> jax.Array:
+    """Costs ``F[a, b, c]`` for a block of rows a.
+
+    w0_rows : [17, 3, A, M]   pair tensor W_i restricted to rows a
+    w1 : [17, 3, M, M]         pair tensor W_{i+1}
+    returns : [A, M, M]
+    """
+    d = w1[:, :, None, :, :] - w0_rows[..., None]
+    return jnp.sum(jnp.sqrt(jnp.sum(d * d, axis=1)), axis=0) / (dt * dt)
+
+
+@jax.jit
+def triple_costs(ab_i: jax.Array, ab_j: jax.Array, ab_k: jax.Array, dt) -> jax.Array:
+    """All triple costs of three frames: segment vectors ``[17, 3, M]`` each -> ``[M, M, M]``."""
+    return triple_rows(pair_tensor(ab_i, ab_j), pair_tensor(ab_j, ab_k), dt)
+
+
+def angular_displacement_np(pos_j: np.ndarray, pos_k: np.ndarray) -> np.ndarray:
+    """Summed angle (rad) between matching segments of two frames' candidates.
+
+    ``[M, 14, 3] x [M, 14, 3] -> [M, M]``: ``sum_s angle(AB_s(a), AB_s(b))`` (paper IV-A).
+    """
+    u = segment_vectors_np(pos_j)
+    v = segment_vectors_np(pos_k)
+    u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
+    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+    cos = np.einsum("ask,bsk->abs", u, v)
+    cross = np.linalg.norm(np.cross(u[:, None], v[None, :]), axis=-1)
+    return np.arctan2(cross, cos).sum(-1)
+
+
+def triple_row_np(ab_i: np.ndarray, ab_j: np.ndarray, ab_k: np.ndarray, a: int, b: int, dt: float) -> np.ndarray:
+    """One row ``F[a, b, :]`` in float64 numpy: segment vectors ``[M, 17, 3]`` per frame."""
+    w0 = np.cross(ab_i[a], ab_j[b])                       # [17, 3]
+    w1 = np.cross(ab_j[b][None], ab_k)                    # [M, 17, 3]
+    return np.linalg.norm(w1 - w0[None], axis=-1).sum(-1) / (dt * dt)
+
+
+def path_cost_np(positions: np.ndarray, path, dt: float, unary: np.ndarray | None = None) -> float:
+    """Total cost (float64) of one path through ``positions [frames, M, 14, 3]``."""
+    path = np.asarray(path)
+    x = positions[np.arange(len(path)), path]             # [N, 14, 3]
+    ab = segment_vectors_np(x)
+    w = np.cross(ab[:-1], ab[1:])                          # [N-1, 17, 3]
+    cost = float(np.linalg.norm(w[1:] - w[:-1], axis=-1).sum() / (dt * dt))
+    if unary is not None:
+        cost += float(unary[np.arange(len(path)), path].sum())
+    return cost

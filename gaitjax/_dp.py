@@ -1,0 +1,137 @@
+"""Exact optimum on the biframe graph by dynamic programming (Viterbi), streamed in JAX.
+
+State at stage i is the biframe node (x_i, x_{i+1}).  ``V_0(a, b) = u_0(a) + u_1(b) + P_0(a, b)``
+and ``V_{i+1}(b, c) = min_a [V_i(a, b) + f_i(a, b, c)] + P_{i+1}(b, c) + u_{i+2}(c)``, where ``P``
+is 0 for an allowed transition and +inf otherwise and ``u`` is the unary knowledge penalty.
+Each stage's triple costs are computed inside the ``lax.scan`` that consumes them, a block of
+rows a at a time, so peak memory is ``O(block M^2 * 51)`` whatever the sequence length; only the
+back-pointers ``[N-2, M, M]`` (int32) are kept.  Ties go to the smallest predecessor index.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from ._costs import pair_tensor, triple_rows
+
+#: Elements (floats) of one block of the fused triple-cost computation.
+BLOCK_BUDGET = 4_000_000
+
+
+def block_size(m: int) -> int:
+    """Rows per block for ``m`` candidates: a power of two within the memory budget."""
+    b = max(1, BLOCK_BUDGET // max(1, m * m * 51))
+    b = 1 << (b.bit_length() - 1)
+    return min(b, 1 << max(0, (m - 1).bit_length()))
+
+
+def pad_to(m: int, block: int) -> int:
+    return -(-m // block) * block
+
+
+def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool):
+    """One DP stage: ``V [M, M]`` over (a, b) -> new V over (b, c), back-pointers, row minima."""
+    m = V.shape[0]
+    inf = jnp.asarray(jnp.inf, V.dtype)
+    succ = pair_next + unary_next[None, :]                        # [M_b, M_c]
+
+    def body(k, carry):
+        best, arg, rowmin = carry
+        start = k * block
+        rows = lax.dynamic_slice_in_dim(w0, start, block, axis=2)  # [17, 3, block, M]
+        f = triple_rows(rows, w1, dt)                               # [block, M_b, M_c]
+        tot = lax.dynamic_slice_in_dim(V, start, block, axis=0)[:, :, None] + f
+        blk_min, blk_arg = jnp.min(tot, axis=0), jnp.argmin(tot, axis=0).astype(jnp.int32)
+        better = blk_min < best
+        best = jnp.where(better, blk_min, best)
+        arg = jnp.where(better, blk_arg + start, arg)
+        if with_rowmin:
+            rm = jnp.min(f + succ[None], axis=2)                   # [block, M_b]
+            rowmin = lax.dynamic_update_slice_in_dim(rowmin, rm, start, axis=0)
+        return best, arg, rowmin
+
+    init = (jnp.full((m, m), inf), jnp.zeros((m, m), jnp.int32),
+            jnp.full((m, m) if with_rowmin else (1, 1), inf))
+    best, arg, rowmin = lax.fori_loop(0, m // block, body, init)
+    return best + succ, arg, rowmin
+
+
+@functools.partial(jax.jit, static_argnames=("block", "with_rowmin"))
+def _scan(ab, pair, unary, dt, block: int, with_rowmin: bool = False):
+    """ab [N, 17, 3, M], pair [N-1, M, M] (0 / inf), unary [N, M] -> (V_last, backptr, rowmin)."""
+    v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
+    w0 = pair_tensor(ab[0], ab[1])
+
+    def step(carry, xs):
+        V, w_prev, ab_prev = carry
+        ab_next, pair_next, unary_next = xs
+        w_next = pair_tensor(ab_prev, ab_next)
+        V, arg, rowmin = _stage(V, w_prev, w_next, pair_next, unary_next, dt, block, with_rowmin)
+        return (V, w_next, ab_next), (arg, rowmin)
+
+    (v_last, _, _), (back, rowmin) = lax.scan(step, (v0, w0, ab[1]), (ab[2:], pair[1:], unary[2:]))
+    return v_last, back, rowmin
+
+
+def prepare(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dtype=None):
+    """Pad ``M`` to a multiple of the block size; padded candidates are forbidden."""
+    n, _, _, m = ab.shape
+    block = block_size(m)
+    mp = pad_to(m, block)
+    dtype = dtype or jnp.result_type(float)
+    if mp != m:
+        ab = np.concatenate([ab, np.zeros(ab.shape[:-1] + (mp - m,))], axis=-1)
+        pair = np.pad(pair, ((0, 0), (0, mp - m), (0, mp - m)), constant_values=np.inf)
+        unary = np.pad(unary, ((0, 0), (0, mp - m)))
+    return jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype), block
+
+
+def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float):
+    """The exact optimum.
+
+    Parameters
+    ----------
+    ab : float[N, 17, 3, M]   segment vectors of every frame's candidates (kernel layout)
+    pair : float[N-1, M, M]   0 where transition (x_j = a, x_{j+1} = b) is allowed, +inf otherwise
+    unary : float[N, M]       per-candidate penalties (finite)
+    dt : float                seconds between frames
+
+    Returns
+    -------
+    (cost, path) : the optimum's value in the kernel's dtype and ``int[N]`` candidate indices.
+    ``cost`` is inf (and path None) if no path is feasible.
+    """
+    m = ab.shape[-1]
+    ab_j, pair_j, unary_j, block = prepare(ab, pair, unary)
+    v_last, back, _ = _scan(ab_j, pair_j, unary_j, dt, block=block)
+    v_last = np.asarray(v_last)[:m, :m]
+    back = np.asarray(back)
+    flat = int(np.argmin(v_last))
+    cost = float(v_last.flat[flat])
+    if not np.isfinite(cost):
+        return np.inf, None
+    b, c = divmod(flat, m)
+    n = ab.shape[0]
+    path = np.zeros(n, dtype=np.int64)
+    path[-2:] = b, c
+    for i in range(n - 3, -1, -1):
+        a = int(back[i, b, c])
+        path[i] = a
+        b, c = a, b
+    return cost, path
+
+
+def stage_row_minima(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float) -> np.ndarray:
+    """``rowmin[i, a, b] = min_c f_i(a, b, c) + P_{i+1}(b, c) + u_{i+2}(c)``: float[N-2, M, M].
+
+    These give the A* heuristic of paper IV-A; computed in the same streamed scan.
+    """
+    m = ab.shape[-1]
+    ab_j, pair_j, unary_j, block = prepare(ab, pair, unary)
+    _, _, rowmin = _scan(ab_j, pair_j, unary_j, dt, block=block, with_rowmin=True)
+    return np.asarray(rowmin, dtype=np.float64)[:, :m, :m]
