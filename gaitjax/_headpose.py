@@ -1,11 +1,12 @@
 """Head pose from one image: perspective-n-point for the rigid head, giving the neck in 3-D.
 
 Model: ``X_cam = R @ X_head + t`` with ``R`` a proper rotation and ``X_head = head.points``.
-A linear start (DLT on ``K^-1``-normalised pixels, projected onto SO(3)) is refined per frame by
-Levenberg-Marquardt on the pixel reprojection residuals, parametrised as a small correction
-``R = Exp(dw) @ R0, t = t0 + dt``.  The correction is applied to the float64 start in numpy, and the
-better of start and refinement is kept, so noise-free data is recovered to float64 round-off even
-when JAX runs in float32.
+Start per frame (numpy, float64): the DLT of the 3x4 projection on ``K^-1``-normalised pixels,
+projected onto SO(3) (exact on noise-free data), or POSIT where it fits better (with only 6
+points the 11-parameter DLT breaks down under 1 px of noise).  Refinement: Levenberg-Marquardt
+(optimistix, vmapped and jitted) on the pixel residuals of a small correction
+``R = Exp(dw) @ R0, t = t0 + dt``, applied to the float64 start in numpy; the better of start and
+refinement is kept, so noise-free data comes back to float64 round-off even when JAX is float32.
 """
 
 from __future__ import annotations
@@ -55,11 +56,8 @@ def _sinc_sq(s2, xp):
 
 
 def _so3_exp(w, xp=jnp):
-    """Rodrigues: rotation vectors ``[..., 3]`` (rad) -> rotations ``[..., 3, 3]``.
-
-    ``Exp(w) = I + sinc(θ) [w]x + ½ sinc(θ/2)² [w]x²``; exact and differentiable at ``w = 0``.
-    ``xp`` is ``jax.numpy`` or ``numpy``.
-    """
+    """Rodrigues, rotation vectors ``[..., 3]`` (rad) -> ``[..., 3, 3]``, with ``xp`` jnp or np:
+    ``Exp(w) = I + sinc(θ) [w]x + ½ sinc(θ/2)² [w]x²``, exact and differentiable at ``w = 0``."""
     theta2 = xp.sum(w * w, axis=-1)[..., None, None]
     a = _sinc_sq(theta2, xp)
     b = 0.5 * _sinc_sq(theta2 / 4.0, xp) ** 2
@@ -78,7 +76,8 @@ def _project(X, cam, xp):
 def _dlt(x, points):
     """DLT on normalised image points ``x [N,P,2]``: the 3x4 projection by SVD (object points
     centred and scaled first), its 3x3 block projected onto SO(3) -> ``R [N,3,3]``, ``t [N,3]``.
-    Exact on noise-free data; the sign makes det R = +1, so a negative depth is the data's."""
+    Exact on noise-free data; the sign makes det R = +1, so a negative depth is the data's.
+    ``t`` is nan where the 3x3 block is far from a scaled rotation."""
     n, p = x.shape[:2]
     c = points.mean(0)
     s = np.sqrt(((points - c) ** 2).sum(1).mean() / 3.0)
@@ -90,13 +89,20 @@ def _dlt(x, points):
     P = np.linalg.svd(A)[2][:, -1, :].reshape(n, 3, 4) @ T
     P = P * np.where(np.linalg.det(P[:, :, :3]) < 0, -1.0, 1.0)[:, None, None]
     U, S, Vt = np.linalg.svd(P[:, :, :3])
-    return U @ Vt, P[:, :, 3] / S.mean(-1)[:, None]
+    ok = S[:, -1] > 1e-3 * S[:, 0]  # else no rotation fits: degenerate points
+    return U @ Vt, np.where(ok[:, None], P[:, :, 3] / S.mean(-1)[:, None], np.nan)
 
 
 def _posit(x, points, iters=20):
-    """POSIT (DeMenthon & Davis 1995) on normalised image points ``x [N,P,2]``, reference point 0:
-    scaled-orthographic pose iterated towards perspective.  Head always in front; robust to noise
-    where the 11-parameter DLT of only P >= 6 points is not."""
+    """POSIT (DeMenthon & Davis 1995) on normalised image points ``x [N,P,2]``: scaled-orthographic
+    pose iterated towards perspective, in a virtual camera turned by ``Q`` to look along point 0's
+    ray (so off-axis heads stay near-orthographic).  Head in front; robust to noise."""
+    r = np.concatenate([x, np.ones_like(x[..., :1])], -1)
+    axis = np.cross(r[:, 0], [0.0, 0.0, 1.0])
+    sin = np.linalg.norm(axis, axis=-1, keepdims=True)
+    Q = _so3_exp(axis / np.maximum(sin, 1e-300) * np.arctan2(sin, r[:, 0, 2:]), np)  # Q r0 ~ e_z
+    r = r @ np.swapaxes(Q, -1, -2)
+    x = r[..., :2] / r[..., 2:]
     A = points[1:] - points[0]
     B = np.linalg.pinv(A)
     eps = np.zeros(x.shape[:1] + (len(A),))
@@ -109,9 +115,10 @@ def _posit(x, points, iters=20):
         k = k / np.linalg.norm(k, axis=-1, keepdims=True)
         z0 = 1.0 / np.sqrt(nI * nJ)
         eps = (k @ A.T) / z0[:, None]
-    U, _, Vt = np.linalg.svd(np.stack([i, j, k], axis=1))
-    R = U @ Vt
-    return R, np.c_[x[:, 0] * z0[:, None], z0] - points[0] @ np.swapaxes(R, -1, -2)
+    U, _, Vt = np.linalg.svd(np.nan_to_num(np.stack([i, j, k], axis=1)))
+    R = np.swapaxes(Q, -1, -2) @ (U @ Vt)
+    neck = np.einsum("nji,nj->ni", Q, np.c_[x[:, 0] * z0[:, None], z0])
+    return R, neck - points[0] @ np.swapaxes(R, -1, -2)
 
 
 def _rms(R, t, points, uv, cam):
@@ -227,6 +234,7 @@ def _check_front(bad, rms_behind):
     """Raise for the first frame in ``bad``: no pose in front fits, or one behind fits far better."""
     if bad.any():
         f = int(np.argmax(bad))
-        what = ("the head they show lies behind the camera" if np.isfinite(rms_behind[f])
+        what = ("the head they show lies behind the camera (left/right points swapped?)"
+                if np.isfinite(rms_behind[f])
                 else "the points are degenerate (no head pose fits)")
         raise InputError(f"head image points: frame {f}: {what}")
