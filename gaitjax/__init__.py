@@ -1,10 +1,39 @@
-"""gaitjax: knowledge-guided 3-D gait from one camera (Chen & Lee 1992) in JAX."""
+"""gaitjax: knowledge-guided 3-D gait from one camera (Chen & Lee 1992) in JAX.
 
+The data flow, one stage a module: observations -> head pose (``estimate_head_pose``) ->
+candidates (``enumerate_tree``, ``build_candidates``) with knowledge (``default_knowledge``) ->
+transitions (``k_nearest``) -> costs (``triple_costs``) -> search (``exact_dp``, ``astar``) ->
+``interpret`` ties them together; ``evaluate`` measures a result against the truth.
+"""
+
+from ._astar import AStarResult, astar
 from ._body import (
-    D, F, JOINTS, LABELLED_JOINTS, R, SEGMENT_NAMES, SEGMENTS, TREE_EDGES,
+    D, F, HEAD_POINTS, JOINTS, LABELLED_JOINTS, LIMBS, R, SEGMENT_NAMES, SEGMENTS, TREE_EDGES,
     BodyModel, HeadModel, segment_vectors,
 )
 from ._camera import Camera
+from ._candidate_set import CandidateSet, build_candidates
+from ._candidates import Tree, enumerate_tree, positions_for_labels, two_depths
+from ._costs import angular_displacement_np, path_cost_np, to_kernel_layout, triple_costs
+from ._dp import exact_dp, stage_row_minima
 from ._errors import InputError, NoCandidateError, NoPathError
+from ._headpose import HeadPose, estimate_head_pose
+from ._knowledge import Knowledge, default_knowledge, flexion_deg, swing_deg, torso_frame
+from ._metrics import evaluate, joint_errors
+from ._pipeline import Interpretation, Observations, Settings, interpret, walking_direction
+from ._transitions import all_pairs, k_nearest
+from ._walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "AStarResult", "BodyModel", "Camera", "CandidateSet", "D", "F", "HEAD_POINTS", "HeadModel",
+    "HeadPose", "InputError", "Interpretation", "JOINTS", "Knowledge", "LABELLED_JOINTS", "LIMBS",
+    "NoCandidateError", "NoPathError", "Observations", "R", "SEGMENTS", "SEGMENT_NAMES", "Settings",
+    "SyntheticSequence", "TREE_EDGES", "Tree", "VIEWS", "WalkerParams", "all_pairs",
+    "angular_displacement_np", "astar", "build_candidates", "default_knowledge", "enumerate_tree",
+    "estimate_head_pose", "evaluate", "exact_dp", "flexion_deg", "interpret", "joint_errors",
+    "k_nearest", "path_cost_np", "positions_for_labels", "segment_vectors", "stage_row_minima",
+    "swing_deg", "synthetic_walk", "to_kernel_layout", "torso_frame", "triple_costs", "two_depths",
+    "walking_direction",
+]

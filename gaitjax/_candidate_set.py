@@ -68,6 +68,7 @@ def build_candidates(
     truth: np.ndarray | None = None,
     chunk: int = 16,
     progress=None,
+    forward: np.ndarray | None = None,
 ) -> CandidateSet:
     """Enumerate, prune and pad the candidates of every frame.
 
@@ -79,6 +80,8 @@ def build_candidates(
         ``tree_best_survives`` (the best posture of the whole tree survived the knowledge),
         ``best`` (index of the best surviving candidate) and ``best_error`` (m).
     progress : callable(n_frames_done), optional
+    forward : float[frames, 3] or float[3], optional
+        Reference walking direction (unit, camera frame) for the knowledge that needs one.
 
     Raises
     ------
@@ -98,8 +101,12 @@ def build_candidates(
         alive = tree.valid.copy()
         tree_counts[start:stop] = alive.sum(1)
         unary = np.zeros(alive.shape)
+        ctx = {}
+        if forward is not None:
+            fwd = np.broadcast_to(forward, (n, 3))[start:stop]
+            ctx["forward"] = fwd[:, None, :]
         for k in knowledge:
-            v = k.violation(tree.positions, tree.residual, body)
+            v = k.violation(tree.positions, tree.residual, body, ctx)
             if k.mode == "filter":
                 bad = alive & (v > 0)
                 report[k.name][start:stop] = bad.sum(1)

@@ -61,7 +61,9 @@ def flexion_deg(pos: np.ndarray, a: str, b: str, c: str) -> np.ndarray:
 class Knowledge:
     """One named piece of knowledge.
 
-    ``fn(positions [..., 14, 3], residual [..., 13], body, tol) -> violation [...]``.
+    ``fn(positions [..., 14, 3], residual [..., 13], body, tol, ctx) -> violation [...]``;
+    ``ctx`` may hold ``"forward"``: a reference walking direction ``[..., 3]`` (unit, camera
+    frame) that broadcasts against the postures, e.g. the head's facing direction.
     """
 
     name: str
@@ -71,12 +73,12 @@ class Knowledge:
     mode: str = "filter"       # "filter" or "penalty"
     weight: float = 1.0        # cost per unit of violation, for penalties
 
-    def violation(self, positions, residual, body: BodyModel) -> np.ndarray:
-        return self.fn(positions, residual, body, self.tolerance)
+    def violation(self, positions, residual, body: BodyModel, ctx: dict | None = None) -> np.ndarray:
+        return self.fn(positions, residual, body, self.tolerance, ctx or {})
 
 
 def _rigid(pairs):
-    def fn(pos, residual, body, tol):
+    def fn(pos, residual, body, tol, ctx):
         worst = 0.0
         for a, b in pairs:
             d = np.linalg.norm(pos[..., J[b], :] - pos[..., J[a], :], axis=-1)
@@ -85,11 +87,11 @@ def _rigid(pairs):
     return fn
 
 
-def _segment_length(pos, residual, body, tol):
+def _segment_length(pos, residual, body, tol, ctx):
     return np.maximum(np.max(np.abs(residual), axis=-1) - tol, 0.0)
 
 
-def _knee(pos, residual, body, tol):
+def _knee(pos, residual, body, tol, ctx):
     """Knees flex backwards only (hyperextension up to tol degrees), and at most 160 deg."""
     out = 0.0
     for s in "RL":
@@ -98,7 +100,7 @@ def _knee(pos, residual, body, tol):
     return out
 
 
-def _elbow(pos, residual, body, tol):
+def _elbow(pos, residual, body, tol, ctx):
     """Elbows flex forwards only (hyperextension up to tol degrees), and at most 160 deg."""
     out = 0.0
     for s in "RL":
@@ -114,14 +116,14 @@ def _same_way(s1, s2, band):
     return np.maximum(np.maximum(front, back), 0.0)
 
 
-def _rule1(pos, residual, body, band):
+def _rule1(pos, residual, body, band, ctx):
     """Rule 1: the two arms are not both in front of / behind the torso; nor are the legs."""
     arms = _same_way(swing_deg(pos, "RSH", "REB"), swing_deg(pos, "LSH", "LEB"), band)
     legs = _same_way(swing_deg(pos, "RHP", "RKN"), swing_deg(pos, "LHP", "LKN"), band)
     return arms + legs
 
 
-def _rule2(pos, residual, body, band):
+def _rule2(pos, residual, body, band, ctx):
     """Rule 2: the arm and the leg of one side do not swing the same way at once."""
     out = 0.0
     for s in "RL":
@@ -129,24 +131,53 @@ def _rule2(pos, residual, body, band):
     return out
 
 
+def _girdle(pos, residual, body, band, ctx):
+    """Single-frame form of rule 3: the shoulder girdle turns with the arms, the pelvis with
+    the legs.  The shoulder (hip) of the side whose upper arm (thigh) swings further forward
+    is the one ahead along the reference direction.  Violation in degrees: the smaller of the
+    girdle's yaw beyond 1 degree and the swing difference beyond ``band``, where they disagree.
+    """
+    forward = ctx.get("forward")
+    if forward is None:
+        return np.zeros(pos.shape[:-2])
+    _, up, _ = torso_frame(pos)
+    f = _unit(forward - np.sum(forward * up, -1, keepdims=True) * up)
+    out = 0.0
+    for r, l, r2, l2 in (("RSH", "LSH", "REB", "LEB"), ("RHP", "LHP", "RKN", "LKN")):
+        line = pos[..., J[r], :] - pos[..., J[l], :]
+        yaw = np.degrees(np.arcsin(np.clip(np.sum(_unit(line) * f, -1), -1, 1)))
+        sw = lambda a, b: np.degrees(np.arcsin(np.clip(np.sum(_unit(pos[..., J[b], :] - pos[..., J[a], :]) * f, -1), -1, 1)))  # noqa: E731
+        diff = sw(r, r2) - sw(l, l2)
+        disagree = np.sign(yaw) * np.sign(diff) < 0
+        amount = np.minimum(np.abs(yaw) - 1.0, np.abs(diff) - band)
+        out = out + np.where(disagree, np.maximum(amount, 0.0), 0.0)
+    return out
+
+
 def default_knowledge(
     rigid_tol: float = 0.025,
     length_tol: float = 0.05,
     hyperextension_deg: float = 5.0,
-    dead_band_deg: float = 5.0,
-    rules: str = "filter",
+    dead_band_deg: float = 10.0,
+    rules: str = "both",
+    penalty_band_deg: float = 0.0,
     rule_weight: float = 1.0,
 ) -> tuple[Knowledge, ...]:
     """The default knowledge, in the order it is applied.
 
-    ``rules`` says how walking rules 1-2 act: ``"filter"`` (the paper), ``"penalty"`` (a unary
-    cost of ``rule_weight`` per degree beyond the dead band) or ``"off"``.
+    Physiology (segment lengths, rigid torso and hip, knee and elbow limits) is always a hard
+    filter.  ``rules`` says how the walking rules (1, 2 and the girdle form of 3) act:
+    ``"filter"`` removes postures beyond ``dead_band_deg``; ``"penalty"`` adds ``rule_weight``
+    per degree beyond ``penalty_band_deg`` to the unary cost; ``"both"`` (the default) does
+    both, so grossly wrong postures go and borderline ones pay; ``"off"`` ignores them.
+    Penalties are the default because real walkers bend the rules (DESIGN.md 4b): a hard
+    filter tight enough to see a small swing removes the true posture of a slow walk.
     """
-    if rules not in ("filter", "penalty", "off"):
-        raise ValueError(f"rules must be 'filter', 'penalty' or 'off', got {rules!r}")
+    if rules not in ("filter", "penalty", "both", "off"):
+        raise ValueError(f"rules must be 'filter', 'penalty', 'both' or 'off', got {rules!r}")
     for name, v in (("rigid_tol", rigid_tol), ("length_tol", length_tol),
                     ("hyperextension_deg", hyperextension_deg), ("dead_band_deg", dead_band_deg),
-                    ("rule_weight", rule_weight)):
+                    ("penalty_band_deg", penalty_band_deg), ("rule_weight", rule_weight)):
         if not np.isfinite(v) or v < 0:
             raise ValueError(f"{name} must be a non-negative number, got {v}")
     out = [
@@ -156,9 +187,10 @@ def default_knowledge(
         Knowledge("knee_limit", _knee, hyperextension_deg, "deg"),
         Knowledge("elbow_limit", _elbow, hyperextension_deg, "deg"),
     ]
-    if rules != "off":
-        out += [
-            Knowledge("walking_rule_1", _rule1, dead_band_deg, "deg", rules, rule_weight),
-            Knowledge("walking_rule_2", _rule2, dead_band_deg, "deg", rules, rule_weight),
-        ]
+    walking = (("walking_rule_1", _rule1), ("walking_rule_2", _rule2), ("girdle_swing", _girdle))
+    if rules in ("filter", "both"):
+        out += [Knowledge(name, fn, dead_band_deg, "deg") for name, fn in walking]
+    if rules in ("penalty", "both"):
+        out += [Knowledge(f"{name}_penalty", fn, penalty_band_deg, "deg", "penalty", rule_weight)
+                for name, fn in walking]
     return tuple(out)

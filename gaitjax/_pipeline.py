@@ -1,0 +1,168 @@
+"""The whole chain: 2-D observations -> head pose -> candidates -> transitions -> search."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from ._astar import AStarResult, astar
+from ._body import JOINTS, BodyModel, HeadModel
+from ._camera import Camera
+from ._candidate_set import CandidateSet, build_candidates
+from ._costs import path_cost_np, to_kernel_layout
+from ._dp import exact_dp, stage_row_minima
+from ._errors import InputError, NoPathError
+from ._headpose import HeadPose, estimate_head_pose
+from ._knowledge import Knowledge, default_knowledge
+from ._transitions import k_nearest
+
+
+@dataclasses.dataclass(frozen=True)
+class Observations:
+    """What the camera gives: pixels of the 14 joints and of the head features, per frame.
+
+    joints2d : float[frames, 14, 2]   pixels, joints in ``JOINTS`` order
+    head2d : float[frames, P, 2]      pixels, points in ``HeadModel.names`` order
+    fps : float                       frames per second
+    """
+
+    joints2d: np.ndarray
+    head2d: np.ndarray
+    fps: float
+
+    def __post_init__(self):
+        j = np.asarray(self.joints2d, dtype=np.float64)
+        h = np.asarray(self.head2d, dtype=np.float64)
+        if j.ndim != 3 or j.shape[1:] != (len(JOINTS), 2):
+            raise InputError(f"joints2d: expected shape [frames, {len(JOINTS)}, 2], got {j.shape}")
+        if h.ndim != 3 or h.shape[0] != j.shape[0] or h.shape[2] != 2:
+            raise InputError(f"head2d: expected shape [{j.shape[0]}, points, 2], got {h.shape}")
+        if j.shape[0] < 3:
+            raise InputError(f"need at least 3 frames (the cost is an acceleration), got {j.shape[0]}")
+        bad = np.argwhere(~np.isfinite(j).all(-1))
+        if bad.size:
+            f, k = bad[0]
+            raise InputError(f"frame {f}, joint {JOINTS[k]}: image coordinates are not finite")
+        if not np.isfinite(self.fps) or self.fps <= 0:
+            raise InputError(f"fps must be a positive number, got {self.fps}")
+        object.__setattr__(self, "joints2d", j)
+        object.__setattr__(self, "head2d", h)
+
+    @property
+    def frames(self) -> int:
+        return self.joints2d.shape[0]
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """Settings of the interpretation.
+
+    merge_below : FR distance (m) under which two depths merge into one D candidate
+    k : transitions per candidate (paper IV-A), None for all
+    knowledge : the pruning knowledge, in order; None for ``default_knowledge()``
+    solver : "dp" (exact, the default), "astar" (the paper's), or "both" (cross-checked)
+    """
+
+    merge_below: float = 0.01
+    k: int | None = None
+    knowledge: tuple[Knowledge, ...] | None = None
+    solver: str = "both"
+    chunk: int = 16
+
+    def __post_init__(self):
+        if not np.isfinite(self.merge_below) or self.merge_below < 0:
+            raise InputError(f"merge_below must be a non-negative number of metres, got {self.merge_below}")
+        if self.solver not in ("dp", "astar", "both"):
+            raise InputError(f"solver must be 'dp', 'astar' or 'both', got {self.solver!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Interpretation:
+    """The result.
+
+    joints3d : float64[frames, 14, 3]  the chosen path's postures (camera frame, m)
+    path : int[frames]                 chosen candidate per frame
+    labels : int8[frames, 13]          F=0, R=1, D=2 of the chosen candidates
+    cost : float                       the chosen path's cost (float64)
+    """
+
+    joints3d: np.ndarray
+    path: np.ndarray
+    labels: np.ndarray
+    cost: float
+    candidates: CandidateSet
+    pair: np.ndarray
+    exact: tuple[float, np.ndarray] | None
+    astar: AStarResult | None
+    head_pose: HeadPose | None
+    neck: np.ndarray
+    timings: dict
+    dt: float
+
+
+def walking_direction(pose: HeadPose) -> np.ndarray:
+    """The mean facing direction of the head over the sequence (unit, camera frame)."""
+    f = pose.R[:, :, 0].mean(0)
+    return f / np.linalg.norm(f)
+
+
+def interpret(
+    obs: Observations,
+    body: BodyModel,
+    camera: Camera,
+    head: HeadModel,
+    settings: Settings = Settings(),
+    neck: np.ndarray | None = None,
+    truth: np.ndarray | None = None,
+    progress=None,
+) -> Interpretation:
+    """Recover the 3-D gait from one camera's observations.
+
+    ``neck`` (float[frames, 3], m) replaces the head-pose estimate of the root when given (an
+    oracle, to separate head-pose error from the rest); ``truth`` (float[frames, 14, 3])
+    adds the evaluation fields to the candidate set.
+    """
+    timings = {}
+    t0 = time.perf_counter()
+    if obs.head2d.shape[1] != len(head.names):
+        raise InputError(f"head2d has {obs.head2d.shape[1]} points per frame, the head model {len(head.names)}")
+    pose = estimate_head_pose(obs.head2d, head, camera)
+    if neck is None:
+        neck = pose.neck
+    timings["head_pose_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    rays = camera.rays(obs.joints2d)
+    knowledge = settings.knowledge if settings.knowledge is not None else default_knowledge()
+    cands = build_candidates(rays, neck, body, knowledge, settings.merge_below, truth=truth,
+                             chunk=settings.chunk, progress=progress, forward=walking_direction(pose))
+    pair = k_nearest(cands, settings.k)
+    timings["candidates_s"] = time.perf_counter() - t0
+
+    dt = 1.0 / obs.fps
+    ab = np.asarray(to_kernel_layout(cands.positions), dtype=np.float64)
+    exact = a_res = None
+    if settings.solver in ("dp", "both"):
+        t0 = time.perf_counter()
+        cost, path = exact_dp(ab, pair, cands.unary, dt)
+        if path is None:
+            raise NoPathError("no path through the biframe graph: every path uses a forbidden transition")
+        exact = (path_cost_np(cands.positions, path, dt, cands.unary), path)
+        timings["dp_s"] = time.perf_counter() - t0
+    if settings.solver in ("astar", "both"):
+        t0 = time.perf_counter()
+        rowmin = stage_row_minima(ab, pair, cands.unary, dt)
+        slack = 1e-5 if np.finfo(to_kernel_layout(cands.positions[:1, :1]).dtype).eps > 1e-10 else 0.0
+        a_res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=slack)
+        if a_res.path is None:
+            raise NoPathError("no path through the biframe graph: every path uses a forbidden transition")
+        timings["astar_s"] = time.perf_counter() - t0
+    cost, path = exact if exact is not None else (a_res.cost, a_res.path)
+    frames = np.arange(obs.frames)
+    return Interpretation(
+        joints3d=cands.positions[frames, path], path=np.asarray(path), labels=cands.labels[frames, path],
+        cost=float(cost), candidates=cands, pair=pair, exact=exact, astar=a_res, head_pose=pose,
+        neck=neck, timings=timings, dt=dt,
+    )
