@@ -30,6 +30,7 @@ class CandidateSet:
     tree_index : int32[frames, M]            index of the label vector in the full tree
     counts : int[frames]
     report : dict name -> int[frames]        candidates each knowledge filter removed
+    relaxed : dict name -> bool[frames]       frames where a filter was relaxed (see ``relax``)
     tree_counts : int[frames]                distinct postures of the unfiltered tree
     truth : dict or None                     evaluation against true postures, see ``build``
     """
@@ -43,6 +44,7 @@ class CandidateSet:
     counts: np.ndarray
     report: dict
     tree_counts: np.ndarray
+    relaxed: dict
     truth: dict | None = None
 
     @property
@@ -69,6 +71,7 @@ def build_candidates(
     chunk: int = 16,
     progress=None,
     forward: np.ndarray | None = None,
+    relax: bool = False,
 ) -> CandidateSet:
     """Enumerate, prune and pad the candidates of every frame.
 
@@ -82,16 +85,20 @@ def build_candidates(
     progress : callable(n_frames_done), optional
     forward : float[frames, 3] or float[3], optional
         Reference walking direction (unit, camera frame) for the knowledge that needs one.
+    relax : bool
+        Where a filter would remove every remaining posture of a frame, keep the ones that
+        violate it least (within one tolerance) instead of raising; ``relaxed`` says where.
 
     Raises
     ------
     NoCandidateError
-        If no candidate of some frame survives; names the frame and the filter that removed
+        If no candidate of some frame survives (and not ``relax``); names the frame and the filter that removed
         the last ones.
     """
     n = rays.shape[0]
     kept_idx, unaries = [], []
     report = {k.name: np.zeros(n, dtype=np.int64) for k in knowledge}
+    relaxed = {k.name: np.zeros(n, dtype=bool) for k in knowledge if k.mode == "filter"}
     tree_counts = np.zeros(n, dtype=np.int64)
     per_frame = []
     truth_out = {"tree_best_error": np.zeros(n), "tree_best_survives": np.zeros(n, bool)} if truth is not None else None
@@ -109,14 +116,20 @@ def build_candidates(
             v = k.violation(tree.positions, tree.residual, body, ctx)
             if k.mode == "filter":
                 bad = alive & (v > 0)
-                report[k.name][start:stop] = bad.sum(1)
-                alive &= ~bad
-                empty = np.flatnonzero(~alive.any(1))
-                if empty.size:
+                empty = np.flatnonzero(~(alive & ~bad).any(1))
+                if empty.size and not relax:
                     f = start + int(empty[0])
                     raise NoCandidateError(
                         f"frame {f}: no candidate posture survives the knowledge filter '{k.name}' "
                         f"(tolerance {k.tolerance:g} {k.unit}); loosen it or check the input")
+                for i in empty:
+                    # Keep the least-violating postures of this frame (within one tolerance
+                    # of the best), and say so in the report.
+                    vi = np.where(alive[i], v[i], np.inf)
+                    bad[i] = alive[i] & (vi > vi.min() + max(k.tolerance, 1e-12))
+                    relaxed[k.name][start + i] = True
+                report[k.name][start:stop] = bad.sum(1)
+                alive &= ~bad
             else:
                 unary += k.weight * v
         if truth is not None:
@@ -148,4 +161,4 @@ def build_candidates(
         err = np.where(mask, _mean_error(positions, truth), np.inf)
         truth_out["best"] = err.argmin(1)
         truth_out["best_error"] = err.min(1)
-    return CandidateSet(positions, labels, mask, unary_pad, fr, tree_index, counts, report, tree_counts, truth_out)
+    return CandidateSet(positions, labels, mask, unary_pad, fr, tree_index, counts, report, tree_counts, relaxed, truth_out)

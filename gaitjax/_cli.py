@@ -13,7 +13,7 @@ import sys
 from ._errors import InputError
 
 #: Modules that define commands, in the order ``--help`` lists them.
-COMMANDS = ("gaitjax._cli_demo",)
+COMMANDS = ("gaitjax._cli_demo", "gaitjax._cli_paper")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -37,7 +37,20 @@ def add_parser(sub) -> None:
     p.add_argument("--height", type=positive_float, default=1.75, help="walker's height (m)")
     p.add_argument("--speed", type=positive_float, default=1.3, help="walking speed (m/s)")
     p.add_argument("--cadence", type=positive_float, default=110.0, help="steps per minute")
+    add_paths_arguments(p)
     p.set_defaults(func=run)
+
+
+def add_paths_arguments(p) -> None:
+    """Options of the revised A* and the transition rule (paper V-A)."""
+    p.add_argument("--paths", type=int_at_least(1), default=None, metavar="N",
+                   help="also run the revised A*: the N cheapest paths, scored by walking rules 3-5")
+    p.add_argument("--delta", type=nonneg_float, default=None, metavar="D",
+                   help="revised A*: every path within D of the optimum (with --paths: at most N)")
+    p.add_argument("--transitions", choices=("k", "fr"), default="k",
+                   help="transition rule: k nearest (see --k) or the paper's FR-distance rule")
+    p.add_argument("--fr-threshold-mm", type=positive_float, default=100.0,
+                   help="FR rule: a joint whose FR distance exceeds this keeps its F/R label")
 
 
 def add_settings_arguments(p) -> None:
@@ -51,6 +64,9 @@ def add_settings_arguments(p) -> None:
                    help="merge the two depths of a joint closer than this into one D candidate")
     p.add_argument("--rules", choices=("both", "filter", "penalty", "off"), default="both",
                    help="walking rules as hard filters, unary penalties, both, or off")
+    p.add_argument("--strict-filters", action="store_true",
+                   help="a frame that a hard filter would empty is an error (default: keep its "
+                   "least-violating postures and report the frame under relaxed_frames)")
     p.add_argument("--out", default=None, help="output folder (default: a fresh gaitjax-out-<time>)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
     p.add_argument("--quiet", action="store_true", help="no progress bar or log on stderr")
@@ -58,7 +74,10 @@ def add_settings_arguments(p) -> None:
 
 def settings_from(args) -> Settings:
     return Settings(merge_below=args.merge_mm / 1000.0, k=args.k, solver=args.solver,
-                    knowledge=default_knowledge(rules=args.rules))
+                    knowledge=default_knowledge(rules=args.rules),
+                    transitions=getattr(args, "transitions", "k"),
+                    fr_threshold=getattr(args, "fr_threshold_mm", 100.0) / 1000.0,
+                    paths=getattr(args, "paths", None), delta=getattr(args, "delta", None))
 
 
 def summary_lines(result: dict) -> list[str]:
@@ -73,6 +92,10 @@ def summary_lines(result: dict) -> list[str]:
         out.append(f"exact DP cost {result['exact']['cost']:.4f}")
     if "astar" in result:
         out.append(f"A* cost {result['astar']['cost']:.4f}, nodes expanded {result['astar']['nodes_expanded']}")
+    if "paths" in result:
+        sel = result["selected"]
+        out.append(f"revised A*: {len(result['paths'])} paths, costs {result['paths'][0]['cost']:.4f} .. "
+                   f"{result['paths'][-1]['cost']:.4f}; rules 3-5 select path {sel + 1}: {result['selection_reason']}")
     if result.get("true_path_cost") is not None:
         out.append(f"true path cost {result['true_path_cost']:.4f}")
     return out
@@ -98,6 +121,12 @@ def run(args) -> int:
     if "exact" in result and "astar" in result:
         e, a = result["exact"]["cost"], result["astar"]["cost"]
         result["astar_exact_relative_difference"] = abs(a - e) / max(abs(e), 1e-300)
+    result["transitions"] = settings.transitions
+    if settings.transitions == "fr":
+        result["fr_threshold_mm"] = 1000.0 * settings.fr_threshold
+    if interp.revised is not None:
+        from ._rules import paths_report
+        result.update(paths_report(interp, seq.joints3d))
     result["timings_s"] = {k: round(v, 3) for k, v in interp.timings.items()}
     result["run_time_s"] = round(time.perf_counter() - t_start, 3)
     result["out"] = str(out)

@@ -167,7 +167,7 @@ def default_knowledge(
 
     Physiology (segment lengths, rigid torso and hip, knee and elbow limits) is always a hard
     filter.  ``rules`` says how the walking rules (1, 2 and the girdle form of 3) act:
-    ``"filter"`` removes postures beyond ``dead_band_deg``; ``"penalty"`` adds ``rule_weight``
+    ``"filter"`` removes postures beyond ``dead_band_deg`` (rules 1-2 only); ``"penalty"`` adds ``rule_weight``
     per degree beyond ``penalty_band_deg`` to the unary cost; ``"both"`` (the default) does
     both, so grossly wrong postures go and borderline ones pay; ``"off"`` ignores them.
     Penalties are the default because real walkers bend the rules (DESIGN.md 4b): a hard
@@ -189,7 +189,9 @@ def default_knowledge(
     ]
     walking = (("walking_rule_1", _rule1), ("walking_rule_2", _rule2), ("girdle_swing", _girdle))
     if rules in ("filter", "both"):
-        out += [Knowledge(name, fn, dead_band_deg, "deg") for name, fn in walking]
+        # The girdle's yaw rests on the depths of joints whose segments lie nearly in the image
+        # plane, the most noise-sensitive depths there are: it is never a hard filter.
+        out += [Knowledge(name, fn, dead_band_deg, "deg") for name, fn in walking[:2]]
     if rules in ("penalty", "both"):
         out += [Knowledge(f"{name}_penalty", fn, penalty_band_deg, "deg", "penalty", rule_weight)
                 for name, fn in walking]

@@ -55,6 +55,7 @@ def evaluate(interp: Interpretation, truth: np.ndarray) -> dict:
         "true_path_allowed": best_allowed,
         "true_path_cost_unrestricted": float(true_cost),
         "filter_report": {k: [int(x) for x in v] for k, v in c.report.items()},
+        "relaxed_frames": {k: [int(f) for f in np.flatnonzero(v)] for k, v in c.relaxed.items() if v.any()},
     }
     if interp.exact is not None:
         out["exact"] = {"cost": float(interp.exact[0]), "path": [int(x) for x in interp.exact[1]]}

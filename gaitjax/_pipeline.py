@@ -16,7 +16,8 @@ from ._dp import exact_dp, stage_row_minima
 from ._errors import InputError, NoPathError
 from ._headpose import HeadPose, estimate_head_pose
 from ._knowledge import Knowledge, default_knowledge
-from ._transitions import k_nearest
+from ._root import torso_consistent_root
+from ._transitions import fr_rule, k_nearest
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,6 +64,10 @@ class Settings:
     k : transitions per candidate (paper IV-A), None for all
     knowledge : the pruning knowledge, in order; None for ``default_knowledge()``
     solver : "dp" (exact, the default), "astar" (the paper's), or "both" (cross-checked)
+    root : "torso" slides the head pose's neck along its ray to fit the rigid torso (see
+        ``torso_consistent_root``), "pnp" takes the head pose's neck as it is
+    strict : a frame that a hard filter would empty is an error (NoCandidateError); otherwise
+        that filter keeps the frame's least-violating postures and reports it as relaxed
     """
 
     merge_below: float = 0.01
@@ -70,12 +75,30 @@ class Settings:
     knowledge: tuple[Knowledge, ...] | None = None
     solver: str = "both"
     chunk: int = 16
+    # Paper V-A (revised A*): transitions "k" (k_nearest) or "fr" (fr_rule with fr_threshold,
+    # metres); with paths (n) and/or delta the revised A* adds several paths in cost order.
+    transitions: str = "k"
+    fr_threshold: float = 0.1
+    paths: int | None = None
+    delta: float | None = None
+    root: str = "torso"
+    strict: bool = False
 
     def __post_init__(self):
         if not np.isfinite(self.merge_below) or self.merge_below < 0:
             raise InputError(f"merge_below must be a non-negative number of metres, got {self.merge_below}")
         if self.solver not in ("dp", "astar", "both"):
             raise InputError(f"solver must be 'dp', 'astar' or 'both', got {self.solver!r}")
+        if self.transitions not in ("k", "fr"):
+            raise InputError(f"transitions must be 'k' or 'fr', got {self.transitions!r}")
+        thr = self.fr_threshold
+        if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not np.isfinite(thr) or thr <= 0:
+            raise InputError(f"fr_threshold must be a positive number of metres, got {thr!r}")
+        if self.paths is not None or self.delta is not None:
+            from ._revised_astar import check_limits
+            check_limits(self.paths, self.delta)
+        if self.root not in ("torso", "pnp"):
+            raise InputError(f"root must be 'torso' or 'pnp', got {self.root!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,6 +123,7 @@ class Interpretation:
     neck: np.ndarray
     timings: dict
     dt: float
+    revised: object = None             # RevisedAStarResult when Settings.paths / delta is set
 
 
 def walking_direction(pose: HeadPose) -> np.ndarray:
@@ -129,16 +153,19 @@ def interpret(
     if obs.head2d.shape[1] != len(head.names):
         raise InputError(f"head2d has {obs.head2d.shape[1]} points per frame, the head model {len(head.names)}")
     pose = estimate_head_pose(obs.head2d, head, camera)
+    rays = camera.rays(obs.joints2d)
     if neck is None:
         neck = pose.neck
+        if settings.root == "torso":
+            neck = torso_consistent_root(neck, rays, body)
     timings["head_pose_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    rays = camera.rays(obs.joints2d)
     knowledge = settings.knowledge if settings.knowledge is not None else default_knowledge()
     cands = build_candidates(rays, neck, body, knowledge, settings.merge_below, truth=truth,
-                             chunk=settings.chunk, progress=progress, forward=walking_direction(pose))
-    pair = k_nearest(cands, settings.k)
+                             chunk=settings.chunk, progress=progress, forward=walking_direction(pose),
+                             relax=not settings.strict)
+    pair = fr_rule(cands, settings.fr_threshold) if settings.transitions == "fr" else k_nearest(cands, settings.k)
     timings["candidates_s"] = time.perf_counter() - t0
 
     dt = 1.0 / obs.fps
@@ -159,10 +186,23 @@ def interpret(
         if a_res.path is None:
             raise NoPathError("no path through the biframe graph: every path uses a forbidden transition")
         timings["astar_s"] = time.perf_counter() - t0
+    revised = None
+    if settings.paths is not None or settings.delta is not None:
+        from ._revised_astar import revised_astar
+        t0 = time.perf_counter()
+        rowmin = stage_row_minima(ab, pair, cands.unary, dt)
+        slack = 1e-5 if rowmin_is_single(cands) else 1e-9
+        revised = revised_astar(cands.positions, pair, cands.unary, dt, rowmin, settings.paths, settings.delta, slack)
+        timings["revised_astar_s"] = time.perf_counter() - t0
     cost, path = exact if exact is not None else (a_res.cost, a_res.path)
     frames = np.arange(obs.frames)
     return Interpretation(
         joints3d=cands.positions[frames, path], path=np.asarray(path), labels=cands.labels[frames, path],
         cost=float(cost), candidates=cands, pair=pair, exact=exact, astar=a_res, head_pose=pose,
-        neck=neck, timings=timings, dt=dt,
+        neck=neck, timings=timings, dt=dt, revised=revised,
     )
+
+
+def rowmin_is_single(cands: CandidateSet) -> bool:
+    """Whether the JAX kernels run in float32 here (then h needs a relative slack)."""
+    return np.finfo(to_kernel_layout(cands.positions[:1, :1]).dtype).eps > 1e-10

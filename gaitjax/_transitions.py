@@ -49,3 +49,77 @@ def check_reachable(pair: np.ndarray, cands: CandidateSet) -> np.ndarray:
         if not reach.any():
             raise NoPathError(f"no allowed transition reaches frame {j + 1} from frame {j}: the transition rule leaves stage {j} with no edge")
     return pair
+
+
+#: How the FR distances of the two frames of a transition decide whether a joint may switch.
+FR_FRAMES = ("later", "earlier", "both", "either")
+
+
+def fr_rule(cands: CandidateSet, threshold: float, frames: str = "both") -> np.ndarray:
+    """The paper's FR-distance transition rule (V-A) as a transition set ``pair [N-1, M, M]``.
+
+    Candidate a of frame j may be followed by b of frame j+1 when every labelled joint either
+    keeps its F/R label, is D (degenerate) in one of the two frames (D is compatible with
+    anything), or has a small FR distance (the two depth solutions are close, so the joint can
+    cross from one to the other).  Which frame's FR distance counts (``frames``):
+
+    - ``"both"`` (default): below ``threshold`` in frame j *and* in frame j+1.  A joint crosses
+      from F to R when its segment passes through the plane normal to its ray; the two depth
+      solutions are then close on both sides of the crossing, and a label switch between
+      frames whose solutions are far apart in either one is a jump the smoothness assumption
+      rules out.  This is the strict reading of the paper's two clauses together.
+    - ``"later"``: frame j+1 only (the literal reading: "the F/R label of the joint of the next
+      frame can be of either type"); ``"earlier"``: frame j only; ``"either"``: one of them.
+
+    Parameters
+    ----------
+    threshold : float   FR distance (m), > 0
+    frames : str        one of ``FR_FRAMES``
+
+    Raises
+    ------
+    InputError     threshold not a positive finite number, or an unknown ``frames``.
+    NoPathError    a stage has no allowed edge from the candidates reachable from frame 0;
+                   the message names the frame and the joint that blocked it.
+    """
+    try:
+        thr = float(threshold)
+    except (TypeError, ValueError):
+        raise InputError(f"FR threshold must be a positive number of metres, got {threshold!r}") from None
+    if isinstance(threshold, bool) or not np.isfinite(thr) or thr <= 0:
+        raise InputError(f"FR threshold must be a positive number of metres, got {threshold!r}")
+    if frames not in FR_FRAMES:
+        raise InputError(f"frames must be one of {', '.join(FR_FRAMES)}; got {frames!r}")
+    n, m = cands.frames, cands.size
+    labels, small = cands.labels, cands.fr_distance < thr                  # [N, M, 13]
+    pair = np.full((n - 1, m, m), np.inf)
+    reach = cands.mask[0].copy()
+    for j in range(n - 1):
+        la, lb = labels[j][:, None, :], labels[j + 1][None, :, :]
+        sa, sb = small[j][:, None, :], small[j + 1][None, :, :]
+        may_switch = {"both": sa & sb, "either": sa | sb, "earlier": sa, "later": sb}[frames]
+        joint_ok = (la == lb) | (la == 2) | (lb == 2) | may_switch          # [M, M, 13]
+        ok = joint_ok.all(-1) & cands.mask[j][:, None] & cands.mask[j + 1][None, :]
+        pair[j] = np.where(ok, 0.0, np.inf)
+        nxt = np.any(reach[:, None] & ok, axis=0)
+        if not nxt.any():
+            raise NoPathError(_blocked_message(j, joint_ok, reach, cands.mask[j + 1], thr, frames))
+        reach = nxt
+    return pair
+
+
+def _blocked_message(j, joint_ok, reach, mask_next, thr, frames) -> str:
+    """Name the joint that blocks stage j: the one whose rule alone forbids the most of the
+    pairs that every other joint's rule allows."""
+    from ._body import LABELLED_JOINTS
+
+    live = reach[:, None] & mask_next[None, :]                              # [M, M]
+    ok = joint_ok & live[..., None]
+    scores = []
+    for k in range(ok.shape[-1]):
+        others = np.delete(ok, k, axis=-1).all(-1) & live
+        scores.append((int(others.sum()), -int(ok[..., k].sum()), k))
+    _, _, worst = max(scores)
+    return (f"FR rule (threshold {1000 * thr:g} mm, frames={frames}) allows no transition from frame "
+            f"{j} to frame {j + 1}: joint {LABELLED_JOINTS[worst]} blocks it (its F/R label would "
+            "have to switch where its FR distance is above the threshold); raise the threshold")

@@ -1,0 +1,105 @@
+"""Exact search oracles: gaitjax DP = A* = verify's numpy DP = brute force, with ties and masks."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import verify
+from gaitjax import SEGMENTS, astar, exact_dp, path_cost_np, stage_row_minima, to_kernel_layout
+
+DT = 1.0 / 30
+
+
+def _instance(seed, n, m, p_mask, p_forbid, ties):
+    """Random candidate postures with masks, forbidden transitions, unary penalties and
+    (optionally) exact duplicates, which make exactly tied paths."""
+    rng = np.random.default_rng(seed)
+    base = rng.normal(size=(14, 3)) * 0.3
+    pos = base + 0.05 * rng.normal(size=(n, m, 14, 3)) + np.arange(n)[:, None, None, None] * 0.01
+    if ties and m > 1:
+        pos[:, -1] = pos[:, 0]
+    mask = rng.random((n, m)) > p_mask
+    mask[:, 0] = True
+    pos[~mask] = 0.0
+    allowed = (rng.random((n - 1, m, m)) > p_forbid) & mask[:-1, :, None] & mask[1:, None, :]
+    allowed[:, 0, 0] = True   # keep at least one feasible path
+    unary = np.where(mask, rng.integers(0, 3, (n, m)) * 0.5, 0.0)
+    pair = np.where(allowed, 0.0, np.inf)
+    return pos, mask, allowed, unary, pair
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(3, 5), m=st.integers(1, 4),
+       p_mask=st.sampled_from([0.0, 0.3]), p_forbid=st.sampled_from([0.0, 0.4]), ties=st.booleans())
+def test_dp_and_astar_equal_verify_and_brute_force(seed, n, m, p_mask, p_forbid, ties):
+    pos, mask, allowed, unary, pair = _instance(seed, n, m, p_mask, p_forbid, ties)
+    C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
+    ref_cost, ref_path = verify.dp_optimum(C)
+    brute = verify.brute_force(C, k=1)[0]
+    assert brute[0] == pytest.approx(ref_cost, rel=1e-12)
+
+    ab = np.asarray(to_kernel_layout(pos))
+    cost, path = exact_dp(ab, pair, unary, DT)
+    assert cost == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
+    # Under ties the paths may differ; the path must attain the optimum and be feasible.
+    assert path_cost_np(pos, path, DT, unary) == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
+    assert np.all(mask[np.arange(n), path]) and np.all(allowed[np.arange(n - 1), path[:-1], path[1:]])
+
+    res = astar(pos, pair, unary, DT, stage_row_minima(ab, pair, unary, DT))
+    assert res.cost == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
+    assert path_cost_np(pos, res.path, DT, unary) == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
+    assert 1 <= res.nodes_expanded <= res.nodes_generated
+
+
+def test_dp_without_ties_returns_verify_path():
+    pos, mask, allowed, unary, pair = _instance(7, 6, 5, 0.2, 0.3, ties=False)
+    C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
+    _, ref_path = verify.dp_optimum(C)
+    _, path = exact_dp(np.asarray(to_kernel_layout(pos)), pair, unary, DT)
+    assert tuple(int(x) for x in path) == tuple(ref_path)
+
+
+def test_dp_reports_infeasible():
+    pos, mask, allowed, unary, pair = _instance(3, 4, 3, 0.0, 0.0, ties=False)
+    pair[1] = np.inf
+    cost, path = exact_dp(np.asarray(to_kernel_layout(pos)), pair, unary, DT)
+    assert cost == np.inf and path is None
+    ab = np.asarray(to_kernel_layout(pos))
+    res = astar(pos, pair, unary, DT, stage_row_minima(ab, pair, unary, DT))
+    assert res.path is None
+
+
+def test_heuristic_is_admissible_and_monotone():
+    """h(node) <= the exact cost-to-go, and h(n) - h(n') <= f(n, n') on every edge."""
+    from gaitjax._astar import heuristic_tables
+
+    pos, mask, allowed, unary, pair = _instance(11, 5, 3, 0.0, 0.3, ties=False)
+    n, m = pos.shape[:2]
+    ab = np.asarray(to_kernel_layout(pos))
+    rowmin, first, tail = heuristic_tables(stage_row_minima(ab, pair, unary, DT))
+    C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
+    # Exact cost-to-go J_i(a, b) over stages i = 0..N-2 (edge costs exclude stage-0 unary).
+    C_edge = C.copy()
+    C_edge[0] -= (unary[0][:, None, None] + unary[1][None, :, None])
+    J = np.zeros((n - 1, m, m))
+    for i in range(n - 3, -1, -1):
+        J[i] = np.min(C_edge[i] + J[i + 1][None, :, :], axis=2)
+
+    def h(i, a, b):
+        if i == n - 2:
+            return 0.0
+        out = rowmin[i, a, b]
+        if i + 1 <= n - 3:
+            out += first[i + 1, b] + tail[i + 2]
+        return out
+
+    for i in range(n - 1):
+        for a in range(m):
+            for b in range(m):
+                if np.isfinite(J[i, a, b]) and np.isfinite(pair[i, a, b]):
+                    assert h(i, a, b) <= J[i, a, b] + 1e-9
+                    if i < n - 2:
+                        for c in range(m):
+                            if np.isfinite(C_edge[i, a, b, c]):
+                                assert h(i, a, b) - h(i + 1, b, c) <= C_edge[i, a, b, c] + 1e-9
