@@ -77,7 +77,8 @@ def settings_from(args) -> Settings:
                     knowledge=default_knowledge(rules=args.rules),
                     transitions=getattr(args, "transitions", "k"),
                     fr_threshold=getattr(args, "fr_threshold_mm", 100.0) / 1000.0,
-                    paths=getattr(args, "paths", None), delta=getattr(args, "delta", None))
+                    paths=getattr(args, "paths", None), delta=getattr(args, "delta", None),
+                    strict=args.strict_filters)
 
 
 def summary_lines(result: dict) -> list[str]:
