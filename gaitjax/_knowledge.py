@@ -154,6 +154,70 @@ def _girdle(pos, residual, body, band, ctx):
     return out
 
 
+def _limb_plane(pos, residual, body, band, ctx):
+    """Single-frame form of rule 4: each limb moves in a plane parallel to the walking
+    direction.  Degrees by which a thigh or shank leaves the sagittal plane (spanned by the
+    reference direction and the torso's up) beyond ``band``; an upper arm (forearm) may hang
+    outwards up to 3 (4) bands but not inwards, into the body, beyond 1 (3) bands: the forearm
+    crosses in front of the body in arm swing.  This sees the lateral flips of a side view,
+    where the camera's depth axis is the body's lateral axis.
+    """
+    forward = ctx.get("forward")
+    if forward is None:
+        return np.zeros(pos.shape[:-2])
+    _, up, _ = torso_frame(pos)
+    right = _unit(np.cross(np.broadcast_to(forward, up.shape), up))   # the body's right
+
+    def outward(a, b, sign):
+        seg = _unit(pos[..., J[b], :] - pos[..., J[a], :])
+        return np.degrees(np.arcsin(np.clip(sign * np.sum(seg * right, -1), -1.0, 1.0)))
+
+    out = 0.0
+    for s, sign in (("R", 1.0), ("L", -1.0)):
+        for a, b in ((f"{s}HP", f"{s}KN"), (f"{s}KN", f"{s}AK")):
+            out = out + np.maximum(np.abs(outward(a, b, sign)) - band, 0.0)
+        for a, b, inward, outwards in ((f"{s}SH", f"{s}EB", 1, 3), (f"{s}EB", f"{s}WR", 3, 4)):
+            ang = outward(a, b, sign)
+            out = out + np.maximum(-ang - inward * band, 0.0) + np.maximum(ang - outwards * band, 0.0)
+    return out
+
+
+def _counter_swing(pos, residual, body, band, ctx):
+    """Rules 1 and 2 in differential form: the arm ahead is the one opposite the leg ahead.
+
+    ``dl`` = right thigh's swing - left thigh's, ``da`` = right upper arm's - left's (degrees).
+    Real walkers lean their torso, so both thighs may swing "forward" of the torso's frontal
+    plane at once (DESIGN.md 4b); the *difference* of the two sides cancels that bias.
+    Violation where ``dl`` and ``da`` have the same sign: the smaller magnitude beyond ``band``.
+    """
+    dl = swing_deg(pos, "RHP", "RKN") - swing_deg(pos, "LHP", "LKN")
+    da = swing_deg(pos, "RSH", "REB") - swing_deg(pos, "LSH", "LEB")
+    return np.where(dl * da > 0, np.maximum(np.minimum(np.abs(dl), np.abs(da)) - band, 0.0), 0.0)
+
+
+def _thigh_plane(pos, residual, body, band, ctx):
+    """Single-frame form of rule 4 for the thighs: each thigh's angle out of the torso's
+    sagittal plane (ab/adduction, degrees; the plane normal is the shoulder line) stays within
+    ``band``.  Violation: the summed excess of both thighs.  Needs no reference direction: a
+    thigh mirrored in depth swings sideways, which this sees where smoothness cannot.
+    """
+    _, _, left = torso_frame(pos)
+    out = 0.0
+    for s in "RL":
+        seg = _unit(pos[..., J[f"{s}KN"], :] - pos[..., J[f"{s}HP"], :])
+        out = out + np.maximum(np.abs(np.degrees(np.arcsin(np.clip(np.sum(seg * left, -1), -1, 1)))) - band, 0.0)
+    return out
+
+
+#: Knowledge measured to hold on real walking (CMU 07_03, 08_08, 16_15; DESIGN.md 4a/4b), for
+#: ``default_knowledge(rules="real")``: (name, function, tolerance in degrees, weight per degree),
+#: all penalties.
+REAL_WALKING_PENALTIES = (
+    ("counter_swing", _counter_swing, 3.0, 1.0),
+    ("thigh_plane", _thigh_plane, 10.0, 3.0),
+)
+
+
 def default_knowledge(
     rigid_tol: float = 0.025,
     length_tol: float = 0.05,
@@ -169,12 +233,15 @@ def default_knowledge(
     filter.  ``rules`` says how the walking rules (1, 2 and the girdle form of 3) act:
     ``"filter"`` removes postures beyond ``dead_band_deg`` (rules 1-2 only); ``"penalty"`` adds ``rule_weight``
     per degree beyond ``penalty_band_deg`` to the unary cost; ``"both"`` (the default) does
-    both, so grossly wrong postures go and borderline ones pay; ``"off"`` ignores them.
+    both, so grossly wrong postures go and borderline ones pay; ``"off"`` ignores them;
+    ``"real"`` replaces them by ``REAL_WALKING_PENALTIES`` (rules 1-2 in differential form and
+    the thighs' plane of motion, rule 4), penalties that hold on real captured walking, where
+    the torso leans and rules 1-2 relative to the torso's frontal plane fail.
     Penalties are the default because real walkers bend the rules (DESIGN.md 4b): a hard
     filter tight enough to see a small swing removes the true posture of a slow walk.
     """
-    if rules not in ("filter", "penalty", "both", "off"):
-        raise ValueError(f"rules must be 'filter', 'penalty', 'both' or 'off', got {rules!r}")
+    if rules not in ("filter", "penalty", "both", "off", "real"):
+        raise ValueError(f"rules must be 'filter', 'penalty', 'both', 'off' or 'real', got {rules!r}")
     for name, v in (("rigid_tol", rigid_tol), ("length_tol", length_tol),
                     ("hyperextension_deg", hyperextension_deg), ("dead_band_deg", dead_band_deg),
                     ("penalty_band_deg", penalty_band_deg), ("rule_weight", rule_weight)):
@@ -187,12 +254,16 @@ def default_knowledge(
         Knowledge("knee_limit", _knee, hyperextension_deg, "deg"),
         Knowledge("elbow_limit", _elbow, hyperextension_deg, "deg"),
     ]
-    walking = (("walking_rule_1", _rule1), ("walking_rule_2", _rule2), ("girdle_swing", _girdle))
+    walking = (("walking_rule_1", _rule1), ("walking_rule_2", _rule2), ("girdle_swing", _girdle),
+               ("limb_plane", _limb_plane))
     if rules in ("filter", "both"):
         # The girdle's yaw rests on the depths of joints whose segments lie nearly in the image
         # plane, the most noise-sensitive depths there are: it is never a hard filter.
-        out += [Knowledge(name, fn, dead_band_deg, "deg") for name, fn in walking[:2]]
+        out += [Knowledge(name, fn, dead_band_deg, "deg") for name, fn in walking if name != "girdle_swing"]
     if rules in ("penalty", "both"):
         out += [Knowledge(f"{name}_penalty", fn, penalty_band_deg, "deg", "penalty", rule_weight)
                 for name, fn in walking]
+    if rules == "real":
+        out += [Knowledge(name, fn, tol, "deg", "penalty", weight * rule_weight)
+                for name, fn, tol, weight in REAL_WALKING_PENALTIES]
     return tuple(out)
