@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from jaxtyping import Float
 
 from ._body import BodyModel
 from ._candidates import enumerate_tree
@@ -62,12 +63,12 @@ def _mean_error(pos, truth):
 
 
 def build_candidates(
-    rays: np.ndarray,
-    neck: np.ndarray,
+    rays: Float[np.ndarray, "frames 14 3"],
+    neck: Float[np.ndarray, "frames 3"],
     body: BodyModel,
     knowledge: tuple[Knowledge, ...],
     merge_below: float = 0.01,
-    truth: np.ndarray | None = None,
+    truth: Float[np.ndarray, "frames 14 3"] | None = None,
     chunk: int = 16,
     progress=None,
     forward: np.ndarray | None = None,

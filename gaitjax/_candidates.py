@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from jaxtyping import Float, Int
 
 from ._body import D, JOINTS, LABELLED_JOINTS, PARENT, ROOT, TREE_EDGES
 
@@ -74,7 +75,12 @@ def two_depths(ray: np.ndarray, parent: np.ndarray, length):
     return ra - sq, ra + sq, disc
 
 
-def enumerate_tree(rays: np.ndarray, neck: np.ndarray, tree_lengths: np.ndarray, merge_below: float = 0.01) -> Tree:
+def enumerate_tree(
+    rays: Float[np.ndarray, "frames 14 3"],
+    neck: Float[np.ndarray, "frames 3"],
+    tree_lengths: Float[np.ndarray, "13"],
+    merge_below: float = 0.01,
+) -> Tree:
     """Enumerate every posture of the interpretation tree.
 
     Parameters
@@ -110,7 +116,12 @@ def enumerate_tree(rays: np.ndarray, neck: np.ndarray, tree_lengths: np.ndarray,
     return Tree(pos, labels, valid, fr, residual)
 
 
-def positions_for_labels(rays: np.ndarray, neck: np.ndarray, tree_lengths: np.ndarray, labels: np.ndarray) -> np.ndarray:
+def positions_for_labels(
+    rays: Float[np.ndarray, "frames 14 3"],
+    neck: Float[np.ndarray, "frames 3"],
+    tree_lengths: Float[np.ndarray, "13"],
+    labels: Int[np.ndarray, "frames 13"],
+) -> Float[np.ndarray, "frames 14 3"]:
     """Positions ``[frames, 14, 3]`` of one label vector per frame ``labels: int[frames, 13]``.
 
     D takes the ray's closest point to the parent, F the near root, R the far root.

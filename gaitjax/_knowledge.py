@@ -157,10 +157,11 @@ def _girdle(pos, residual, body, band, ctx):
 def _limb_plane(pos, residual, body, band, ctx):
     """Single-frame form of rule 4: each limb moves in a plane parallel to the walking
     direction.  Degrees by which a thigh or shank leaves the sagittal plane (spanned by the
-    reference direction and the torso's up) beyond ``band``; an upper arm (forearm) may hang
-    outwards up to 3 (4) bands but not inwards, into the body, beyond 1 (3) bands: the forearm
-    crosses in front of the body in arm swing.  This sees the lateral flips of a side view,
-    where the camera's depth axis is the body's lateral axis.
+    reference direction and the torso's up) beyond ``band``.  An upper arm hangs outwards by
+    up to 20 degrees more but not inwards, into the body, beyond ``band``; a forearm, which
+    crosses in front of the body in arm swing, may point 20 degrees inwards or 25 outwards
+    beyond ``band``.  This sees the lateral flips of a side view, where the camera's depth
+    axis is the body's lateral axis.
     """
     forward = ctx.get("forward")
     if forward is None:
@@ -176,9 +177,9 @@ def _limb_plane(pos, residual, body, band, ctx):
     for s, sign in (("R", 1.0), ("L", -1.0)):
         for a, b in ((f"{s}HP", f"{s}KN"), (f"{s}KN", f"{s}AK")):
             out = out + np.maximum(np.abs(outward(a, b, sign)) - band, 0.0)
-        for a, b, inward, outwards in ((f"{s}SH", f"{s}EB", 1, 3), (f"{s}EB", f"{s}WR", 3, 4)):
+        for a, b, inward, outwards in ((f"{s}SH", f"{s}EB", 0.0, 20.0), (f"{s}EB", f"{s}WR", 20.0, 25.0)):
             ang = outward(a, b, sign)
-            out = out + np.maximum(-ang - inward * band, 0.0) + np.maximum(ang - outwards * band, 0.0)
+            out = out + np.maximum(-ang - inward - band, 0.0) + np.maximum(ang - outwards - band, 0.0)
     return out
 
 
