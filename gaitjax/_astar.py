@@ -44,6 +44,17 @@ def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0):
     return rowmin, first, tail
 
 
+def heuristic(tables, n: int, i: int, a: int, b: int) -> float:
+    """h(i, a, b) of node (x_i = a, x_{i+1} = b) in an ``n``-frame sequence; 0 at the goal."""
+    rowmin, first, tail = tables
+    if i == n - 2:
+        return 0.0
+    out = rowmin[i, a, b]
+    if i + 1 <= n - 3:
+        out += first[i + 1, b] + tail[i + 2]
+    return out
+
+
 def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult:
     """Run A*.
 
@@ -56,15 +67,10 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult
     """
     n, m = positions.shape[:2]
     ab = segment_vectors_np(positions)                       # [N, M, 17, 3]
-    rowmin, first, tail = heuristic_tables(rowmin, slack)
+    tables = heuristic_tables(rowmin, slack)
 
     def h(i, a, b):
-        if i == n - 2:
-            return 0.0
-        out = rowmin[i, a, b]
-        if i + 1 <= n - 3:
-            out += first[i + 1, b] + tail[i + 2]
-        return out
+        return heuristic(tables, n, i, a, b)
 
     best_g = np.full((n - 1, m, m), np.inf)
     parent = np.full((n - 1, m, m), -1, dtype=np.int64)

@@ -72,12 +72,12 @@ def test_dp_reports_infeasible():
 
 def test_heuristic_is_admissible_and_monotone():
     """h(node) <= the exact cost-to-go, and h(n) - h(n') <= f(n, n') on every edge."""
-    from gaitjax._astar import heuristic_tables
+    from gaitjax._astar import heuristic, heuristic_tables
 
     pos, mask, allowed, unary, pair = _instance(11, 5, 3, 0.0, 0.3, ties=False)
     n, m = pos.shape[:2]
     ab = np.asarray(to_kernel_layout(pos))
-    rowmin, first, tail = heuristic_tables(stage_row_minima(ab, pair, unary, DT))
+    tables = heuristic_tables(stage_row_minima(ab, pair, unary, DT))
     C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
     # Exact cost-to-go J_i(a, b) over stages i = 0..N-2 (edge costs exclude stage-0 unary).
     C_edge = C.copy()
@@ -87,12 +87,7 @@ def test_heuristic_is_admissible_and_monotone():
         J[i] = np.min(C_edge[i] + J[i + 1][None, :, :], axis=2)
 
     def h(i, a, b):
-        if i == n - 2:
-            return 0.0
-        out = rowmin[i, a, b]
-        if i + 1 <= n - 3:
-            out += first[i + 1, b] + tail[i + 2]
-        return out
+        return heuristic(tables, n, i, a, b)
 
     for i in range(n - 1):
         for a in range(m):
