@@ -21,12 +21,19 @@ from ._headpose import HeadPose, estimate_head_pose
 from ._knowledge import Knowledge, default_knowledge, flexion_deg, swing_deg, torso_frame
 from ._metrics import evaluate, joint_errors
 from ._pipeline import Interpretation, Observations, Settings, interpret, walking_direction
-from ._transitions import all_pairs, k_nearest
+from ._transitions import all_pairs, fr_rule, k_nearest
+from ._revised_astar import RevisedAStarResult, revised_astar, revised_astar_dense
+from ._rules import RuleSettings, Selection, paths_report, rule_scores, select_path
 from ._walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
+from ._bvh import BvhJoints, load_bvh_joints, parse_bvh
+from ._mocap import mocap_sequence
+from ._openpose import Keypoints, openpose_frames, read_camera, read_head_model, read_openpose, read_segments
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "RevisedAStarResult", "RuleSettings", "Selection", "fr_rule", "paths_report", "revised_astar",
+    "revised_astar_dense", "rule_scores", "select_path",
     "AStarResult", "BodyModel", "Camera", "CandidateSet", "D", "F", "HEAD_POINTS", "HeadModel",
     "HeadPose", "InputError", "Interpretation", "JOINTS", "Knowledge", "LABELLED_JOINTS", "LIMBS",
     "NoCandidateError", "NoPathError", "Observations", "R", "SEGMENTS", "SEGMENT_NAMES", "Settings",
@@ -36,4 +43,6 @@ __all__ = [
     "k_nearest", "path_cost_np", "positions_for_labels", "segment_vectors", "stage_row_minima",
     "swing_deg", "synthetic_walk", "to_kernel_layout", "torso_frame", "triple_costs", "two_depths",
     "walking_direction",
+    "BvhJoints", "Keypoints", "load_bvh_joints", "mocap_sequence", "openpose_frames", "parse_bvh",
+    "read_camera", "read_head_model", "read_openpose", "read_segments",
 ]

@@ -13,7 +13,7 @@ import sys
 from ._errors import InputError
 
 #: Modules that define commands, in the order ``--help`` lists them.
-COMMANDS = ("gaitjax._cli_demo", "gaitjax._cli_paper")
+COMMANDS = ("gaitjax._cli_demo", "gaitjax._cli_paper", "gaitjax._cli_evaluate", "gaitjax._cli_reconstruct")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from ._dp import enable_compilation_cache
+
+    enable_compilation_cache()  # per-user XLA cache: a second run skips compilation
     try:
         return int(args.func(args) or 0)
     except InputError as exc:

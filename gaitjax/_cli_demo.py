@@ -11,6 +11,7 @@ import numpy as np
 
 from ._cli_common import (Progress, int_at_least, log, make_dir, nonneg_float, output_dir,
                           positive_float, print_json)
+from ._cli_refine import add_refine_arguments, refine_outputs
 from ._knowledge import default_knowledge
 from ._metrics import evaluate
 from ._pipeline import Observations, Settings, interpret
@@ -38,6 +39,7 @@ def add_parser(sub) -> None:
     p.add_argument("--speed", type=positive_float, default=1.3, help="walking speed (m/s)")
     p.add_argument("--cadence", type=positive_float, default=110.0, help="steps per minute")
     add_paths_arguments(p)
+    add_refine_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -48,7 +50,8 @@ def add_paths_arguments(p) -> None:
     p.add_argument("--delta", type=nonneg_float, default=None, metavar="D",
                    help="revised A*: every path within D of the optimum (with --paths: at most N)")
     p.add_argument("--transitions", choices=("k", "fr"), default="k",
-                   help="transition rule: k nearest (see --k) or the paper's FR-distance rule")
+                   help="transition rule: k nearest (see --k) or the paper's FR-distance rule (V-A; --k is "
+                   "then ignored)")
     p.add_argument("--fr-threshold-mm", type=positive_float, default=100.0,
                    help="FR rule: a joint whose FR distance exceeds this keeps its F/R label")
 
@@ -62,8 +65,9 @@ def add_settings_arguments(p) -> None:
                    help="exact DP, the paper's A*, or both (cross-checked)")
     p.add_argument("--merge-mm", type=nonneg_float, default=10.0,
                    help="merge the two depths of a joint closer than this into one D candidate")
-    p.add_argument("--rules", choices=("both", "filter", "penalty", "off"), default="both",
-                   help="walking rules as hard filters, unary penalties, both, or off")
+    p.add_argument("--rules", choices=("both", "filter", "penalty", "off", "real"), default="both",
+                   help="walking rules as hard filters, unary penalties, both, or off; 'real': "
+                   "penalties measured to hold on real captured walking")
     p.add_argument("--strict-filters", action="store_true",
                    help="a frame that a hard filter would empty is an error (default: keep its "
                    "least-violating postures and report the frame under relaxed_frames)")
@@ -99,6 +103,15 @@ def summary_lines(result: dict) -> list[str]:
                    f"{result['paths'][-1]['cost']:.4f}; rules 3-5 select path {sel + 1}: {result['selection_reason']}")
     if result.get("true_path_cost") is not None:
         out.append(f"true path cost {result['true_path_cost']:.4f}")
+    if "refine" in result:
+        r = result["refine"]
+        out.append(f"refined: MPJPE {result.get('mpjpe_refined_mm', float('nan')):.1f} mm, objective "
+                   f"{r['objective_before']:.4g} -> {r['objective_after']:.4g} in {r['iterations']} steps, "
+                   f"max length residual {r['max_length_residual_mm']:.2f} mm")
+    if "soft_value" in result:
+        p = np.asarray(result["label_probability"])
+        out.append(f"soft value {result['soft_value']:.4f} (gamma {result['soft_gamma']:g}); chosen-label "
+                   f"probability: median {np.median(p):.3f}, min {p.min():.3f}")
     return out
 
 
@@ -128,13 +141,19 @@ def run(args) -> int:
     if interp.revised is not None:
         from ._rules import paths_report
         result.update(paths_report(interp, seq.joints3d))
+    t_refine = time.perf_counter()
+    extra = refine_outputs(args, interp, obs, seq.body, seq.camera, truth=seq.joints3d)
+    arrays = extra.pop("_arrays")
+    result.update(extra)
+    if extra:
+        interp.timings["refine_soft_s"] = time.perf_counter() - t_refine
     result["timings_s"] = {k: round(v, 3) for k, v in interp.timings.items()}
     result["run_time_s"] = round(time.perf_counter() - t_start, 3)
     result["out"] = str(out)
 
     title = f"synthetic walker, view {seq.view}, {args.frames} frames, noise {seq.noise_px:g} px"
     buf = io.BytesIO()
-    np.savez(buf, truth=seq.joints3d, recovered=interp.joints3d, path=interp.path, labels=interp.labels)
+    np.savez(buf, truth=seq.joints3d, recovered=interp.joints3d, path=interp.path, labels=interp.labels, **arrays)
     files = {
         "joints3d.npz": buf.getvalue(),
         "per_joint_errors.md": per_joint_markdown(result["per_joint_error_mm"], f"Per-joint position error, {title}"),

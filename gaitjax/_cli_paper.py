@@ -170,8 +170,11 @@ def tables(e1: dict, e2: dict) -> dict[str, str]:
         rank = "not among them" if r["true_rank"] is None else f"path #{r['true_rank'] + 1}"
         lines += ["", f"True path: {rank} (cost {e['true_path_cost']:.4f}). Selection: {sel.reason}.", ""]
         t[tp] = "\n".join(lines)
-        cols = [(f"Path #{i + 1}", _err_table(r["joints"][i], e["truth"]))
-                for i in sorted({0, sel.index} | ({1, 2} & set(range(len(r["costs"]))) if tj == "table7.md" else set()))]
+        shown = {0, sel.index} | ({r["true_rank"]} if r["true_rank"] is not None else set())
+        if tj == "table7.md":      # the paper's Table VII: the first three paths
+            shown |= {1, 2} & set(range(len(r["costs"])))
+        cols = [(f"Path #{i + 1}" + (" (true)" if i == r["true_rank"] else ""), _err_table(r["joints"][i], e["truth"]))
+                for i in sorted(shown)]
         num = "V" if tj == "table5.md" else "VII"
         t[tj] = _per_joint_md(cols, f"Table {num}: joint position errors of the revised A*'s paths for "
                                     f"{e['name']}{r['params']} (selected: path #{sel.index + 1})")

@@ -53,7 +53,7 @@ class RuleSettings:
     vertical_tol: the other leg then counts as vertical within this angle (deg);
     still_deg: rule 3 ignores a step in which either segment swings less than this (deg/frame).
 
-    The defaults hold the synthetic walker's true gait with a margin of >= 2x in every view.
+    The defaults hold the synthetic walker's true gait (9-36 frames) with a margin of >= 1.5x.
     """
 
     rule3_tol: float = 1.0

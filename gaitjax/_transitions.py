@@ -55,7 +55,7 @@ def check_reachable(pair: np.ndarray, cands: CandidateSet) -> np.ndarray:
 FR_FRAMES = ("later", "earlier", "both", "either")
 
 
-def fr_rule(cands: CandidateSet, threshold: float, frames: str = "both") -> np.ndarray:
+def fr_rule(cands: CandidateSet, threshold: float, frames: str = "either") -> np.ndarray:
     """The paper's FR-distance transition rule (V-A) as a transition set ``pair [N-1, M, M]``.
 
     Candidate a of frame j may be followed by b of frame j+1 when every labelled joint either
@@ -63,13 +63,16 @@ def fr_rule(cands: CandidateSet, threshold: float, frames: str = "both") -> np.n
     anything), or has a small FR distance (the two depth solutions are close, so the joint can
     cross from one to the other).  Which frame's FR distance counts (``frames``):
 
-    - ``"both"`` (default): below ``threshold`` in frame j *and* in frame j+1.  A joint crosses
-      from F to R when its segment passes through the plane normal to its ray; the two depth
-      solutions are then close on both sides of the crossing, and a label switch between
-      frames whose solutions are far apart in either one is a jump the smoothness assumption
-      rules out.  This is the strict reading of the paper's two clauses together.
-    - ``"later"``: frame j+1 only (the literal reading: "the F/R label of the joint of the next
-      frame can be of either type"); ``"earlier"``: frame j only; ``"either"``: one of them.
+    - ``"either"`` (default): below ``threshold`` in frame j *or* in frame j+1.  A joint
+      crosses from F to R when its segment passes through the plane normal to its ray, where
+      the FR distance ``2 sqrt(disc)`` is zero; it grows like the square root of the distance
+      from that tangency, so the frame just after (or before) the crossing may already be far
+      from it.  Measured on the synthetic walker (front, 9 frames, 1 px noise): the true
+      pelvis switches R -> F between frames 7 and 8 with FR distances 32 mm and 320 mm; any
+      rule that requires both frames below the threshold cuts the true path there.
+    - ``"both"``: below the threshold in both frames (stricter: fewer edges, but see above);
+      ``"later"``: frame j+1 only (the literal reading of "the F/R label of the joint of the
+      next frame can be of either type"); ``"earlier"``: frame j only.
 
     Parameters
     ----------
@@ -111,7 +114,7 @@ def fr_rule(cands: CandidateSet, threshold: float, frames: str = "both") -> np.n
 def _blocked_message(j, joint_ok, reach, mask_next, thr, frames) -> str:
     """Name the joint that blocks stage j: the one whose rule alone forbids the most of the
     pairs that every other joint's rule allows."""
-    from ._body import LABELLED_JOINTS
+    from ._body import JOINTS, LABELLED_JOINTS
 
     live = reach[:, None] & mask_next[None, :]                              # [M, M]
     ok = joint_ok & live[..., None]
@@ -121,5 +124,5 @@ def _blocked_message(j, joint_ok, reach, mask_next, thr, frames) -> str:
         scores.append((int(others.sum()), -int(ok[..., k].sum()), k))
     _, _, worst = max(scores)
     return (f"FR rule (threshold {1000 * thr:g} mm, frames={frames}) allows no transition from frame "
-            f"{j} to frame {j + 1}: joint {LABELLED_JOINTS[worst]} blocks it (its F/R label would "
+            f"{j} to frame {j + 1}: joint {JOINTS[LABELLED_JOINTS[worst]]} blocks it (its F/R label would "
             "have to switch where its FR distance is above the threshold); raise the threshold")
