@@ -16,6 +16,7 @@ from ._candidate_set import CandidateSet, build_candidates
 from ._candidates import Tree, enumerate_tree, positions_for_labels, two_depths
 from ._costs import angular_displacement_np, path_cost_np, to_kernel_layout, triple_costs
 from ._dp import exact_dp, stage_row_minima
+from ._batch import Batch, batch_exact_dp, pad_batch
 from ._errors import InputError, NoCandidateError, NoPathError
 from ._headpose import HeadPose, estimate_head_pose
 from ._knowledge import Knowledge, default_knowledge, flexion_deg, swing_deg, torso_frame
@@ -27,6 +28,8 @@ from ._rules import RuleSettings, Selection, paths_report, rule_scores, select_p
 from ._walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
 from ._bvh import BvhJoints, load_bvh_joints, parse_bvh
 from ._mocap import mocap_sequence
+from ._refine import RefineError, RefineResult, refine
+from ._relax import SoftResult, relax, soft_value, soft_value_from_points, tree_positions
 from ._openpose import Keypoints, openpose_frames, read_camera, read_head_model, read_openpose, read_segments
 
 __version__ = "0.1.0"
@@ -43,6 +46,9 @@ __all__ = [
     "k_nearest", "path_cost_np", "positions_for_labels", "segment_vectors", "stage_row_minima",
     "swing_deg", "synthetic_walk", "to_kernel_layout", "torso_frame", "triple_costs", "two_depths",
     "walking_direction",
+    "Batch", "batch_exact_dp", "pad_batch",
     "BvhJoints", "Keypoints", "load_bvh_joints", "mocap_sequence", "openpose_frames", "parse_bvh",
     "read_camera", "read_head_model", "read_openpose", "read_segments",
+    "RefineError", "RefineResult", "SoftResult", "refine", "relax", "soft_value", "soft_value_from_points",
+    "tree_positions",
 ]

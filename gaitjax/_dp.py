@@ -19,14 +19,24 @@ from jax import lax
 
 from ._costs import pair_tensor, triple_rows
 
-#: Elements (floats) of one block of the fused triple-cost computation.
-BLOCK_BUDGET = 2_000_000
+#: Elements (floats) of one block of the fused triple-cost computation.  A block's
+#: ``[block, M, M]`` costs are written once and read once by the running minimum, so they
+#: should stay in the core's L2 cache (1 MiB here): 2**18 float32 elements.  Measured at
+#: M = 128 on the 2-core EPYC (``python -m benchmarks``, "blocks" table): ~2x the
+#: throughput of a 2e6-element budget, whose 8 MB blocks spill to L3.
+BLOCK_BUDGET = 262_144
 
 
-def block_size(m: int) -> int:
-    """Rows per block for ``m`` candidates: within the memory budget, with little padding."""
+def block_size(m: int, budget: int | None = None) -> int:
+    """Rows per block for ``m`` candidates: within the memory budget, with little padding.
+
+    At least two blocks whenever ``m > 1``: with a single block XLA turns the one-trip loop
+    into straight-line code and fuses the cost computation into the running minimum's row
+    loop, which was measured 10x slower (M = 32 and 64 on the 2-core EPYC).
+    """
     m = int(m)
-    bmax = max(1, BLOCK_BUDGET // max(1, m * m))
+    budget = BLOCK_BUDGET if budget is None else int(budget)
+    bmax = max(1, min(budget // max(1, m * m), -(-m // 2)))
     nblk = -(-m // bmax)
     return -(-m // nblk)
 
@@ -97,7 +107,7 @@ def prepare(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dtype=None):
     return jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype), block
 
 
-def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float):
+def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None):
     """The exact optimum.
 
     Parameters
@@ -106,6 +116,7 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float):
     pair : float[N-1, M, M]   0 where transition (x_j = a, x_{j+1} = b) is allowed, +inf otherwise
     unary : float[N, M]       per-candidate penalties (finite)
     dt : float                seconds between frames
+    dtype : the kernel's float type; default jax's default float (float32 unless x64 is on)
 
     Returns
     -------
@@ -113,7 +124,7 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float):
     ``cost`` is inf (and path None) if no path is feasible.
     """
     m = ab.shape[-1]
-    ab_j, pair_j, unary_j, block = prepare(ab, pair, unary)
+    ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
     v_last, back, _ = _scan(ab_j, pair_j, unary_j, dt, block=block)
     v_last = np.asarray(v_last)[:m, :m]
     back = np.asarray(back)
@@ -132,12 +143,40 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float):
     return cost, path
 
 
-def stage_row_minima(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float) -> np.ndarray:
+def stage_row_minima(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None) -> np.ndarray:
     """``rowmin[i, a, b] = min_c f_i(a, b, c) + P_{i+1}(b, c) + u_{i+2}(c)``: float[N-2, M, M].
 
     These give the A* heuristic of paper IV-A; computed in the same streamed scan.
     """
     m = ab.shape[-1]
-    ab_j, pair_j, unary_j, block = prepare(ab, pair, unary)
+    ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
     _, _, rowmin = _scan(ab_j, pair_j, unary_j, dt, block=block, with_rowmin=True)
     return np.asarray(rowmin, dtype=np.float64)[:, :m, :m]
+
+
+def enable_compilation_cache(path: str | None = None) -> str | None:
+    """Persist compiled XLA programs in a per-user folder, so a second run skips compilation.
+
+    The folder is ``path``, else ``$GAITJAX_CACHE_DIR``, else ``$XDG_CACHE_HOME/gaitjax/jax``
+    (``~/.cache/gaitjax/jax``).  Does nothing (returns None) when ``$GAITJAX_NO_CACHE`` is set,
+    under pytest unless a folder is named explicitly, or when the folder cannot be created.
+    Call it before the first compilation.  Returns the folder used.
+    """
+    import os
+
+    if os.environ.get("GAITJAX_NO_CACHE"):
+        return None
+    path = path or os.environ.get("GAITJAX_CACHE_DIR")
+    if path is None:
+        if "PYTEST_CURRENT_TEST" in os.environ:
+            return None
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        path = os.path.join(base, "gaitjax", "jax")
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return None
+    jax.config.update("jax_compilation_cache_dir", path)
+    # Cache every program that took a noticeable time to compile (the default is 1 s).
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    return path

@@ -22,7 +22,7 @@ import dataclasses
 import numpy as np
 
 from ._body import JOINT_INDEX as J
-from ._body import BodyModel, HeadModel
+from ._body import SEGMENT_NAMES, BodyModel, HeadModel, segment_vectors
 from ._bvh import BvhJoints
 from ._camera import Camera
 from ._errors import InputError
@@ -92,8 +92,6 @@ def measured_body(joints: np.ndarray) -> BodyModel:
 
 def segment_length_spread(joints: np.ndarray) -> dict[str, float]:
     """Max - min of each segment's length over the frames (m): how far from a stick figure."""
-    from ._body import SEGMENT_NAMES, segment_vectors
-
     L = np.linalg.norm(segment_vectors(joints), axis=-1)
     return {n: float(v) for n, v in zip(SEGMENT_NAMES, L.max(0) - L.min(0))}
 
@@ -139,9 +137,11 @@ def mocap_sequence(
     ------
     InputError  if a point falls behind the camera or an option is out of range.
     """
-    for name, v in (("distance", distance), ("height", height), ("focal_px", focal_px)):
-        if not np.isfinite(v) or (v <= 0 if name != "height" else False):
+    for name, v in (("distance", distance), ("focal_px", focal_px)):
+        if not np.isfinite(v) or v <= 0:
             raise InputError(f"{name} must be a positive number, got {v}")
+    if not np.isfinite(height):
+        raise InputError(f"camera height must be a finite number of metres, got {height}")
     if not np.isfinite(noise_px) or noise_px < 0:
         raise InputError(f"noise_px must be a non-negative number, got {noise_px}")
     name, yaw = parse_view(view)
@@ -163,6 +163,7 @@ def mocap_sequence(
         rng = np.random.default_rng(seed)
         j2 = j2 + rng.normal(0.0, noise_px, j2.shape)
         h2 = h2 + rng.normal(0.0, noise_px, h2.shape)
+        h2[:, 0] = j2[:, 0]          # one neck detection: the head's NCK is the body's
     seq = SyntheticSequence(joints_c, head_c, j2, h2, camera, measured_body(joints_w), head,
                             float(bvh.fps), name, float(noise_px))
     R_world = Rc @ W

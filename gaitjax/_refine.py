@@ -49,10 +49,14 @@ _B = np.array([s[1] for s in SEGMENTS])
 N_TREE = len(TREE_EDGES)
 
 #: Default smoothness weight (per (m^2/s^2)^2); see ``refine``.
-DEFAULT_SMOOTH_WEIGHT = 0.02
+DEFAULT_SMOOTH_WEIGHT = 0.2
 #: Default length tolerances (m): tree edges and the four rigid torso / hip distances.
 DEFAULT_LENGTH_SIGMA = 0.001
 DEFAULT_RIGID_SIGMA = 0.003
+
+
+#: Column norm of the scaled Jacobian at the start (Jacobi scaling of the unknowns).
+COLUMN_NORM = 100.0
 
 
 class RefineError(RuntimeError):
@@ -129,6 +133,7 @@ def _residual_parts(y, args):
     parts["smooth"] = args["sqrt_w"] * (w[1:] - w[:-1]) / (dt * dt)
     if "duv" in y:
         parts["pixel"] = y["duv"] / args["scale"]["duv"] / args["pixel_noise"]
+    parts["root"] = (x[:, 0, 2] - args["root_z"]) / args["root_sigma"]
     return parts
 
 
@@ -148,7 +153,7 @@ def _column_norms(y0, args):
     k = jnp.arange(n - 2)
 
     def per_frame(tangent_parts, colour):
-        sq_len = jnp.sum(tangent_parts["length"] ** 2, axis=-1)               # [N]
+        sq_len = jnp.sum(tangent_parts["length"] ** 2, axis=-1) + tangent_parts["root"] ** 2
         sq_sm = jnp.sum(tangent_parts["smooth"] ** 2, axis=(-1, -2))          # [N-2]
         owner = k + jnp.mod(colour - k, 3)                                     # frame of triple k
         return sq_len.at[owner].add(sq_sm)
@@ -201,7 +206,9 @@ class _InexactNormalCG(lx.AbstractLinearSolver):
 @eqx.filter_jit
 def _solve(y0, args, max_steps: int, rtol: float, atol: float, cg_steps: int):
     norms = _column_norms(y0, dict(args, scale=jax.tree_util.tree_map(jnp.ones_like, y0)))
-    scale = jax.tree_util.tree_map(lambda c: jnp.where(c > 0, c, 1.0), norms)
+    # Columns of norm COLUMN_NORM: the Jacobian's spectrum then sits well above the initial
+    # Levenberg-Marquardt damping (1), so the first steps are near Gauss-Newton steps.
+    scale = jax.tree_util.tree_map(lambda c: jnp.where(c > 0, c, 1.0) / COLUMN_NORM, norms)
     args = dict(args, scale=scale)
     inner = lx.Normal(lx.CG(rtol=1e-8, atol=1e-12, max_steps=cg_steps))
     solver = optx.LevenbergMarquardt(rtol=rtol, atol=atol, linear_solver=_InexactNormalCG(inner))
@@ -251,10 +258,11 @@ def refine(
     rigid_sigma: float = DEFAULT_RIGID_SIGMA,
     move_2d: bool = False,
     pixel_noise: float = 1.0,
-    max_steps: int = 200,
+    max_steps: int = 500,
     strict: bool = False,
-    tol: float = 1e-8,
+    tol: float = 1e-6,
     cg_steps: int = 200,
+    root_sigma: float = 0.02,
 ) -> RefineResult:
     """Refine a path of postures under segment lengths and the paper's smoothness.
 
@@ -270,8 +278,8 @@ def refine(
     fps : float
         Frame rate; the smoothness is an acceleration, ``dt = 1 / fps``.
     smooth_weight : float >= 0
-        Weight of the squared angular acceleration ((m^2/s^2)^-2).  At the default 0.02 an
-        angular-acceleration residual of 7 m^2/s^2 weighs as much as 1 ``sigma`` of length.
+        Weight of the squared angular acceleration ((m^2/s^2)^-2).  At the default 0.2 an
+        angular-acceleration residual of 2.2 m^2/s^2 weighs as much as 1 ``sigma`` of length.
     length_sigma, rigid_sigma : float > 0
         Tolerances (m) of the 13 tree edges and of the 4 rigid distances (real torsos are not
         rigid: DESIGN.md section 5).
@@ -281,6 +289,11 @@ def refine(
         The stated pixel noise (std, px) weighting the 2-D corrections.
     max_steps : int
         Levenberg-Marquardt steps at most.
+    root_sigma : float > 0
+        Prior (m) tying the root's depth to its start (the head-pose neck): lengths and
+        perspective alone fix the skeleton's distance only weakly.
+    cg_steps : int
+        Conjugate-gradient steps per Levenberg-Marquardt step (the linear solve is truncated).
     strict : bool
         Raise ``RefineError`` instead of warning when the solver does not converge.
     tol : float
@@ -323,6 +336,7 @@ def refine(
     length_sigma = _check_weight("length_sigma", length_sigma, positive=True)
     rigid_sigma = _check_weight("rigid_sigma", rigid_sigma, positive=True)
     pixel_noise = _check_weight("pixel_noise", pixel_noise, positive=True)
+    root_sigma = _check_weight("root_sigma", root_sigma, positive=True)
     fps = _check_weight("fps", fps, positive=True)
     if int(max_steps) != max_steps or max_steps < 1:
         raise InputError(f"refine: max_steps must be a positive integer, got {max_steps}")
@@ -335,6 +349,7 @@ def refine(
         "lengths": jnp.asarray(body.lengths), "sigma": jnp.asarray(sigma),
         "sqrt_w": jnp.asarray(np.sqrt(smooth_weight)), "dt": jnp.asarray(1.0 / fps),
         "pixel_noise": jnp.asarray(pixel_noise),
+        "root_z": jnp.asarray(x0[:, 0, 2]), "root_sigma": jnp.asarray(root_sigma),
     }
     y0 = {"dz": jnp.zeros(x0.shape[:2])}
     if move_2d:

@@ -1,0 +1,176 @@
+"""OpenPose BODY_25 I/O: mapping, round trip, gap bridging, and the errors bad files give."""
+
+import json
+
+import numpy as np
+import pytest
+
+from gaitjax._body import HEAD_POINTS, JOINTS, SEGMENT_NAMES, BodyModel, HeadModel
+from gaitjax._camera import Camera
+from gaitjax._errors import InputError
+from gaitjax._openpose import (
+    BODY25_HEAD, BODY25_JOINTS, BODY25_NAMES, camera_json, head_model_json, openpose_frames,
+    read_camera, read_head_model, read_keypoint_file, read_openpose, read_segments, segments_json,
+)
+
+FRAMES = 7
+
+
+def points(seed=0):
+    rng = np.random.default_rng(seed)
+    j = rng.uniform(100, 900, (FRAMES, 14, 2)) + rng.normal(0, 1e-7, (FRAMES, 14, 2))
+    h = rng.uniform(100, 900, (FRAMES, 6, 2))
+    h[:, 0] = j[:, 0]        # the neck is one keypoint
+    return j, h
+
+
+def write(folder, j, h):
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in openpose_frames(j, h).items():
+        (folder / name).write_text(text)
+    return folder
+
+
+def edit(path, fn):
+    doc = json.loads(path.read_text())
+    fn(doc)
+    path.write_text(json.dumps(doc))
+
+
+def test_mapping_is_designs_table():
+    # DESIGN.md 3: 1 Neck, 2/5 shoulders, 3/6 elbows, 4/7 wrists, 8 MidHip, 9/12 hips, 10/13 knees,
+    # 11/14 ankles; head 0 nose, 15/16 eyes, 17/18 ears (+ neck).
+    want = {"NCK": "Neck", "RSH": "RShoulder", "LSH": "LShoulder", "REB": "RElbow", "LEB": "LElbow",
+            "RWR": "RWrist", "LWR": "LWrist", "PEL": "MidHip", "RHP": "RHip", "LHP": "LHip",
+            "RKN": "RKnee", "LKN": "LKnee", "RAK": "RAnkle", "LAK": "LAnkle"}
+    assert {j: BODY25_NAMES[i] for j, i in zip(JOINTS, BODY25_JOINTS)} == want
+    assert [BODY25_NAMES[i] for i in BODY25_HEAD] == ["Neck", "Nose", "REye", "LEye", "REar", "LEar"]
+    assert HEAD_POINTS == ("NCK", "nose", "reye", "leye", "rear", "lear")
+
+
+def test_round_trip_is_exact_and_frames_in_natural_order(tmp_path):
+    j, h = points()
+    folder = write(tmp_path / "kp", j, h)
+    (folder / "notes.txt").write_text("ignored")
+    kp = read_openpose(folder)
+    np.testing.assert_array_equal(kp.joints2d, j)
+    np.testing.assert_array_equal(kp.head2d, h)
+    assert kp.bridged == [] and len(kp.files) == FRAMES
+    # natural order: frame_2 before frame_10 even without zero padding
+    other = tmp_path / "np"
+    other.mkdir()
+    for f in (10, 2, 1):
+        (other / f"v_{f}_keypoints.json").write_text(openpose_frames(j[f % FRAMES][None], h[f % FRAMES][None])
+                                                     ["frame_000000000000_keypoints.json"])
+    assert [p.split("/")[-1] for p in read_openpose(other).files] == [
+        "v_1_keypoints.json", "v_2_keypoints.json", "v_10_keypoints.json"]
+
+
+def test_feet_are_written_as_missing(tmp_path):
+    j, h = points()
+    text = next(iter(openpose_frames(j[:1], h[:1]).values()))
+    kp = np.array(json.loads(text)["people"][0]["pose_keypoints_2d"]).reshape(25, 3)
+    assert np.all(kp[19:] == 0) and np.all(kp[:19, 2] == 1)
+
+
+@pytest.mark.parametrize("how", ["zeros", "low_confidence"])
+def test_short_gap_of_a_limb_joint_is_bridged_linearly(tmp_path, how):
+    j, h = points()
+    folder = write(tmp_path / "kp", j, h)
+    files = sorted(folder.iterdir())
+    wr = BODY25_JOINTS[JOINTS.index("RWR")]
+
+    def drop(doc):
+        kp = doc["people"][0]["pose_keypoints_2d"]
+        kp[3 * wr: 3 * wr + 3] = [0.0, 0.0, 0.0] if how == "zeros" else [123.0, 456.0, 0.05]
+
+    for f in (2, 3):
+        edit(files[f], drop)
+    kp = read_openpose(folder, min_confidence=0.1, max_gap=2)
+    r = JOINTS.index("RWR")
+    for f, w in ((2, 1 / 3), (3, 2 / 3)):
+        np.testing.assert_allclose(kp.joints2d[f, r], (1 - w) * j[1, r] + w * j[4, r], rtol=0, atol=1e-9)
+    others = np.ones(14, bool)
+    others[r] = False
+    np.testing.assert_array_equal(kp.joints2d[:, others], j[:, others])
+    assert kp.bridged == [{"joint": "RWR", "first_frame": 2, "last_frame": 3, "frames": 2}]
+    with pytest.raises(InputError, match=r"frame 2 .*joint RWR .*missing for 2 frame.*--max-gap of 1"):
+        read_openpose(folder, max_gap=1)
+
+
+def test_gap_at_the_ends_and_missing_head_points_are_errors(tmp_path):
+    j, h = points()
+    folder = write(tmp_path / "kp", j, h)
+    files = sorted(folder.iterdir())
+    ak = BODY25_JOINTS[JOINTS.index("LAK")]
+    edit(files[-1], lambda d: d["people"][0]["pose_keypoints_2d"].__setitem__(slice(3 * ak, 3 * ak + 3), [0, 0, 0]))
+    with pytest.raises(InputError, match=r"frame 6 .*joint LAK .*at the end of the sequence"):
+        read_openpose(folder)
+    folder2 = write(tmp_path / "kp2", j, h)
+    files = sorted(folder2.iterdir())
+    edit(files[4], lambda d: d["people"][0]["pose_keypoints_2d"].__setitem__(slice(2, 3), [0.01]))  # nose conf
+    with pytest.raises(InputError, match=r"frame 4 .*head point nose"):
+        read_openpose(folder2)
+
+
+def test_bad_keypoint_files(tmp_path):
+    j, h = points()
+    folder = write(tmp_path / "kp", j, h)
+    f0 = sorted(folder.iterdir())[0]
+    edit(f0, lambda d: d.__setitem__("people", []))
+    with pytest.raises(InputError, match=r"frame_000000000000_keypoints.json: no person detected"):
+        read_openpose(folder)
+    edit(f0, lambda d: d.__setitem__("people", [{"pose_keypoints_2d": [1.0] * 54}]))
+    with pytest.raises(InputError, match=r"has 54 numbers, expected 75"):
+        read_keypoint_file(f0)
+    f0.write_text('{"people": [')
+    with pytest.raises(InputError, match=r"frame_000000000000_keypoints.json:1: invalid JSON"):
+        read_openpose(folder)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(InputError, match="no OpenPose JSON files"):
+        read_openpose(empty)
+    with pytest.raises(InputError, match="not a folder"):
+        read_openpose(tmp_path / "nope")
+
+
+def test_side_files_round_trip_and_errors(tmp_path):
+    cam = Camera(1100.5, 1099.25, 641.0, 359.5)
+    (tmp_path / "cam.json").write_text(camera_json(cam))
+    assert read_camera(tmp_path / "cam.json") == cam
+    (tmp_path / "cam.json").write_text('{"fx": 1000, "fy": 1000, "cx": 640}')
+    with pytest.raises(InputError, match=r"cam.json: camera file lacks cy"):
+        read_camera(tmp_path / "cam.json")
+    (tmp_path / "cam.json").write_text('{"fx": "a", "fy": 1000, "cx": 640, "cy": 1}')
+    with pytest.raises(InputError, match=r"camera fx must be a finite number"):
+        read_camera(tmp_path / "cam.json")
+
+    body = BodyModel.default(1.62)
+    (tmp_path / "seg.json").write_text(segments_json(body))
+    np.testing.assert_array_equal(read_segments(tmp_path / "seg.json").lengths, body.lengths)
+    d = body.as_dict()
+    del d["LHP-LKN"]
+    (tmp_path / "seg.json").write_text(json.dumps(d))
+    with pytest.raises(InputError, match=r"seg.json: .*segment LHP-LKN is missing"):
+        read_segments(tmp_path / "seg.json")
+    d = body.as_dict()
+    d[SEGMENT_NAMES[5]] = -0.1
+    (tmp_path / "seg.json").write_text(json.dumps(d))
+    with pytest.raises(InputError, match=rf"seg.json: segment {SEGMENT_NAMES[5]}: length must be a positive"):
+        read_segments(tmp_path / "seg.json")
+
+    head = HeadModel.default(1.8)
+    (tmp_path / "head.json").write_text(head_model_json(head))
+    np.testing.assert_array_equal(read_head_model(tmp_path / "head.json").points, head.points)
+    doc = json.loads(head_model_json(head))
+    del doc["lear"]
+    (tmp_path / "head.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=r"head.json: head model: missing point\(s\) lear"):
+        read_head_model(tmp_path / "head.json")
+
+
+def test_export_refuses_two_different_necks():
+    j, h = points()
+    h[2, 0] += 0.5
+    with pytest.raises(InputError, match="one neck keypoint"):
+        openpose_frames(j, h)

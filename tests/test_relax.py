@@ -1,0 +1,114 @@
+"""Soft relaxation: limit gamma -> 0 against the verifier, marginals, gradients by finite differences."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import verify
+from gaitjax import InputError, Observations, Settings, interpret, synthetic_walk
+from gaitjax._body import SEGMENTS
+from gaitjax._relax import (labels_for_geometry, relax, soft_value, soft_value_from_points, tree_positions,
+                            unit_rays)
+
+
+@pytest.fixture(scope="module")
+def case():
+    seq = synthetic_walk("front-right", frames=6, noise_px=0.5, seed=2)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    it = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp"), truth=seq.joints3d,
+                   neck=seq.joints3d[:, 0])
+    return seq, obs, it
+
+
+def dense_optimum(it):
+    c = it.candidates
+    C = verify.dense_triple_costs(c.positions, c.mask, SEGMENTS, it.dt, allowed=np.isfinite(it.pair),
+                                  unary=np.where(c.mask, c.unary, 0.0))
+    return verify.dp_optimum(C)
+
+
+def test_soft_value_tends_to_the_verified_optimum(case):
+    _, _, it = case
+    c = it.candidates
+    opt_cost, opt_path = dense_optimum(it)
+    assert opt_cost == pytest.approx(it.cost, rel=1e-9)
+    gaps = []
+    for g in (1e-1, 1e-2, 1e-4):
+        v = float(soft_value(c.positions, c.mask, it.pair, np.where(c.mask, c.unary, 0.0), it.dt, g * opt_cost))
+        assert v <= opt_cost * (1 + 1e-12)          # soft-min <= min
+        gaps.append(opt_cost - v)
+    assert gaps[0] >= gaps[1] >= gaps[2] >= -1e-9 * opt_cost
+    assert gaps[2] <= 1e-4 * opt_cost               # the issue's target: 1e-4 relative at gamma = 1e-4 x optimum
+
+
+def test_marginals_are_probabilities_and_the_derivative_of_the_soft_value(case):
+    _, _, it = case
+    c = it.candidates
+    gamma = 0.05 * it.cost
+    res = relax(c, it.pair, it.dt, gamma)
+    assert np.all(res.marginals >= 0) and np.all(res.marginals[~c.mask] == 0)
+    np.testing.assert_allclose(res.marginals.sum(1), 1.0, atol=1e-9)
+    np.testing.assert_allclose(res.label_probability.sum(-1), 1.0, atol=1e-9)
+    unary = np.where(c.mask, c.unary, 0.0)
+    h = 1e-4 * gamma
+    rng = np.random.default_rng(0)
+    frames = rng.integers(0, c.frames, 6)
+    for n in frames:
+        m = int(np.argmax(res.marginals[n])) if n % 2 else int(rng.integers(0, c.counts[n]))
+        up, dn = unary.copy(), unary.copy()
+        up[n, m] += h
+        dn[n, m] -= h
+        fd = (float(soft_value(c.positions, c.mask, it.pair, up, it.dt, gamma))
+              - float(soft_value(c.positions, c.mask, it.pair, dn, it.dt, gamma))) / (2 * h)
+        assert fd == pytest.approx(res.marginals[n, m], abs=1e-6)
+    # As gamma -> 0 the marginals concentrate on the exact optimum's path.
+    cold = relax(c, it.pair, it.dt, 1e-4 * it.cost)
+    np.testing.assert_array_equal(cold.marginals.argmax(1), it.path)
+
+
+def test_tree_positions_match_the_candidates(case):
+    seq, obs, it = case
+    c = it.candidates
+    rays = unit_rays(jnp.asarray(obs.joints2d), seq.camera.fx, seq.camera.fy, seq.camera.cx, seq.camera.cy)
+    pos = np.asarray(tree_positions(rays, jnp.asarray(it.neck), jnp.asarray(seq.body.tree_lengths),
+                                    jnp.asarray(labels_for_geometry(c.labels))))
+    np.testing.assert_allclose(pos[c.mask], c.positions[c.mask], atol=1e-9)
+
+
+def test_gradients_match_finite_differences(case):
+    seq, obs, it = case
+    c = it.candidates
+    gamma = 0.05 * it.cost
+    labels = labels_for_geometry(c.labels)
+    unary = np.where(c.mask, c.unary, 0.0)
+    focal = np.array([seq.camera.fx, seq.camera.fy])
+
+    @jax.jit
+    def f(j2, lengths, foc):
+        return soft_value_from_points(j2, it.neck, lengths, foc, seq.camera, labels, c.mask, it.pair, unary,
+                                      it.dt, gamma)
+
+    args = (jnp.asarray(obs.joints2d), jnp.asarray(seq.body.lengths), jnp.asarray(focal))
+    grads = jax.jit(jax.grad(f, argnums=(0, 1, 2)))(*args)
+    rng = np.random.default_rng(1)
+    # Small steps: near-degenerate joints (disc ~ 0) make the soft value strongly curved.
+    checks = [(0, (int(rng.integers(0, 6)), int(rng.integers(1, 14)), int(rng.integers(0, 2))), 1e-5),
+              (0, (2, 10, 0), 1e-5), (1, (9,), 1e-7), (1, (3,), 1e-7), (2, (0,), 1e-2), (2, (1,), 1e-2)]
+    for which, idx, h in checks:
+        up = [np.array(a) for a in args]
+        dn = [np.array(a) for a in args]
+        up[which][idx] += h
+        dn[which][idx] -= h
+        fd = (float(f(*up)) - float(f(*dn))) / (2 * h)
+        g = float(np.asarray(grads[which])[idx])
+        assert g == pytest.approx(fd, rel=2e-4, abs=1e-8)
+    # The four rigid distances do not enter the postures.
+    np.testing.assert_array_equal(np.asarray(grads[1])[13:], 0.0)
+
+
+@pytest.mark.parametrize("gamma", [0.0, -1.0, float("nan"), float("inf"), "x"])
+def test_bad_gamma_is_an_input_error(case, gamma):
+    _, _, it = case
+    with pytest.raises(InputError, match="gamma"):
+        relax(it.candidates, it.pair, it.dt, gamma)
