@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import math
 import os
 import subprocess
 import sys
@@ -21,7 +20,7 @@ from gaitjax import _dp
 from gaitjax._batch import _batch_scan, batch_exact_dp, pad_batch
 from gaitjax._costs import pair_tensor, triple_costs, triple_rows
 
-from ._util import block, run_child, table, timeit, x64
+from ._util import run_child, table, timeit, x64
 
 DT = 1.0 / 30.0
 F32 = jnp.float32

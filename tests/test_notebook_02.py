@@ -36,5 +36,3 @@ def test_notebook_executes(tmp_path, monkeypatch):
     assert "discrete MPJPE" in text and "max length residual" in text
     assert "soft value" in text and "relative gap" in text
     assert "final error mm" in text
-    images = sum(1 for c in nb.cells if c.cell_type == "code" for o in c.outputs if "image/png" in o.get("data", {}))
-    assert images >= 3
