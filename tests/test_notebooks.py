@@ -1,4 +1,4 @@
-"""Execute notebooks/02_relaxation_and_refinement.ipynb with this interpreter's kernel."""
+"""Execute the committed notebooks with this interpreter's kernel, so they cannot rot."""
 
 import json
 import sys
@@ -6,17 +6,27 @@ from pathlib import Path
 
 import pytest
 
-NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "02_relaxation_and_refinement.ipynb"
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+
+#: notebook -> (extra environment, texts its outputs must contain)
+CASES = {
+    "01_paper_walkthrough.ipynb": ({"JAX_ENABLE_X64": "1"},
+                                   ("path 1: cost", "nodes expanded", "path 2")),
+    "02_relaxation_and_refinement.ipynb": ({}, ("discrete MPJPE", "max length residual", "soft value",
+                                                "relative gap", "final error mm")),
+}
 
 
-def test_notebook_is_committed_without_outputs():
-    nb = json.loads(NOTEBOOK.read_text())
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_notebook_is_committed_without_outputs(name):
+    nb = json.loads((NOTEBOOKS / name).read_text())
     for cell in nb["cells"]:
         if cell["cell_type"] == "code":
             assert cell.get("outputs") == [] and cell.get("execution_count") is None
 
 
-def test_notebook_executes(tmp_path, monkeypatch):
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_notebook_executes(name, tmp_path, monkeypatch):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
     kernelspec = pytest.importorskip("ipykernel.kernelspec")
@@ -28,11 +38,14 @@ def test_notebook_executes(tmp_path, monkeypatch):
                                                      "{connection_file}"], "display_name": "gaitjax test"})
     monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
     monkeypatch.setenv("MPLBACKEND", "Agg")
-    nb = nbformat.read(str(NOTEBOOK), as_version=4)
+    env, expected = CASES[name]
+    for key, value in env.items():
+        monkeypatch.setenv(key, value)
+    path = NOTEBOOKS / name
+    nb = nbformat.read(str(path), as_version=4)
     client = nbclient.NotebookClient(nb, kernel_name="gaitjax-test", timeout=300,
-                                     resources={"metadata": {"path": str(NOTEBOOK.parent)}})
+                                     resources={"metadata": {"path": str(path.parent)}})
     client.execute()
     text = "\n".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
-    assert "discrete MPJPE" in text and "max length residual" in text
-    assert "soft value" in text and "relative gap" in text
-    assert "final error mm" in text
+    for needle in expected:
+        assert needle in text, needle
