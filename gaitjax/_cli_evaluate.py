@@ -15,6 +15,7 @@ from ._bvh import PRESETS, UNITS, load_bvh_joints
 from ._cli_common import (Progress, int_at_least, log, make_dir, nonneg_float, output_dir,
                           positive_float, print_json)
 from ._cli_demo import add_settings_arguments, settings_from, summary_lines
+from ._cli_refine import add_refine_arguments, refine_outputs
 from ._errors import InputError
 from ._metrics import evaluate
 from ._mocap import mocap_sequence, segment_length_spread
@@ -91,6 +92,7 @@ def add_parser(sub) -> None:
                    help="also write the 2-D points as OpenPose BODY_25 JSON (DIR/keypoints/) with "
                    "camera.json, segments.json and head_model.json, the inputs of 'gaitjax reconstruct'")
     add_settings_arguments(p)
+    add_refine_arguments(p)
     p.set_defaults(func=run, rules="real")
 
 
@@ -132,6 +134,9 @@ def run(args) -> int:
               "camera_height_m": args.height, "focal_px": args.focal_px,
               "walking_direction_world": [float(v) for v in view.walking]}
     result.update(evaluate(interp, seq.joints3d))
+    extra = refine_outputs(args, interp, obs, seq.body, seq.camera, truth=seq.joints3d)
+    extra.pop("_arrays")
+    result.update(extra)
     if "exact" in result and "astar" in result:
         e, a = result["exact"]["cost"], result["astar"]["cost"]
         result["astar_exact_relative_difference"] = abs(a - e) / max(abs(e), 1e-300)

@@ -15,6 +15,7 @@ from ._body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, BodyModel,
 from ._cli_common import (Progress, int_at_least, log, make_dir, nonneg_float, output_dir,
                           positive_float, print_json)
 from ._cli_demo import add_settings_arguments, settings_from
+from ._cli_refine import add_refine_arguments, refine_outputs
 from ._openpose import read_camera, read_head_model, read_openpose, read_segments
 from ._pipeline import Observations, interpret
 from ._recon_plots import angles_png, reconstruction_png, sagittal_angles
@@ -50,6 +51,7 @@ def add_parser(sub) -> None:
                    help="neck position: the head pose's (pnp) or the head pose's slid along its ray "
                    "to fit the rigid torso (torso)")
     add_settings_arguments(p)
+    add_refine_arguments(p)
     p.set_defaults(func=run, rules="real")
 
 
@@ -111,6 +113,9 @@ def run(args) -> int:
         result["exact_cost"] = float(interp.exact[0])
     if interp.astar is not None:
         result["astar"] = {"cost": float(interp.astar.cost), "nodes_expanded": int(interp.astar.nodes_expanded)}
+    extra = refine_outputs(args, interp, obs, body, camera)
+    arrays = extra.pop("_arrays")
+    result.update(extra)
     result["timings_s"] = {k: round(v, 3) for k, v in interp.timings.items()}
     result["run_time_s"] = round(time.perf_counter() - t_start, 3)
     result["out"] = str(out)
@@ -126,6 +131,8 @@ def run(args) -> int:
         "angles.png": angles_png(interp.joints3d, args.fps, f"Sagittal joint angles, {title}"),
         "result.json": json.dumps(result, indent=2) + "\n",
     }
+    if "joints3d_refined" in arrays:
+        files["joints3d_refined.csv"] = joints_csv(arrays["joints3d_refined"])
     write_outputs(make_dir(out), files)
     if args.json:
         print_json(result)

@@ -185,3 +185,18 @@ def test_sagittal_angles_of_the_synthetic_walker():
     fwd, up = side_axes(seq.joints3d)
     travel = seq.joints3d[-1, 7] - seq.joints3d[0, 7]
     assert fwd @ travel > 0.95 * np.linalg.norm(travel) and up @ np.array([0, -1.0, 0]) > 0.99
+
+
+def test_refine_on_evaluate_and_reconstruct(tmp_path, capsys):
+    """--refine adds the refinement block to evaluate's JSON, and joints3d_refined.csv to
+    reconstruct's output."""
+    r = run_json(["evaluate", str(CMU), "--view", "front-right", *FAST, "--json", "--refine",
+                  "--out", str(tmp_path / "e"), "--export-openpose", str(tmp_path / "x")], capsys)
+    assert set(r["refine"]) >= {"objective_before", "objective_after", "iterations", "max_length_residual_mm"}
+    assert r["refine"]["objective_after"] <= r["refine"]["objective_before"]
+    assert np.isfinite(r["mpjpe_refined_mm"])
+    cmd = r["reconstruct_command"].split()[1:]
+    rec = run_json(cmd + ["--refine", "--out", str(tmp_path / "r"), "--json", "--quiet"], capsys)
+    assert "refine" in rec
+    lines = (tmp_path / "r" / "joints3d_refined.csv").read_text().splitlines()
+    assert lines[0] == "frame,joint,x,y,z" and len(lines) == 1 + 4 * 14
