@@ -24,7 +24,7 @@ from ._dp import stage_row_minima
 from ._errors import NoPathError
 from ._metrics import joint_errors, per_joint_table
 from ._pipeline import Observations, Settings, interpret, rowmin_is_single, walking_direction
-from ._report import _sticks, write_outputs
+from ._report import panels_png, write_outputs
 from ._revised_astar import revised_astar
 from ._rules import RULES, UNITS, select_path
 from ._transitions import fr_rule, k_nearest
@@ -179,33 +179,6 @@ def tables(e1: dict, e2: dict) -> dict[str, str]:
         t[tj] = _per_joint_md(cols, f"Table {num}: joint position errors of the revised A*'s paths for "
                                     f"{e['name']}{r['params']} (selected: path #{sel.index + 1})")
     return t
-
-
-def panels_png(panels, title: str) -> bytes:
-    """Stick-figure panels ``[(name, joints [N, 14, 3], colour)]`` on the camera's z-y plane."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4.5), sharex=True, sharey=True, squeeze=False)
-    try:
-        for ax, (name, joints, color) in zip(axes[0], panels):
-            _sticks(ax, joints, color)
-            ax.set_title(name)
-            ax.set_xlabel("z (m, optical axis)")
-            ax.set_aspect("equal", adjustable="box")
-            ax.grid(alpha=0.3)
-        axes[0, 0].set_ylabel("-y (m, up)")
-        fig.suptitle(title)
-        fig.tight_layout()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=100)
-        return buf.getvalue()
-    finally:
-        plt.close(fig)
 
 
 def figures(e1: dict, e2: dict) -> dict[str, bytes]:

@@ -55,8 +55,13 @@ def _sticks(ax, joints: np.ndarray, color: str, label: str | None = None, lw: fl
                     label=label if (f == 0 and s == 0) else None)
 
 
-def stick_figure_png(truth: np.ndarray | None, recovered: np.ndarray, title: str) -> bytes:
-    """The paper's Figs. 5-7: true and recovered sequences on the camera's z-y plane, as PNG."""
+def panels_png(panels, title: str, dpi: int = 100) -> bytes:
+    """Stick-figure panels on the camera's z-y plane, as PNG.
+
+    ``panels``: ``[(name, layers)]`` where ``layers`` is a list of ``(joints [N, 14, 3], colour,
+    label or None, line width)`` drawn on top of each other; a labelled panel gets a legend.
+    A bare ``(name, joints, colour)`` is one layer.
+    """
     import io
 
     import matplotlib
@@ -64,18 +69,14 @@ def stick_figure_png(truth: np.ndarray | None, recovered: np.ndarray, title: str
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = [("recovered", recovered, "tab:red")]
-    if truth is not None:
-        panels = [("true", truth, "tab:blue")] + panels + [("overlay", None, None)]
+    panels = [(p[0], [(p[1], p[2], None, 1.2)]) if len(p) == 3 else p for p in panels]
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4.5), sharex=True, sharey=True, squeeze=False)
     try:
-        for ax, (name, joints, color) in zip(axes[0], panels):
-            if joints is None:
-                _sticks(ax, truth, "tab:blue", "true", lw=2.0)
-                _sticks(ax, recovered, "tab:red", "recovered", lw=0.8)
+        for ax, (name, layers) in zip(axes[0], panels):
+            for joints, color, label, lw in layers:
+                _sticks(ax, joints, color, label, lw=lw)
+            if any(layer[2] for layer in layers):
                 ax.legend(loc="upper right", fontsize=8)
-            else:
-                _sticks(ax, joints, color)
             ax.set_title(name)
             ax.set_xlabel("z (m, optical axis)")
             ax.set_aspect("equal", adjustable="box")
@@ -84,10 +85,19 @@ def stick_figure_png(truth: np.ndarray | None, recovered: np.ndarray, title: str
         fig.suptitle(title)
         fig.tight_layout()
         buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
+        fig.savefig(buf, format="png", dpi=dpi)
         return buf.getvalue()
     finally:
         plt.close(fig)
+
+
+def stick_figure_png(truth: np.ndarray | None, recovered: np.ndarray, title: str) -> bytes:
+    """The paper's Figs. 5-7: true and recovered sequences on the camera's z-y plane, as PNG."""
+    panels = [("recovered", recovered, "tab:red")]
+    if truth is not None:
+        overlay = [(truth, "tab:blue", "true", 2.0), (recovered, "tab:red", "recovered", 0.8)]
+        panels = [("true", truth, "tab:blue")] + panels + [("overlay", overlay)]
+    return panels_png(panels, title, dpi=110)
 
 
 def write_outputs(out: Path, files: dict[str, bytes | str]) -> None:
