@@ -63,6 +63,10 @@ def add_settings_arguments(p) -> None:
                    "(paper IV-A); default: all")
     p.add_argument("--solver", choices=("dp", "astar", "both"), default="both",
                    help="exact DP, the paper's A*, or both (cross-checked)")
+    p.add_argument("--dp", choices=("auto", "full", "bounded"), default="auto",
+                   help="how the exact DP runs: every triple (full), branch and bound on the "
+                   "limb-wise lower bound (bounded: same optimum, much faster with hundreds of "
+                   "candidates a frame), or bounded from 256 candidates a frame on (auto)")
     p.add_argument("--merge-mm", type=nonneg_float, default=10.0,
                    help="merge the two depths of a joint closer than this into one D candidate")
     p.add_argument("--rules", choices=("both", "filter", "penalty", "off", "real"), default="both",
@@ -77,7 +81,7 @@ def add_settings_arguments(p) -> None:
 
 
 def settings_from(args) -> Settings:
-    return Settings(merge_below=args.merge_mm / 1000.0, k=args.k, solver=args.solver,
+    return Settings(merge_below=args.merge_mm / 1000.0, k=args.k, solver=args.solver, dp=args.dp,
                     knowledge=default_knowledge(rules=args.rules),
                     transitions=getattr(args, "transitions", "k"),
                     fr_threshold=getattr(args, "fr_threshold_mm", 100.0) / 1000.0,

@@ -126,14 +126,18 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dty
     m = ab.shape[-1]
     ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
     v_last, back, _ = _scan(ab_j, pair_j, unary_j, dt, block=block)
-    v_last = np.asarray(v_last)[:m, :m]
-    back = np.asarray(back)
+    return backtrack(np.asarray(v_last)[:m, :m], np.asarray(back))
+
+
+def backtrack(v_last: np.ndarray, back: np.ndarray):
+    """(cost, path) from the last stage's values ``[M, M]`` and back-pointers ``[N-2, M, M]``."""
+    m = v_last.shape[0]
     flat = int(np.argmin(v_last))
     cost = float(v_last.flat[flat])
     if not np.isfinite(cost):
         return np.inf, None
     b, c = divmod(flat, m)
-    n = ab.shape[0]
+    n = back.shape[0] + 2
     path = np.zeros(n, dtype=np.int64)
     path[-2:] = b, c
     for i in range(n - 3, -1, -1):

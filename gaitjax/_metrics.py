@@ -58,7 +58,8 @@ def evaluate(interp: Interpretation, truth: np.ndarray) -> dict:
         "relaxed_frames": {k: [int(f) for f in np.flatnonzero(v)] for k, v in c.relaxed.items() if v.any()},
     }
     if interp.exact is not None:
-        out["exact"] = {"cost": float(interp.exact[0]), "path": [int(x) for x in interp.exact[1]]}
+        out["exact"] = {"cost": float(interp.exact[0]), "path": [int(x) for x in interp.exact[1]],
+                        "method": interp.dp_method}
     if interp.astar is not None:
         a = interp.astar
         out["astar"] = {"cost": float(a.cost), "path": [int(x) for x in a.path], "nodes_expanded": int(a.nodes_expanded)}

@@ -12,6 +12,7 @@ from ._body import JOINTS, BodyModel, HeadModel
 from ._camera import Camera
 from ._candidate_set import CandidateSet, build_candidates
 from ._costs import path_cost_np, to_kernel_layout
+from ._bounded_dp import bounded_dp
 from ._dp import exact_dp, stage_row_minima
 from ._errors import InputError, NoPathError
 from ._headpose import HeadPose, estimate_head_pose
@@ -56,6 +57,12 @@ class Observations:
         return self.joints2d.shape[0]
 
 
+#: Candidates per frame from which ``Settings(dp="auto")`` uses the branch-and-bound DP: at
+#: M = 208 (synthetic front view) the two take about as long in a fresh process; at M = 768
+#: (CMU 07_03, front view) the bounded search is about 10x faster (benchmarks/RESULTS.md).
+BOUNDED_FROM = 256
+
+
 @dataclasses.dataclass(frozen=True)
 class Settings:
     """Settings of the interpretation.
@@ -83,6 +90,9 @@ class Settings:
     delta: float | None = None
     root: str = "torso"
     strict: bool = False
+    # How the exact DP enumerates: "full" (every triple), "bounded" (branch and bound on the
+    # limb-wise lower bound, same optimum), or "auto" (bounded from BOUNDED_FROM candidates on).
+    dp: str = "auto"
 
     def __post_init__(self):
         if not np.isfinite(self.merge_below) or self.merge_below < 0:
@@ -97,6 +107,8 @@ class Settings:
         if self.paths is not None or self.delta is not None:
             from ._revised_astar import check_limits
             check_limits(self.paths, self.delta)
+        if self.dp not in ("auto", "full", "bounded"):
+            raise InputError(f"dp must be 'auto', 'full' or 'bounded', got {self.dp!r}")
         if self.root not in ("torso", "pnp"):
             raise InputError(f"root must be 'torso' or 'pnp', got {self.root!r}")
 
@@ -124,6 +136,7 @@ class Interpretation:
     timings: dict
     dt: float
     revised: object = None             # RevisedAStarResult when Settings.paths / delta is set
+    dp_method: str | None = None       # "full" or "bounded" when the exact DP ran
 
 
 def walking_direction(pose: HeadPose) -> np.ndarray:
@@ -170,10 +183,12 @@ def interpret(
 
     dt = 1.0 / obs.fps
     ab = np.asarray(to_kernel_layout(cands.positions), dtype=np.float64)
-    exact = a_res = None
+    exact = a_res = dp_method = None
     if settings.solver in ("dp", "both"):
         t0 = time.perf_counter()
-        cost, path = exact_dp(ab, pair, cands.unary, dt)
+        bounded = settings.dp == "bounded" or (settings.dp == "auto" and cands.size >= BOUNDED_FROM)
+        cost, path = (bounded_dp if bounded else exact_dp)(ab, pair, cands.unary, dt)
+        dp_method = "bounded" if bounded else "full"
         if path is None:
             raise NoPathError("no path through the biframe graph: every path uses a forbidden transition")
         exact = (path_cost_np(cands.positions, path, dt, cands.unary), path)
@@ -199,7 +214,7 @@ def interpret(
     return Interpretation(
         joints3d=cands.positions[frames, path], path=np.asarray(path), labels=cands.labels[frames, path],
         cost=float(cost), candidates=cands, pair=pair, exact=exact, astar=a_res, head_pose=pose,
-        neck=neck, timings=timings, dt=dt, revised=revised,
+        neck=neck, timings=timings, dt=dt, revised=revised, dp_method=dp_method,
     )
 
 
