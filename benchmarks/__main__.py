@@ -12,8 +12,8 @@ import os
 import sys
 import time
 
-SECTIONS = ("kernel", "exact", "batch", "astar", "scale", "refine", "explore", "cli_cache")
-QUICK = ("kernel", "exact", "batch", "scale")
+SECTIONS = ("kernel", "exact", "bounded", "batch", "astar", "scale", "refine", "explore", "cli_cache")
+QUICK = ("kernel", "exact", "bounded", "batch", "scale")
 
 
 def main(argv=None) -> int:

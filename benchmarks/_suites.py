@@ -333,6 +333,61 @@ def bench_astar(quick: bool):
     return md, out
 
 
+# ----------------------------------------------------------------------------- bounded
+def _real_instance(view: str, frames: int):
+    """Candidates of the CMU excerpt in tests/data (07_03, 30 fps), noise-free, ``--rules real``."""
+    from gaitjax import Observations, Settings, default_knowledge, interpret, load_bvh_joints, mocap_sequence
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    bvh = load_bvh_joints(os.path.join(here, "tests", "data", "07_03_short.bvh"), "cmu-daz", units="cm",
+                          fps=30.0, start_frame=10, frames=frames)
+    seq, _ = mocap_sequence(bvh, view)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    settings = Settings(solver="dp", knowledge=default_knowledge(rules="real"), dp="bounded")
+    return interpret(obs, seq.body, seq.camera, seq.head, settings)
+
+
+def bench_bounded(quick: bool):
+    """Branch-and-bound DP against the full enumeration on real candidate sets."""
+    from gaitjax import Observations, Settings, bounded_dp, interpret, synthetic_walk
+
+    cases = []
+    seq = synthetic_walk(frames=10, view="front", noise_px=1.0, seed=0)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    cases.append(("synthetic front, 1 px, 10 frames",
+                  interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp", dp="full"))))
+    if not quick:
+        cases.append(("CMU 07_03 front, 0 px, 8 frames", _real_instance("front", 8)))
+        cases.append(("CMU 07_03 side, 0 px, 8 frames", _real_instance("side", 8)))
+    out, rows = [], []
+    for name, interp in cases:
+        c = interp.candidates
+        ab = np.asarray(to_kernel_layout(c.positions, F32), np.float64)
+        args = (ab, interp.pair, c.unary, interp.dt)
+        t0 = time.perf_counter()
+        full_cost, full_path = exact_dp(*args, dtype=F32)
+        t_full_cold = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        b_cost, b_path, stats = bounded_dp(*args, dtype=F32, return_stats=True)
+        t_b_cold = time.perf_counter() - t0
+        assert np.array_equal(full_path, b_path), (name, full_cost, b_cost)
+        reps = 3 if quick else 2
+        t_full = timeit(lambda: exact_dp(*args, dtype=F32), repeats=reps, warmup=0)
+        t_b = timeit(lambda: bounded_dp(*args, dtype=F32), repeats=reps, warmup=0)
+        m = ab.shape[-1]
+        r = {"case": name, "frames": len(full_path), "m_padded": m, "candidates_median": float(np.median(c.counts)),
+             "full_cold_s": t_full_cold, "bounded_cold_s": t_b_cold, "full": t_full, "bounded": t_b,
+             "cost_full": full_cost, "cost_bounded": b_cost, "visited_fraction": stats.fraction,
+             "speedup_warm": t_full["wall_s"] / t_b["wall_s"], "speedup_cold": t_full_cold / t_b_cold}
+        out.append(r)
+        rows.append([name, m, int(np.median(c.counts)), t_full_cold, t_b_cold, t_full["wall_s"], t_b["wall_s"],
+                     r["speedup_warm"], stats.fraction, abs(b_cost - full_cost) / abs(full_cost)])
+    md = table("Branch-and-bound DP vs full enumeration (float32, all transitions; same path asserted)",
+               ["instance", "M (max)", "cands/frame (median)", "full s (cold)", "bounded s (cold)",
+                "full s (warm)", "bounded s (warm)", "x faster (warm)", "rows visited", "rel cost diff"], rows)
+    return md, out
+
+
 # ----------------------------------------------------------------------------- scale
 def bench_scale(quick: bool, max_triples: float):
     grid = ([(100, 16), (100, 64), (1000, 16)] if quick else
