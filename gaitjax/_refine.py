@@ -8,9 +8,16 @@ points a little) to minimise
     sum_{n,s} ((|AB_s(x_n)| - L_s) / sigma_s)^2                         segment lengths
   + smooth_weight * sum_{n,s} |AB_s(x_{n+1}) x AB_s(x_{n+2}) - AB_s(x_n) x AB_s(x_{n+1})|^2 / dt^4
   + sum_{n,j} |delta_uv(n, j) / pixel_noise|^2                          (only with move_2d)
+  + sum_n ((z_NCK(n) - z_head(n)) / root_sigma)^2                        root depth prior
+  + sum_n |x_NCK(n+2) - 2 x_NCK(n+1) + x_NCK(n)|^2 / (dt^2 root_accel_sigma)^2   root smoothness
+  + sum_{n,t} |x_P - ((1 - t) x_A + t x_B)|^2 / sigma_AB^2      apex on a degenerate triangle
 
 a nonlinear least-squares problem: the squared form of the paper's angular acceleration
 (m^2/s^2) as the smoothness term, lengths in units of their tolerance ``sigma`` (metres).
+The last term exists only for a pelvis RHP-LHP equal to |PEL-RHP| + |PEL-LHP| (the default
+body: PEL midway on the hip line), whose length residual alone is flat (second order) in the
+fold of the apex PEL: without it the pelvis folded by 26 degrees and RHP-LHP came
+out 11 mm short on the front-right walker at 1 px.
 
 Convention
 ----------
@@ -48,11 +55,47 @@ _A = np.array([s[0] for s in SEGMENTS])
 _B = np.array([s[1] for s in SEGMENTS])
 N_TREE = len(TREE_EDGES)
 
+
+def _triangles():
+    """Rigid distances A-B whose ends share a tree neighbour P: (segment, P, A, B, P-A, P-B)."""
+    out = []
+    for s, (a, b) in enumerate(SEGMENTS[N_TREE:], start=N_TREE):
+        for p in range(len(JOINTS)):
+            ea = [i for i, e in enumerate(TREE_EDGES) if set(e) == {p, a}]
+            eb = [i for i, e in enumerate(TREE_EDGES) if set(e) == {p, b}]
+            if ea and eb:
+                out.append((s, p, a, b, ea[0], eb[0]))
+    return out
+
+
+#: The rigid distances held to ``rigid_sigma``: the torso diagonals RSH-PEL, LSH-PEL (which real
+#: torsos bend by 1.5-1.7 cm over CMU 07_03) and the shoulder line RSH-LSH (a girdle, not a
+#: bone; held hard it stalls the side view, where it lies along the rays).  The pelvis RHP-LHP
+#: is one bone with PEL-RHP and PEL-LHP and is held to ``length_sigma``.
+_SOFT_TORSO = np.array([i for i, (a, b) in enumerate(SEGMENTS)
+                        if {JOINTS[a], JOINTS[b]} in ({"RSH", "PEL"}, {"LSH", "PEL"}, {"RSH", "LSH"})])
+_TRI = _triangles()
+_TRI_S, _TRI_P, _TRI_A, _TRI_B, _TRI_EA, _TRI_EB = (np.array(c) for c in zip(*_TRI))
+#: A triangle P-A-B is degenerate (P on the segment AB) when |PA| + |PB| - |AB| is below this
+#: fraction of |AB|.
+COLLINEAR_RTOL = 1e-6
+
 #: Default smoothness weight (per (m^2/s^2)^2); see ``refine``.
 DEFAULT_SMOOTH_WEIGHT = 0.2
 #: Default length tolerances (m): tree edges and the four rigid torso / hip distances.
 DEFAULT_LENGTH_SIGMA = 0.001
 DEFAULT_RIGID_SIGMA = 0.003
+#: Default prior (m) tying the root's depth to the head-pose neck.  The head-pose neck's depth
+#: is off by several cm at 5 m (synthetic walker, 1 px: 47 mm on average in the front-right
+#: and side views, 128 mm in the front view; 2 px: ~100 mm), so a tighter prior pins the whole
+#: skeleton at a wrong depth.
+DEFAULT_ROOT_SIGMA = 0.1
+#: Default tolerance (m/s^2, per axis) of the root's (NCK's) linear acceleration.  The paper's
+#: angular acceleration is blind to translation; a walking neck accelerates by ~2 m/s^2
+#: (synthetic walker: rms 1.8 vertical, 0.3 horizontal; CMU 07_03 at 30 fps: rms 2.5-4.6 per
+#: axis), so 5 m/s^2 leaves real gait alone while averaging the head-pose neck's per-frame
+#: depth noise over neighbouring frames.
+DEFAULT_ROOT_ACCEL_SIGMA = 5.0
 
 
 #: Column norm of the scaled Jacobian at the start (Jacobi scaling of the unknowns).
@@ -133,7 +176,14 @@ def _residual_parts(y, args):
     parts["smooth"] = args["sqrt_w"] * (w[1:] - w[:-1]) / (dt * dt)
     if "duv" in y:
         parts["pixel"] = y["duv"] / args["scale"]["duv"] / args["pixel_noise"]
+    if "collinear_weight" in args:
+        t = args["collinear_t"][None, :, None]
+        mid = (1.0 - t) * x[:, _TRI_A] + t * x[:, _TRI_B]
+        parts["collinear"] = args["collinear_weight"][None, :, None] * (x[:, _TRI_P] - mid)
     parts["root"] = (x[:, 0, 2] - args["root_z"]) / args["root_sigma"]
+    if "root_accel_sigma" in args:
+        r = x[:, 0]
+        parts["root_smooth"] = (r[2:] - 2.0 * r[1:-1] + r[:-2]) / (dt * dt) / args["root_accel_sigma"]
     return parts
 
 
@@ -154,7 +204,11 @@ def _column_norms(y0, args):
 
     def per_frame(tangent_parts, colour):
         sq_len = jnp.sum(tangent_parts["length"] ** 2, axis=-1) + tangent_parts["root"] ** 2
+        if "collinear" in tangent_parts:
+            sq_len = sq_len + jnp.sum(tangent_parts["collinear"] ** 2, axis=(-1, -2))
         sq_sm = jnp.sum(tangent_parts["smooth"] ** 2, axis=(-1, -2))          # [N-2]
+        if "root_smooth" in tangent_parts:
+            sq_sm = sq_sm + jnp.sum(tangent_parts["root_smooth"] ** 2, axis=-1)
         owner = k + jnp.mod(colour - k, 3)                                     # frame of triple k
         return sq_len.at[owner].add(sq_sm)
 
@@ -229,6 +283,12 @@ def _kinds(parts, args, has_2d: bool) -> dict:
     acc = np.linalg.norm(sm, axis=-1) / sw if sw > 0 else np.zeros(sm.shape[:-1])
     out["smooth"] = {"rms": float(np.sqrt(np.mean(acc ** 2))) if acc.size else 0.0,
                      "max": float(acc.max()) if acc.size else 0.0, "sum_sq": float(np.sum(sm ** 2))}
+    if "collinear" in parts:
+        w = np.asarray(args["collinear_weight"])
+        on = w > 0
+        off = np.linalg.norm(np.asarray(parts["collinear"])[:, on], axis=-1) / w[on] * 1000.0
+        out["collinear_mm"] = {"rms": float(np.sqrt(np.mean(off ** 2))), "max": float(off.max()),
+                               "sum_sq": float(np.sum(np.asarray(parts["collinear"]) ** 2))}
     if has_2d:
         px = np.asarray(parts["pixel"]) * float(args["pixel_noise"])
         norm = np.linalg.norm(px, axis=-1)
@@ -262,7 +322,8 @@ def refine(
     strict: bool = False,
     tol: float = 1e-6,
     cg_steps: int = 200,
-    root_sigma: float = 0.02,
+    root_sigma: float = DEFAULT_ROOT_SIGMA,
+    root_accel_sigma: float | None = DEFAULT_ROOT_ACCEL_SIGMA,
 ) -> RefineResult:
     """Refine a path of postures under segment lengths and the paper's smoothness.
 
@@ -281,8 +342,12 @@ def refine(
         Weight of the squared angular acceleration ((m^2/s^2)^-2).  At the default 0.2 an
         angular-acceleration residual of 2.2 m^2/s^2 weighs as much as 1 ``sigma`` of length.
     length_sigma, rigid_sigma : float > 0
-        Tolerances (m) of the 13 tree edges and of the 4 rigid distances (real torsos are not
-        rigid: DESIGN.md section 5).
+        Tolerances (m): ``length_sigma`` for the 13 tree edges and the pelvis RHP-LHP (one bone
+        with PEL-RHP, PEL-LHP); ``rigid_sigma`` for RSH-LSH, RSH-PEL and LSH-PEL (real torsos
+        bend: DESIGN.md section 5).  Where the pelvis width equals PEL-RHP + PEL-LHP (``from_
+        tree_lengths`` bodies: PEL on the hip line) its length residual has no first-order term
+        in the fold of the pelvis, so a ``collinear`` residual ``(PEL - ((1 - t) RHP + t LHP)) /
+        length_sigma`` (t = |PA| / (|PA| + |PB|)) holds PEL on the hip line too.
     move_2d : bool
         Also let the image points move, each by ``delta / pixel_noise`` in the objective.
     pixel_noise : float > 0
@@ -292,6 +357,10 @@ def refine(
     root_sigma : float > 0
         Prior (m) tying the root's depth to its start (the head-pose neck): lengths and
         perspective alone fix the skeleton's distance only weakly.
+    root_accel_sigma : float > 0 or None
+        Tolerance (m/s^2, per axis) of the root's acceleration ``(x_{n+2} - 2 x_{n+1} + x_n) /
+        dt^2``: smooth translation (the angular acceleration only sees rotation).  ``None``
+        turns the term off.
     cg_steps : int
         Conjugate-gradient steps per Levenberg-Marquardt step (the linear solve is truncated).
     strict : bool
@@ -338,11 +407,13 @@ def refine(
     pixel_noise = _check_weight("pixel_noise", pixel_noise, positive=True)
     root_sigma = _check_weight("root_sigma", root_sigma, positive=True)
     fps = _check_weight("fps", fps, positive=True)
+    if root_accel_sigma is not None:
+        root_accel_sigma = _check_weight("root_accel_sigma", root_accel_sigma, positive=True)
     if int(max_steps) != max_steps or max_steps < 1:
         raise InputError(f"refine: max_steps must be a positive integer, got {max_steps}")
 
     sigma = np.full(len(SEGMENTS), length_sigma)
-    sigma[N_TREE:] = rigid_sigma
+    sigma[_SOFT_TORSO] = rigid_sigma
     args = {
         "z0": jnp.asarray(x0[..., 2]), "uv": jnp.asarray(uv),
         "cam": jnp.asarray([camera.fx, camera.fy, camera.cx, camera.cy], dtype=float),
@@ -351,6 +422,14 @@ def refine(
         "pixel_noise": jnp.asarray(pixel_noise),
         "root_z": jnp.asarray(x0[:, 0, 2]), "root_sigma": jnp.asarray(root_sigma),
     }
+    if root_accel_sigma is not None:
+        args["root_accel_sigma"] = jnp.asarray(root_accel_sigma)
+    L = np.asarray(body.lengths, dtype=np.float64)
+    la, lb, lab = L[_TRI_EA], L[_TRI_EB], L[_TRI_S]
+    degenerate = (la + lb - lab <= COLLINEAR_RTOL * lab) & ~np.isin(_TRI_S, _SOFT_TORSO)
+    if degenerate.any():
+        args["collinear_weight"] = jnp.asarray(np.where(degenerate, 1.0 / sigma[_TRI_S], 0.0))
+        args["collinear_t"] = jnp.asarray(la / (la + lb))
     y0 = {"dz": jnp.zeros(x0.shape[:2])}
     if move_2d:
         y0["duv"] = jnp.zeros(uv.shape)

@@ -15,14 +15,16 @@ of every candidate are the gradient of the soft value with respect to the unary 
 
 Streaming is as in the exact DP: each stage's triple costs are computed inside the
 ``lax.scan`` that consumes them, a block of rows at a time, through the same kernel pieces
-(``pair_tensor``, ``triple_rows``).  ``jax.checkpoint`` on the stage and on the block keeps
-reverse-mode memory at O(frames x M^2) rather than O(frames x M^3).
+(``pair_tensor``, and ``_triple_rows_safe``: ``triple_rows`` with a safe norm, below).
+``jax.checkpoint`` on the stage and on the block keeps reverse-mode memory at O(frames x M^2) rather than O(frames x M^3).
 
 Forbidden transitions are +inf in the exact DP; here they cost ``FORBIDDEN`` (a huge finite
 number), whose Gibbs weight underflows to exactly 0, so gradients never meet ``inf - inf``.
 Padded or masked candidates get the positions of a real candidate of their frame (never all
-zero), and every segment vector gets a fixed nanometre perturbation (``JITTER``), so the
-triple costs' square roots are never differentiated at zero.
+zero).  The triple costs' norms ``|W' - W|`` are exactly zero wherever a segment translates
+without rotating (noise-free data: the trunk), where ``sqrt`` has no derivative; the stage
+uses ``_triple_rows_safe``, ``triple_rows`` with a norm whose derivative is 0 there (and
+``jnp.sqrt``'s elsewhere), so gradients stay finite in float32 and float64 alike.
 
 Differentiable geometry: ``tree_positions`` rebuilds the candidate postures in JAX from the
 2-D points, the root, the segment lengths and the intrinsics for fixed label vectors
@@ -41,17 +43,12 @@ import numpy as np
 from jax import lax
 
 from ._body import D, LABELLED_JOINTS, SEGMENTS, TREE_EDGES
-from ._costs import pair_tensor, triple_rows
+from ._costs import pair_tensor
 from ._dp import block_size, pad_to
 from ._errors import InputError
 
 #: Cost standing in for +inf (a forbidden transition) inside the soft DP.
 FORBIDDEN = 1e30
-#: Metres of a fixed perturbation added to every segment vector.  ``triple_rows`` takes
-#: ``sqrt(|W' - W|^2)``, whose derivative is NaN where the difference is exactly zero (a rigid
-#: trunk translating without rotation in noise-free data: parallel segments, zero cross
-#: products).  A nanometre moves a cost by ~1e-8 relative and keeps every gradient finite.
-JITTER = 1e-9
 _A = np.array([s[0] for s in SEGMENTS])
 _B = np.array([s[1] for s in SEGMENTS])
 
@@ -67,6 +64,32 @@ def check_gamma(gamma) -> float:
     return g
 
 
+def _norm_safe(sq):
+    """``sqrt(sq)`` for ``sq >= 0`` with a finite derivative everywhere.
+
+    ``d sqrt(sq) / d sq`` is infinite at 0, and reverse mode multiplies it by ``d sq / d w = 2 w
+    = 0``: NaN, which then reaches every input even from triples of zero Gibbs weight.  Below the
+    smallest normal float (``sqrt`` of it is ~1e-19 in float32) the norm is taken as 0 with
+    derivative 0 (the double ``where``: the ``sqrt`` never sees 0); elsewhere the value and
+    derivative are exactly ``jnp.sqrt``'s, so ``|d norm / d w| <= 1`` throughout.
+    """
+    ok = sq > jnp.finfo(sq.dtype).tiny
+    return jnp.where(ok, jnp.sqrt(jnp.where(ok, sq, 1.0)), 0.0)
+
+
+def _triple_rows_safe(w0_rows, w1, dt):
+    """``_costs.triple_rows`` (same unrolled loop, same values where no difference vanishes)
+    with the safe norm ``_norm_safe``: ``[17, 3, A, M] x [17, 3, M, M] -> [A, M, M]``."""
+    acc = None
+    for s in range(w1.shape[0]):
+        sq = None
+        for k in range(3):
+            d = w1[s, k][None, :, :] - w0_rows[s, k][:, :, None]
+            sq = d * d if sq is None else sq + d * d
+        acc = _norm_safe(sq) if acc is None else acc + _norm_safe(sq)
+    return acc / (dt * dt)
+
+
 def _softmin(x, gamma, axis):
     return -gamma * jax.nn.logsumexp(-x / gamma, axis=axis)
 
@@ -79,7 +102,7 @@ def _stage(V, w0, w1, succ, dt, gamma, block: int):
     def part(k):
         start = k * block
         rows = lax.dynamic_slice_in_dim(w0, start, block, axis=2)     # [17, 3, block, M]
-        f = triple_rows(rows, w1, dt)                                   # [block, M_b, M_c]
+        f = _triple_rows_safe(rows, w1, dt)                             # [block, M_b, M_c]
         tot = lax.dynamic_slice_in_dim(V, start, block, axis=0)[:, :, None] + f
         return jax.nn.logsumexp(-tot / gamma, axis=0)                   # [M_b, M_c]
 
@@ -106,11 +129,6 @@ def _soft_scan(ab, pair, unary, dt, gamma, block: int):
 
     (v_last, _, _), _ = lax.scan(step, (v0, ab[0], ab[1]), (ab[2:], pair[1:], unary[2:]))
     return _softmin(v_last.reshape(-1), gamma, axis=0)
-
-
-def _pattern(shape, dtype):
-    """A fixed, deterministic pattern in [-1, 1] (no RNG state): ``sin`` of the flat index."""
-    return jnp.sin(jnp.arange(int(np.prod(shape)), dtype=dtype) * 1.6180339887).reshape(shape)
 
 
 def _fill_masked(x, mask):
@@ -142,7 +160,6 @@ def _kernel_inputs(positions, mask, pair, unary):
     allowed = mask[:-1, :, None] & mask[1:, None, :]
     pair = jnp.where(allowed, pair, FORBIDDEN)
     ab = positions[..., _B, :] - positions[..., _A, :]                   # [N, M, 17, 3]
-    ab = ab + JITTER * _pattern(ab.shape, ab.dtype)
     ab = jnp.moveaxis(ab, 1, -1)                                         # [N, 17, 3, M]
     return ab, pair, unary, block
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from gaitjax import Camera, InputError, synthetic_walk
-from gaitjax._body import SEGMENTS
+from gaitjax._body import JOINTS, SEGMENTS
 from gaitjax._cli import main
 from gaitjax._refine import RefineError, refine
 
@@ -20,23 +20,39 @@ def walk():
     return synthetic_walk("front-right", frames=12, noise_px=0.0)
 
 
-def objective_np(x, body, fps, w, sigma=0.001, rigid=0.003, root_z=None, root_sigma=0.02):
+NAMES = [f"{JOINTS[a]}-{JOINTS[b]}" for a, b in SEGMENTS]
+
+
+def objective_np(x, body, fps, w, sigma=0.001, rigid=0.003, root_z=None, root_sigma=0.1, root_accel=5.0):
     """Independent float64 numpy objective (depth-only refinement)."""
     sig = np.full(17, sigma)
-    sig[13:] = rigid
+    sig[[NAMES.index("RSH-PEL"), NAMES.index("LSH-PEL"), NAMES.index("RSH-LSH")]] = rigid   # soft torso
     ab = x[:, B] - x[:, A]
     length = ((np.linalg.norm(ab, axis=-1) - body.lengths) / sig) ** 2
     cr = np.cross(ab[:-1], ab[1:])
     smooth = w * ((cr[1:] - cr[:-1]) * fps * fps) ** 2
     root = 0.0 if root_z is None else (((x[:, 0, 2] - root_z) / root_sigma) ** 2).sum()
-    return length.sum() + smooth.sum() + root
+    acc = x[2:, 0] - 2 * x[1:-1, 0] + x[:-2, 0]
+    root_smooth = 0.0 if root_accel is None else ((acc * fps * fps / root_accel) ** 2).sum()
+    # Default body: PEL midway between the hips.
+    J = {n: i for i, n in enumerate(JOINTS)}
+    line = (((x[:, J["PEL"]] - 0.5 * (x[:, J["RHP"]] + x[:, J["LHP"]])) / sigma) ** 2).sum()
+    return length.sum() + smooth.sum() + root + root_smooth + line
 
 
 def test_noise_free_truth_is_a_fixed_point(walk):
-    res = refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps, smooth_weight=0.0)
+    # Without the two smoothness priors (angular and root acceleration) the truth is exact.
+    res = refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps, smooth_weight=0.0,
+                 root_accel_sigma=None)
     assert res.objective_before < 1e-12
     assert np.abs(res.joints3d - walk.joints3d).max() < 1e-9
     assert res.max_length_residual_mm < 1e-6
+    # The root-acceleration prior alone (default tolerance) barely moves the true walk, whose
+    # neck accelerates by up to 2.7 m/s^2.
+    res = refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps, smooth_weight=0.0, move_2d=True)
+    assert res.objective_before > 0 and res.objective_after <= res.objective_before
+    assert np.linalg.norm(res.joints3d - walk.joints3d, axis=-1).mean() < 2e-3
+    assert res.max_length_residual_mm < 0.5
 
 
 def test_objective_before_matches_independent_computation(walk):
@@ -66,6 +82,34 @@ def test_refinement_never_increases_its_objective(walk, seed, move_2d):
         np.testing.assert_array_equal(res.joints3d, x0)
 
 
+def test_lengths_hold_under_noise_from_the_true_depths():
+    """Noisy rays (1 px), starting at the true depths: every segment, the pelvis RHP-LHP included
+    (a degenerate triangle with PEL-RHP and PEL-LHP, whose length alone barely resists folding
+    the pelvis), ends within 5 mm of its length, and within 3 cm of the truth on average."""
+    seq = synthetic_walk("front-right", frames=12, noise_px=1.0, seed=0)
+    res = refine(seq.joints3d, seq.joints2d, seq.body, seq.camera, seq.fps, move_2d=True, pixel_noise=1.0)
+    assert res.accepted
+    assert res.max_length_residual_mm < 5.0
+    assert res.residuals_after["collinear_mm"]["max"] < 5.0
+    assert np.linalg.norm(res.joints3d - seq.joints3d, axis=-1).mean() < 0.03
+
+
+def test_root_smoothness_averages_a_noisy_root_depth():
+    """The root's start (the head-pose neck) jitters in depth by 5 cm: the root-acceleration term
+    pulls it back towards the smooth true track; without the term it stays put."""
+    seq = synthetic_walk("front-right", frames=12, noise_px=0.0)
+    rng = np.random.default_rng(5)
+    x0 = seq.joints3d * (1.0 + 0.05 * rng.standard_normal(12) / seq.joints3d[:, 0, 2])[:, None, None]
+    err0 = np.abs(x0[:, 0, 2] - seq.joints3d[:, 0, 2]).mean()
+    errs = {}
+    for accel in (None, 5.0):
+        res = refine(x0, seq.joints2d, seq.body, seq.camera, seq.fps, move_2d=True, root_accel_sigma=accel)
+        assert res.accepted
+        errs[accel] = np.abs(res.joints3d[:, 0, 2] - seq.joints3d[:, 0, 2]).mean()
+    assert errs[5.0] < 0.5 * err0
+    assert errs[5.0] < 0.7 * errs[None]
+
+
 def test_non_convergence_keeps_the_start_and_warns_or_raises(walk):
     rng = np.random.default_rng(3)
     x0 = walk.joints3d * (1.0 + rng.normal(0, 0.01, walk.joints3d.shape[:2]))[..., None]
@@ -91,7 +135,8 @@ def test_thousand_frames_fit_in_memory():
 
 
 @pytest.mark.parametrize("kw", [{"smooth_weight": -1.0}, {"length_sigma": 0.0}, {"pixel_noise": -2.0},
-                                {"smooth_weight": float("nan")}, {"max_steps": 0}])
+                                {"smooth_weight": float("nan")}, {"max_steps": 0}, {"root_accel_sigma": 0.0},
+                                {"root_sigma": -1.0}])
 def test_bad_weights_are_input_errors(walk, kw):
     with pytest.raises(InputError):
         refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps, **kw)

@@ -36,7 +36,7 @@ def test_soft_value_tends_to_the_verified_optimum(case):
     gaps = []
     for g in (1e-1, 1e-2, 1e-4):
         v = float(soft_value(c.positions, c.mask, it.pair, np.where(c.mask, c.unary, 0.0), it.dt, g * opt_cost))
-        # soft-min <= min, up to the nanometre JITTER of the segment vectors (~1e-8 relative)
+        # soft-min <= min (up to float rounding)
         assert v <= opt_cost * (1 + 1e-7)
         gaps.append(opt_cost - v)
     assert gaps[0] >= gaps[1] >= gaps[2] >= -1e-7 * opt_cost
@@ -113,3 +113,30 @@ def test_bad_gamma_is_an_input_error(case, gamma):
     _, _, it = case
     with pytest.raises(InputError, match="gamma"):
         relax(it.candidates, it.pair, it.dt, gamma)
+
+
+def test_gradients_are_finite_on_noise_free_data_in_float32():
+    """Noise-free, the default float32: the trunk (NCK-PEL) of the true posture translates without
+    rotating, so some cross-product differences of the triple costs are exactly zero; the soft
+    value's gradient must still be finite (a plain sqrt has an infinite derivative at zero, and
+    inf x 0 is NaN even for triples of zero Gibbs weight)."""
+    seq = synthetic_walk("front-right", frames=8, noise_px=0.0)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    with jax.enable_x64(False):
+        it = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp"))
+        c = it.candidates
+        unary = np.where(c.mask, c.unary, 0.0)
+        gamma = 0.05 * it.cost
+        labels = labels_for_geometry(c.labels)
+        value, grad = jax.value_and_grad(
+            lambda p: soft_value(p, c.mask, it.pair, unary, it.dt, gamma))(jnp.asarray(c.positions))
+        assert grad.dtype == jnp.float32
+        assert np.isfinite(float(value)) and np.all(np.isfinite(np.asarray(grad)))
+        # The candidates' marginal weights still reach the positions: a non-trivial gradient.
+        assert np.abs(np.asarray(grad)[c.mask]).max() > 0
+        grads = jax.grad(
+            lambda j2, ln, foc: soft_value_from_points(j2, it.neck, ln, foc, seq.camera, labels, c.mask, it.pair,
+                                                       unary, it.dt, gamma), argnums=(0, 1, 2))(
+            jnp.asarray(obs.joints2d), jnp.asarray(seq.body.lengths), jnp.asarray([seq.camera.fx, seq.camera.fy]))
+        for g in grads:
+            assert np.all(np.isfinite(np.asarray(g)))
