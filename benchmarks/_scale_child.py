@@ -12,7 +12,7 @@ t_start = time.perf_counter()
 
 import numpy as np  # noqa: E402
 
-from gaitjax import exact_dp, use_cpu_cores  # noqa: E402
+from gaitjax import exact_dp  # noqa: E402
 
 
 def _peak_rss_mb() -> float:
@@ -31,7 +31,6 @@ def _peak_rss_mb() -> float:
 def main():
     args = json.loads(sys.argv[1])
     n, m, seed = int(args["n"]), int(args["m"]), int(args.get("seed", 0))
-    devices = use_cpu_cores(int(args.get("devices", 1)))   # before jax's first computation
     rng = np.random.default_rng(seed)
     ab = (0.3 * rng.standard_normal((n, 17, 3, m))).astype(np.float32)
     pair = np.zeros((n - 1, m, m), np.float32)
@@ -46,7 +45,7 @@ def main():
         warm = time.perf_counter() - t0
     print(json.dumps({
         "dp_warm_s": warm, "warm_triples_per_s": (n - 2) * m ** 3 / warm if warm else None,
-        "n": n, "m": m, "devices": devices, "dp_wall_s": dp, "since_start_s": time.perf_counter() - t_start,
+        "n": n, "m": m, "dp_wall_s": dp, "since_start_s": time.perf_counter() - t_start,
         "triples_per_s": (n - 2) * m ** 3 / dp, "cost": cost, "path_len": len(path),
         "peak_rss_mb": _peak_rss_mb(),
     }))

@@ -390,7 +390,6 @@ def bench_bounded(quick: bool):
 
 # ----------------------------------------------------------------------------- scale
 def bench_scale(quick: bool, max_triples: float):
-    """Each (N, M) in a fresh process, on one CPU device and split over two (both cores)."""
     grid = ([(100, 16), (100, 64), (1000, 16)] if quick else
             [(n, m) for n in (100, 1000, 10000) for m in (16, 64, 128)])
     out, rows = [], []
@@ -398,24 +397,19 @@ def bench_scale(quick: bool, max_triples: float):
         triples = (n - 2) * m ** 3
         if triples > max_triples:
             out.append({"n": n, "m": m, "skipped": f"{triples:.2g} triples > {max_triples:.2g} (budget)"})
-            rows.append([n, m, triples, "skipped (> budget)"] + [None] * 7)
+            rows.append([n, m, triples, "skipped (> budget)", None, None, None, None, None])
             continue
-        runs = {}
-        for dev in (1, 2):
-            r = run_child("benchmarks._scale_child", {"n": n, "m": m, "devices": dev}, timeout=900)
-            r.update(n=n, m=m, triples=triples)
-            out.append(r)
-            runs[dev] = r
-        one, two = runs[1], runs[2]
-        if "error" in one or "error" in two:
-            rows.append([n, m, triples, one.get("error", one.get("dp_wall_s")), two.get("error", two.get("dp_wall_s"))]
-                        + [None] * 6)
-            continue
-        rows.append([n, m, triples, one["dp_wall_s"], two["dp_wall_s"], one["dp_wall_s"] / two["dp_wall_s"],
-                     two["triples_per_s"], one["dp_warm_s"], two["dp_warm_s"], one["peak_rss_mb"], two["peak_rss_mb"]])
-    md = table("Scale: exact DP, float32, all transitions allowed, one fresh process each (1 and 2 CPU devices)",
-               ["N", "M", "triples", "DP s, 1 core (incl. compile)", "DP s, 2 cores", "x (2 cores)",
-                "triples/s, 2 cores", "warm s, 1 core", "warm s, 2 cores", "peak RSS MiB, 1", "peak RSS MiB, 2"], rows)
+        r = run_child("benchmarks._scale_child", {"n": n, "m": m}, timeout=900)
+        r.update(n=n, m=m, triples=triples)
+        out.append(r)
+        if "error" in r:
+            rows.append([n, m, triples, r["error"], None, None, None, None, None])
+        else:
+            rows.append([n, m, triples, r["dp_wall_s"], r["triples_per_s"], r["dp_warm_s"],
+                         r["warm_triples_per_s"], r["peak_rss_mb"], r["process_wall_s"]])
+    md = table("Scale: exact DP, float32, all transitions allowed, one fresh process each",
+               ["N", "M", "triples", "DP wall s (incl. compile)", "triples/s", "warm DP s", "warm triples/s",
+                "peak RSS MiB", "process wall s"], rows)
     return md, out
 
 

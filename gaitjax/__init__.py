@@ -15,7 +15,7 @@ from ._camera import Camera
 from ._candidate_set import CandidateSet, build_candidates
 from ._candidates import Tree, enumerate_tree, positions_for_labels, two_depths
 from ._costs import angular_displacement_np, path_cost_np, to_kernel_layout, triple_costs
-from ._dp import dp_devices, exact_dp, stage_row_minima, use_cpu_cores
+from ._dp import exact_dp, stage_row_minima
 from ._bounded_dp import BoundedDPStats, bounded_dp
 from ._batch import Batch, batch_exact_dp, pad_batch
 from ._errors import InputError, NoCandidateError, NoPathError
@@ -47,7 +47,7 @@ __all__ = [
     "k_nearest", "path_cost_np", "positions_for_labels", "segment_vectors", "stage_row_minima",
     "swing_deg", "synthetic_walk", "to_kernel_layout", "torso_frame", "triple_costs", "two_depths",
     "walking_direction",
-    "Batch", "batch_exact_dp", "pad_batch", "BoundedDPStats", "bounded_dp", "dp_devices", "use_cpu_cores",
+    "Batch", "batch_exact_dp", "pad_batch", "BoundedDPStats", "bounded_dp",
     "BvhJoints", "Keypoints", "load_bvh_joints", "mocap_sequence", "openpose_frames", "parse_bvh",
     "read_camera", "read_head_model", "read_openpose", "read_segments",
     "RefineError", "RefineResult", "SoftResult", "refine", "relax", "soft_value", "soft_value_from_points",

@@ -26,7 +26,7 @@ import numpy as np
 from jax import lax
 
 from ._body import JOINT_INDEX, SEGMENTS
-from ._dp import backtrack, dp_devices
+from ._dp import backtrack
 
 #: Segment groups of the bound: the rigid torso (9 segments: its state is fixed by the labels of
 #: RSH, LSH, PEL, RHP, LHP) and the upper/lower segments of each limb.
@@ -157,8 +157,8 @@ def _block_costs(x1: jax.Array, x0_rows: jax.Array, dt) -> jax.Array:
     return acc / (dt * dt)
 
 
-def _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block: int, bs):
-    """``V [M_a, M_b]`` -> rows ``bs`` of (V' [M_b, M_c], back-pointers), rows visited."""
+def _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block: int):
+    """``V [M_a, M_b]`` -> (V' [M_b, M_c], back-pointers, rows visited)."""
     m = V.shape[0]
     nblk = m // block
     order = jnp.argsort(V, axis=0, stable=True).astype(jnp.int32)         # [rank, b]
@@ -190,8 +190,8 @@ def _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block:
         k, best, arg = lax.while_loop(go_on, body, (jnp.int32(0), jnp.full((m,), inf), jnp.zeros((m,), jnp.int32)))
         return best, arg, k
 
-    best, arg, visited = lax.map(per_b, bs)
-    return best + pair_next[bs] + unary_next[None, :], arg, visited.sum() * block
+    best, arg, visited = lax.map(per_b, jnp.arange(m))
+    return best + pair_next + unary_next[None, :], arg, visited.sum() * block
 
 
 def _stage_bound(tables, maps_mid, maps_next):
@@ -203,59 +203,38 @@ def _stage_bound(tables, maps_mid, maps_next):
     return out
 
 
-@functools.partial(jax.jit, static_argnames=("block", "ndev"))
-def _scan(ab, pair, unary, tables, maps, dt, block: int, ndev: int = 1):
+@functools.partial(jax.jit, static_argnames=("block",))
+def _scan(ab, pair, unary, tables, maps, dt, block: int):
     """ab [N, 17, 3, M], pair [N-1, M, M], unary [N, M], group tables [N-2, U, U] and maps
-    [N, M] (tuples, one per group) -> (V_last, back, rows visited per stage).
-
-    With ``ndev > 1`` the nodes b of each stage are dealt out over the CPU devices (b = d,
-    d + ndev, ...: real candidates come first, so this balances the work) and gathered."""
+    [N, M] (tuples, one per group) -> (V_last, back, rows visited per stage)."""
+    v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
     m = ab.shape[-1]
 
-    def run(ab, pair, unary, tables, maps):
-        v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
-        if ndev > 1:
-            bs = lax.axis_index("d") + ndev * jnp.arange(m // ndev)
-        else:
-            bs = jnp.arange(m)
+    def step(carry, xs):
+        V, ab_prev, ab_mid = carry
+        ab_next, pair_next, unary_next, tabs, mid, nxt = xs
+        bound = _stage_bound(tabs, mid, nxt) if tabs else jnp.zeros((m, m), V.dtype)
+        V, arg, visited = _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block)
+        return (V, ab_mid, ab_next), (arg, visited)
 
-        def step(carry, xs):
-            V, ab_prev, ab_mid = carry
-            ab_next, pair_next, unary_next, tabs, mid, nxt = xs
-            bound = _stage_bound(tabs, mid, nxt) if tabs else jnp.zeros((m, m), V.dtype)
-            V, arg, visited = _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block, bs)
-            if ndev > 1:                                  # [ndev, M / ndev, M] -> rows b in order
-                V = lax.all_gather(V, "d").transpose(1, 0, 2).reshape(m, m)
-                arg = lax.all_gather(arg, "d").transpose(1, 0, 2).reshape(m, m)
-                visited = lax.psum(visited, "d")
-            return (V, ab_mid, ab_next), (arg, visited)
-
-        xs = (ab[2:], pair[1:], unary[2:], tables, tuple(mp[1:-1] for mp in maps), tuple(mp[2:] for mp in maps))
-        (v_last, _, _), (back, visited) = lax.scan(step, (v0, ab[0], ab[1]), xs)
-        return v_last, back, visited
-
-    if ndev == 1:
-        return run(ab, pair, unary, tables, maps)
-    mesh = jax.make_mesh((ndev,), ("d",), devices=jax.devices()[:ndev])
-    P = jax.sharding.PartitionSpec
-    return jax.shard_map(run, mesh=mesh, in_specs=P(), out_specs=P(), check_vma=False)(ab, pair, unary, tables, maps)
+    xs = (ab[2:], pair[1:], unary[2:], tables, tuple(mp[1:-1] for mp in maps), tuple(mp[2:] for mp in maps))
+    (v_last, _, _), (back, visited) = lax.scan(step, (v0, ab[0], ab[1]), xs)
+    return v_last, back, visited
 
 
 def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None,
-               block: int = 16, return_stats: bool = False, devices: int | None = None):
+               block: int = 16, return_stats: bool = False):
     """The exact optimum, as ``exact_dp`` (same arguments and result), by branch and bound.
 
     block : predecessors evaluated at once (M is padded to a multiple of it)
     return_stats : also return ``BoundedDPStats``
-    devices : CPU devices to deal the nodes over; default ``dp_devices()``
     """
     n, _, _, m = ab.shape
     valid = np.zeros((n, m), bool)
     valid[:-1] |= np.isfinite(pair).any(2)
     valid[1:] |= np.isfinite(pair).any(1)
     tables, maps = stage_bounds(np.asarray(ab, np.float64), valid, dt)
-    ndev = dp_devices() if devices is None else int(devices)
-    mp = -(-m // (block * ndev)) * block * ndev
+    mp = -(-m // block) * block
     dtype = dtype or jnp.result_type(float)
     pad = mp - m
     if pad:
@@ -266,7 +245,7 @@ def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, d
     v_last, back, visited = _scan(
         jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype),
         tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),
-        dt, block=block, ndev=ndev)
+        dt, block=block)
     cost, path = backtrack(np.asarray(v_last)[:m, :m], np.asarray(back))
     if return_stats:
         return cost, path, BoundedDPStats(np.asarray(visited, np.int64), mp * mp)

@@ -31,10 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from ._dp import enable_compilation_cache, use_cpu_cores
+    from ._dp import enable_compilation_cache
 
     enable_compilation_cache()  # per-user XLA cache: a second run skips compilation
-    use_cpu_cores()             # one CPU device per core: the exact DP splits its rows over them
     try:
         return int(args.func(args) or 0)
     except InputError as exc:

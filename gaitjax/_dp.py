@@ -45,12 +45,9 @@ def pad_to(m: int, block: int) -> int:
     return -(-m // block) * block
 
 
-def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool, offset=0):
-    """One DP stage: ``V [A, M]`` over (a, b) -> new V over (b, c), back-pointers, row minima.
-
-    ``V`` and ``w0 [17, 3, A, M]`` may hold only the rows ``offset .. offset + A`` of the
-    predecessors a (one device's share); the minimum is then over those rows."""
-    h, m = V.shape
+def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool):
+    """One DP stage: ``V [M, M]`` over (a, b) -> new V over (b, c), back-pointers, row minima."""
+    m = V.shape[0]
     inf = jnp.asarray(jnp.inf, V.dtype)
     succ = pair_next + unary_next[None, :]                        # [M_b, M_c]
 
@@ -66,7 +63,7 @@ def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool, 
         def row(j, c2):
             bm, ba = c2
             better = tot[j] < bm
-            return jnp.where(better, tot[j], bm), jnp.where(better, offset + start + j, ba)
+            return jnp.where(better, tot[j], bm), jnp.where(better, start + j, ba)
 
         best, arg = lax.fori_loop(0, block, row, (best, arg))
         if with_rowmin:
@@ -75,8 +72,8 @@ def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool, 
         return best, arg, rowmin
 
     init = (jnp.full((m, m), inf), jnp.zeros((m, m), jnp.int32),
-            jnp.full((h, m) if with_rowmin else (1, 1), inf))
-    best, arg, rowmin = lax.fori_loop(0, h // block, body, init)
+            jnp.full((m, m) if with_rowmin else (1, 1), inf))
+    best, arg, rowmin = lax.fori_loop(0, m // block, body, init)
     return best + succ, arg, rowmin
 
 
@@ -97,77 +94,11 @@ def _scan(ab, pair, unary, dt, block: int, with_rowmin: bool = False):
     return v_last, back, rowmin
 
 
-@functools.partial(jax.jit, static_argnames=("block", "ndev"))
-def _scan_sharded(ab, pair, unary, dt, block: int, ndev: int):
-    """``_scan`` with the predecessor rows split over ``ndev`` CPU devices (cores).
-
-    Each device keeps the whole ``V`` but evaluates only its share of the rows a; the shares'
-    minima are gathered once a stage (ties go to the lower device, i.e. the smaller index)."""
-    mesh = jax.make_mesh((ndev,), ("d",), devices=jax.devices()[:ndev])
-
-    def local(ab, pair, unary):
-        h = ab.shape[-1] // ndev
-        off = lax.axis_index("d") * h
-
-        def mine(x, axis):
-            return lax.dynamic_slice_in_dim(x, off, h, axis=axis)
-
-        v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
-
-        def step(carry, xs):
-            V, w_prev, ab_prev = carry
-            ab_next, pair_next, unary_next = xs
-            w_next = pair_tensor(ab_prev, ab_next)                            # all rows b
-            best, arg, _ = _stage(mine(V, 0), w_prev, w_next, pair_next, unary_next, dt, block, False, off)
-            bests, args = lax.all_gather(best, "d"), lax.all_gather(arg, "d")  # [ndev, M, M]
-            who = jnp.argmin(bests, axis=0)
-            V = jnp.take_along_axis(bests, who[None], axis=0)[0]
-            arg = jnp.take_along_axis(args, who[None], axis=0)[0]
-            return (V, mine(w_next, 2), ab_next), arg
-
-        w0 = pair_tensor(mine(ab[0], 2), ab[1])
-        (v_last, _, _), back = lax.scan(step, (v0, w0, ab[1]), (ab[2:], pair[1:], unary[2:]))
-        return v_last, back
-
-    P = jax.sharding.PartitionSpec
-    return jax.shard_map(local, mesh=mesh, in_specs=(P(), P(), P()), out_specs=(P(), P()),
-                         check_vma=False)(ab, pair, unary)
-
-
-def dp_devices() -> int:
-    """CPU devices the DP splits its rows over: ``jax.devices()`` when they are CPUs, else 1.
-
-    JAX starts with one CPU device; ``gaitjax.use_cpu_cores`` (the CLI does this) asks for one
-    per core before the first computation."""
-    devs = jax.devices()
-    return len(devs) if devs[0].platform == "cpu" else 1
-
-
-def use_cpu_cores(n: int | None = None) -> int:
-    """Ask JAX for ``n`` CPU devices (default: the cores this process may use, at most 8), so
-    the exact DP runs on all of them.  Must run before JAX's first computation; returns ``n``
-    (or 1 if it is too late)."""
-    import os
-
-    if n is None:
-        n = min(8, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
-    try:
-        jax.config.update("jax_num_cpu_devices", int(n))
-    except RuntimeError:                       # backends already initialised
-        return 1
-    return int(n)
-
-
-#: Smallest M for which the DP splits rows over several devices (below it a stage is too
-#: little work for the per-stage gather to pay off).
-SHARD_FROM = 48
-
-
-def prepare(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dtype=None, ndev: int = 1):
-    """Pad ``M`` to a multiple of the block size (times ``ndev``); padded candidates are forbidden."""
+def prepare(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dtype=None):
+    """Pad ``M`` to a multiple of the block size; padded candidates are forbidden."""
     n, _, _, m = ab.shape
-    block = block_size(-(-m // ndev))
-    mp = pad_to(m, block * ndev)
+    block = block_size(m)
+    mp = pad_to(m, block)
     dtype = dtype or jnp.result_type(float)
     if mp != m:
         ab = np.concatenate([ab, np.zeros(ab.shape[:-1] + (mp - m,))], axis=-1)
@@ -176,8 +107,7 @@ def prepare(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dtype=None, nde
     return jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype), block
 
 
-def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None,
-             devices: int | None = None):
+def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None):
     """The exact optimum.
 
     Parameters
@@ -187,8 +117,6 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dty
     unary : float[N, M]       per-candidate penalties (finite)
     dt : float                seconds between frames
     dtype : the kernel's float type; default jax's default float (float32 unless x64 is on)
-    devices : CPU devices to split the rows over; default ``dp_devices()`` from ``SHARD_FROM``
-        candidates on (the same optimum and tie rule either way)
 
     Returns
     -------
@@ -196,12 +124,8 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dty
     ``cost`` is inf (and path None) if no path is feasible.
     """
     m = ab.shape[-1]
-    ndev = (dp_devices() if m >= SHARD_FROM else 1) if devices is None else int(devices)
-    ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype, ndev)
-    if ndev > 1:
-        v_last, back = _scan_sharded(ab_j, pair_j, unary_j, dt, block=block, ndev=ndev)
-    else:
-        v_last, back, _ = _scan(ab_j, pair_j, unary_j, dt, block=block)
+    ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
+    v_last, back, _ = _scan(ab_j, pair_j, unary_j, dt, block=block)
     return backtrack(np.asarray(v_last)[:m, :m], np.asarray(back))
 
 

@@ -1,5 +1,4 @@
-"""Test configuration: float64 so optima compare exactly, rank promotion is an error, and two
-CPU devices, so the exact DP's row split over cores runs (and is checked) throughout."""
+"""Test configuration: float64 so optima compare exactly, and rank promotion is an error."""
 
 import os
 
@@ -9,4 +8,3 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
-jax.config.update("jax_num_cpu_devices", 2)

@@ -42,13 +42,12 @@ def _tree_instance(seed, n, m, p_forbid):
 
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.sampled_from([3, 5]), m=st.sampled_from([1, 12]),
-       p_forbid=st.sampled_from([0.0, 0.5]), block=st.sampled_from([1, 4]), devices=st.sampled_from([1, 2]))
-def test_bounded_dp_equals_exact_dp_and_verify(seed, n, m, p_forbid, block, devices):
-    """On one CPU device and dealt over two (conftest asks for two)."""
+       p_forbid=st.sampled_from([0.0, 0.5]), block=st.sampled_from([1, 4]))
+def test_bounded_dp_equals_exact_dp_and_verify(seed, n, m, p_forbid, block):
     pos, mask, allowed, unary, pair = _tree_instance(seed, n, m, p_forbid)
     ab = np.asarray(to_kernel_layout(pos))
-    cost, path = bounded_dp(ab, pair, unary, DT, block=block, devices=devices)
-    ref_cost, ref_path = exact_dp(ab, pair, unary, DT, devices=1)
+    cost, path = bounded_dp(ab, pair, unary, DT, block=block)
+    ref_cost, ref_path = exact_dp(ab, pair, unary, DT)
     C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
     v_cost, _ = verify.dp_optimum(C)
     assert cost == pytest.approx(v_cost, rel=1e-10)

@@ -52,28 +52,6 @@ def test_dp_and_astar_equal_verify_and_brute_force(seed, n, m, p_mask, p_forbid,
     assert 1 <= res.nodes_expanded <= res.nodes_generated
 
 
-@settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 10_000), n=st.sampled_from([3, 5]), m=st.sampled_from([1, 4, 9, 50]),
-       p_forbid=st.sampled_from([0.0, 0.4]), ties=st.booleans())
-def test_dp_split_over_devices_equals_one_device(seed, n, m, p_forbid, ties):
-    """The row split over CPU devices (the cores) gives the one-device values and tie rule."""
-    import jax
-
-    assert len(jax.devices()) == 2                     # conftest asks for two CPU devices
-    pos, mask, allowed, unary, pair = _instance(seed, n, m, 0.2, p_forbid, ties)
-    ab = np.asarray(to_kernel_layout(pos))
-    one = exact_dp(ab, pair, unary, DT, devices=1)
-    two = exact_dp(ab, pair, unary, DT, devices=2)
-    assert two[0] == pytest.approx(one[0], rel=1e-12) or (np.isinf(one[0]) and np.isinf(two[0]))
-    if one[1] is None:
-        assert two[1] is None
-    else:
-        np.testing.assert_array_equal(two[1], one[1])
-    C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
-    if np.isfinite(one[0]):
-        assert two[0] == pytest.approx(verify.dp_optimum(C)[0], rel=1e-9)
-
-
 def test_dp_without_ties_returns_verify_path():
     pos, mask, allowed, unary, pair = _instance(7, 6, 5, 0.2, 0.3, ties=False)
     C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
