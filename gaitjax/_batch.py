@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from ._costs import pair_tensor
+from ._costs import stage_tensors
 from ._dp import _stage, block_size, pad_to
 from ._errors import InputError
 
@@ -97,19 +97,18 @@ def _scan_one(ab, pair, unary, dt, length, block: int):
     """One sequence's streamed DP with ``length`` real frames: (V_last [M, M], back [N-2, M, M])."""
     m = ab.shape[-1]
     v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
-    w0 = pair_tensor(ab[0], ab[1])
     ident = jnp.broadcast_to(jnp.arange(m, dtype=jnp.int32)[:, None], (m, m))
 
     def step(carry, xs):
-        V, w_prev, ab_prev = carry
+        V, ab_prev, ab_mid = carry
         i, ab_next, pair_next, unary_next = xs
-        w_next = pair_tensor(ab_prev, ab_next)
-        V_new, arg, _ = _stage(V, w_prev, w_next, pair_next, unary_next, dt, block, False)
+        w0, w1 = stage_tensors(ab_prev, ab_mid, ab_next)
+        V_new, arg, _ = _stage(V, w0, w1, pair_next, unary_next, dt, block, False)
         live = i + 3 <= length                 # stage i reaches frame i + 2 < length
-        return (jnp.where(live, V_new, V), w_next, ab_next), jnp.where(live, arg, ident)
+        return (jnp.where(live, V_new, V), ab_mid, ab_next), jnp.where(live, arg, ident)
 
     stages = jnp.arange(ab.shape[0] - 2)
-    (v_last, _, _), back = lax.scan(step, (v0, w0, ab[1]), (stages, ab[2:], pair[1:], unary[2:]))
+    (v_last, _, _), back = lax.scan(step, (v0, ab[0], ab[1]), (stages, ab[2:], pair[1:], unary[2:]))
     return v_last, back
 
 

@@ -11,7 +11,7 @@ group's state is fixed by the labels of its few joints).  So
 computed on ``U^3`` group states instead of ``M^3`` triples.  For each b the predecessors a are
 visited in increasing ``V(a, b)``, a block at a time; once ``V(a, b) + L(b, c)`` exceeds the best
 found for every c, no later a can win and the stage moves on.  Values and back-pointers are
-those of ``_dp.exact_dp`` exactly (same float operations; ties to the smallest index), but
+those of ``_dp.exact_dp`` (to float rounding; ties to the smallest index), but
 real walks with hundreds of candidates per frame cost ``O(M^2 x visited)`` instead of ``O(M^3)``.
 """
 
@@ -146,7 +146,7 @@ def _cross_mid(ab_mid: jax.Array, ab_other: jax.Array, b) -> jax.Array:
 def _block_costs(x1: jax.Array, x0_rows: jax.Array, dt) -> jax.Array:
     """``f[a, c] = sum_s |x1[s, :, c] + x0_rows[s, :, a]| / dt^2``: [17, 3, M] x [17, 3, B] -> [B, M].
 
-    Same operations, in the same order, as ``_costs.triple_rows`` (x0 = -w0 exactly)."""
+    The cross-product form of ``_costs.triple_rows`` (x0 = -w0 exactly)."""
     acc = None
     for s in range(x1.shape[0]):
         sq = None

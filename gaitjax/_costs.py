@@ -1,10 +1,13 @@
 """Batched angular-acceleration costs of candidate triples (paper III), in JAX.
 
 For segment s and candidates a, b, c of frames i, i+1, i+2 the paper's cost is
-``f_i(a, b, c) = sum_s |AB_s(b) x AB_s(c) - AB_s(a) x AB_s(b)| / dt^2``.  The pair tensor
-``W_i[s, k, a, b] = (AB_s(a) x AB_s(b))_k`` is computed once per frame pair; the triple cost
-is a fused difference-norm-sum of two pair tensors.  Layout: segments and components
-outermost, the successor candidate innermost (contiguous for the vector units).
+``f_i(a, b, c) = sum_s |AB_s(b) x AB_s(c) - AB_s(a) x AB_s(b)| / dt^2``.  The kernels use
+the equal form ``sum_s |AB_s(b) x (AB_s(a) + AB_s(c))|``: per stage, two tensors
+``[17, 2, M, M]`` hold each a's and each c's segment vector projected on the plane normal to
+``AB_s(b)`` (``stage_tensors``), and the triple cost is a fused sum-norm-sum of the two
+(``triple_rows_plane``).  The pair tensors of the cross-product form (``pair_tensor``,
+``triple_rows``) remain for the soft DP.  Layout: segments and components outermost, the
+successor candidate innermost (contiguous for the vector units).
 """
 
 from __future__ import annotations
@@ -62,10 +65,57 @@ def triple_rows(w0_rows: jax.Array, w1: jax.Array, dt) -> jax.Array:
     return acc / (dt * dt)
 
 
+def _cross3(a: jax.Array, b: jax.Array) -> jax.Array:
+    """Cross product along axis 1 of ``[17, 3, ...]`` arrays."""
+    return jnp.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                      a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+
+
+def plane_basis(ab_mid: jax.Array) -> jax.Array:
+    """``E [17, 2, 3, M]``: ``|u|`` times an orthonormal basis of the plane normal to each
+    ``u = AB_s(b)``, so that ``|u x w| = |E[s, :, :, b] @ w|`` (zero for a zero ``u``)."""
+    u = ab_mid                                                        # [17, 3, M]
+    t = jax.nn.one_hot(jnp.argmin(jnp.abs(u), axis=1), 3, axis=1, dtype=u.dtype)  # least aligned axis
+    c = _cross3(u, t)                                                  # normal to u
+    n = jnp.sqrt(jnp.sum(c * c, axis=1, keepdims=True))
+    ok = n > 0
+    e1 = jnp.where(ok, c / jnp.where(ok, n, 1), 0)                     # unit, normal to u
+    lu = jnp.sqrt(jnp.sum(u * u, axis=1, keepdims=True))
+    return jnp.stack([e1 * lu, _cross3(u, e1)], axis=1)               # u x e1 has length |u|
+
+
+def stage_tensors(ab_prev: jax.Array, ab_mid: jax.Array, ab_next: jax.Array):
+    """The two ``[17, 2, M, M]`` tensors of one stage's triple costs (kernel layout in).
+
+    ``AB(b) x AB(c) - AB(a) x AB(b) = AB(b) x (AB(a) + AB(c))``, and the length of ``u x w`` is
+    that of w's component normal to u times |u|: with ``E = plane_basis(AB(b))``,
+    ``f(a, b, c) = sum_s |P[s, :, a, b] + Q[s, :, b, c]| / dt^2`` where ``P = E . AB(a)`` and
+    ``Q = E . AB(c)``.  Two components per segment instead of three: 1.3x faster in the DP
+    (``benchmarks``, "scale"), equal to the cross-product form to float rounding.
+    """
+    E = plane_basis(ab_mid)
+    p = jnp.einsum("skjb,sja->skab", E, ab_prev)                       # [17, 2, M_a, M_b]
+    q = jnp.einsum("skjb,sjc->skbc", E, ab_next)                       # [17, 2, M_b, M_c]
+    return p, q
+
+
+def triple_rows_plane(p_rows: jax.Array, q: jax.Array, dt) -> jax.Array:
+    """Costs ``F[a, b, c]`` for a block of rows a from ``stage_tensors``: p_rows [17, 2, A, M],
+    q [17, 2, M, M] -> [A, M, M]; fused like ``triple_rows``."""
+    acc = None
+    for s in range(q.shape[0]):
+        d0 = q[s, 0][None, :, :] + p_rows[s, 0][:, :, None]
+        d1 = q[s, 1][None, :, :] + p_rows[s, 1][:, :, None]
+        r = jnp.sqrt(d0 * d0 + d1 * d1)
+        acc = r if acc is None else acc + r
+    return acc / (dt * dt)
+
+
 @jax.jit
 def triple_costs(ab_i: jax.Array, ab_j: jax.Array, ab_k: jax.Array, dt) -> jax.Array:
     """All triple costs of three frames: segment vectors ``[17, 3, M]`` each -> ``[M, M, M]``."""
-    return triple_rows(pair_tensor(ab_i, ab_j), pair_tensor(ab_j, ab_k), dt)
+    p, q = stage_tensors(ab_i, ab_j, ab_k)
+    return triple_rows_plane(p, q, dt)
 
 
 def angular_displacement_np(pos_j: np.ndarray, pos_k: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from ._costs import pair_tensor, triple_rows
+from ._costs import stage_tensors, triple_rows_plane
 
 #: Elements (floats) of one block of the fused triple-cost computation.  A block's
 #: ``[block, M, M]`` costs are written once and read once by the running minimum, so they
@@ -46,7 +46,9 @@ def pad_to(m: int, block: int) -> int:
 
 
 def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool):
-    """One DP stage: ``V [M, M]`` over (a, b) -> new V over (b, c), back-pointers, row minima."""
+    """One DP stage: ``V [M, M]`` over (a, b) -> new V over (b, c), back-pointers, row minima.
+
+    ``w0, w1`` are the stage's ``stage_tensors`` ``[17, 2, M, M]``."""
     m = V.shape[0]
     inf = jnp.asarray(jnp.inf, V.dtype)
     succ = pair_next + unary_next[None, :]                        # [M_b, M_c]
@@ -54,8 +56,8 @@ def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool):
     def body(k, carry):
         best, arg, rowmin = carry
         start = k * block
-        rows = lax.dynamic_slice_in_dim(w0, start, block, axis=2)  # [17, 3, block, M]
-        f = triple_rows(rows, w1, dt)                               # [block, M_b, M_c]
+        rows = lax.dynamic_slice_in_dim(w0, start, block, axis=2)  # [17, 2, block, M]
+        f = triple_rows_plane(rows, w1, dt)                         # [block, M_b, M_c]
         tot = lax.dynamic_slice_in_dim(V, start, block, axis=0)[:, :, None] + f
 
         # A running minimum over the block's rows is 3-7x faster on the CPU than XLA's
@@ -81,16 +83,15 @@ def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool):
 def _scan(ab, pair, unary, dt, block: int, with_rowmin: bool = False):
     """ab [N, 17, 3, M], pair [N-1, M, M] (0 / inf), unary [N, M] -> (V_last, backptr, rowmin)."""
     v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
-    w0 = pair_tensor(ab[0], ab[1])
 
     def step(carry, xs):
-        V, w_prev, ab_prev = carry
+        V, ab_prev, ab_mid = carry
         ab_next, pair_next, unary_next = xs
-        w_next = pair_tensor(ab_prev, ab_next)
-        V, arg, rowmin = _stage(V, w_prev, w_next, pair_next, unary_next, dt, block, with_rowmin)
-        return (V, w_next, ab_next), (arg, rowmin)
+        w0, w1 = stage_tensors(ab_prev, ab_mid, ab_next)
+        V, arg, rowmin = _stage(V, w0, w1, pair_next, unary_next, dt, block, with_rowmin)
+        return (V, ab_mid, ab_next), (arg, rowmin)
 
-    (v_last, _, _), (back, rowmin) = lax.scan(step, (v0, w0, ab[1]), (ab[2:], pair[1:], unary[2:]))
+    (v_last, _, _), (back, rowmin) = lax.scan(step, (v0, ab[0], ab[1]), (ab[2:], pair[1:], unary[2:]))
     return v_last, back, rowmin
 
 

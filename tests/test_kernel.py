@@ -160,3 +160,28 @@ def test_compilation_cache_is_off_in_tests_and_with_the_opt_out(monkeypatch, tmp
     finally:
         jax.config.update("jax_compilation_cache_dir", old)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", old_t)
+
+
+def test_plane_basis_gives_the_cross_product_length():
+    """|E(u) w| = |u x w| for any u (axis-aligned and zero included), and the stage tensors
+    reproduce the cross-product form of the cost."""
+    import jax.numpy as jnp
+
+    from gaitjax._costs import pair_tensor, plane_basis, stage_tensors, triple_rows, triple_rows_plane
+
+    rng = np.random.default_rng(5)
+    u = rng.normal(size=(17, 3, 9))
+    u[0, :, 0] = 0.0                                   # zero vector
+    u[1, :, 1] = (0.0, 0.0, 2.0)                       # along an axis
+    u[2, :, 2] = (1e-3, 0.0, 0.0)
+    w = rng.normal(size=(17, 3, 9))
+    E = np.asarray(plane_basis(jnp.asarray(u)))        # [17, 2, 3, M]
+    lhs = np.linalg.norm(np.einsum("skjm,sjm->skm", E, w), axis=1)
+    rhs = np.linalg.norm(np.cross(u, w, axis=1), axis=1)
+    np.testing.assert_allclose(lhs, rhs, rtol=1e-12, atol=1e-15)
+
+    ab = jnp.asarray(rng.normal(size=(3, 17, 3, 6)))
+    p, q = stage_tensors(ab[0], ab[1], ab[2])
+    plane = triple_rows_plane(p, q, 0.1)
+    cross = triple_rows(pair_tensor(ab[0], ab[1]), pair_tensor(ab[1], ab[2]), 0.1)
+    np.testing.assert_allclose(np.asarray(plane), np.asarray(cross), rtol=1e-12)
