@@ -18,7 +18,7 @@ import verify
 from gaitjax import SEGMENTS, exact_dp, k_nearest, stage_row_minima, to_kernel_layout
 from gaitjax import _dp
 from gaitjax._batch import _batch_scan, batch_exact_dp, pad_batch
-from gaitjax._costs import pair_tensor, triple_costs, triple_rows
+from gaitjax._costs import pair_tensor, stage_tensors, triple_costs, triple_rows, triple_rows_plane
 
 from ._util import run_child, table, timeit, x64
 
@@ -124,8 +124,11 @@ def bench_explore(quick: bool):
     w1i = jnp.transpose(w1, (2, 3, 0, 1))                           # [M, M, 17, 3]
     fused = jax.jit(triple_rows)
     ref = np.asarray(fused(w0, w1, DT))
+    p_rows, q = stage_tensors(ab[0], ab[1], ab[2])
+    p_rows = p_rows[:, :, :a_rows]                                  # [17, 2, A, M]
     variants = {
-        "segments outermost, unrolled + fused (gaitjax)": (fused, (w0, w1)),
+        "segments outermost, unrolled + fused (cross form)": (fused, (w0, w1)),
+        "plane projection, 2 components, unrolled + fused (gaitjax)": (jax.jit(triple_rows_plane), (p_rows, q)),
         "segments outermost, reduction over [17,3,A,M,M]": (jax.jit(_rows_segments_outer_reduce), (w0, w1)),
         "segments innermost, reduction over [A,M,M,17,3]": (jax.jit(_rows_segments_inner), (w0i, w1i)),
     }
@@ -253,7 +256,7 @@ def _networkx_optimum(C):
 def bench_exact(quick: bool):
     rng = np.random.default_rng(2)
     out, rows = [], []
-    for n, m in ((8, 10),) if quick else ((8, 10), (12, 20), (16, 32)):
+    for n, m in ((8, 10),) if quick else ((8, 10), (12, 20), (16, 32), (20, 40)):
         pos, allowed, unary = _random_instance(rng, n, m)
         pair = np.where(allowed, 0.0, np.inf)
         t0 = time.perf_counter()
@@ -460,22 +463,22 @@ def bench_refine(quick: bool):
 
 
 def _bench_refine(quick: bool):
-    try:
-        from gaitjax import _refine
-        from gaitjax import Observations, Settings, interpret, synthetic_walk
-    except ImportError as exc:  # pragma: no cover
-        md = table("Refinement", ["solver", "note"], [["-", f"TODO: gaitjax._refine missing ({exc})"]])
-        return md, {"todo": str(exc)}
+    """optimistix (gaitjax.refine) against scipy's least_squares on the very residuals refine
+    builds (captured from it), with the CLI's settings: front-right walker at 1 px, 2-D points
+    free to move by their noise, float64 for both."""
+    from jax.flatten_util import ravel_pytree
+
+    from gaitjax import _refine
+    from gaitjax import Observations, Settings, interpret, synthetic_walk
     import scipy.optimize
 
-    frames = 12 if quick else 30
-    seq = synthetic_walk(frames=frames, noise_px=1.0, seed=0)
+    frames = 12 if quick else 20       # scipy's dense trust region grows as unknowns^3
+    seq = synthetic_walk(frames=frames, view="front-right", noise_px=1.0, seed=0)
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
     interp = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp"))
     x0, uv = interp.joints3d, obs.joints2d
+    kw = dict(move_2d=True, pixel_noise=1.0)
     with x64():
-        # Capture the exact residual arguments gaitjax.refine builds, so scipy solves the
-        # same problem whatever terms the refinement has grown.
         captured = {}
         solve = _refine._solve
 
@@ -485,37 +488,42 @@ def _bench_refine(quick: bool):
 
         _refine._solve = spy
         try:
-            res = _refine.refine(x0, uv, seq.body, seq.camera, seq.fps)
+            t0 = time.perf_counter()
+            res = _refine.refine(x0, uv, seq.body, seq.camera, seq.fps, **kw)
+            t_ox_cold = time.perf_counter() - t0
         finally:
             _refine._solve = solve
-        t_ox = timeit(lambda: _refine.refine(x0, uv, seq.body, seq.camera, seq.fps), repeats=3, warmup=0)
+        t_ox = timeit(lambda: _refine.refine(x0, uv, seq.body, seq.camera, seq.fps, **kw), repeats=1, warmup=0)
+        y0 = jax.tree_util.tree_map(jnp.zeros_like, captured["y0"])
         args = dict(captured["args"], scale=jax.tree_util.tree_map(jnp.ones_like, captured["y0"]))
-        shape = x0.shape[:2]
+        z0, unravel = ravel_pytree(y0)
 
         @jax.jit
         def resid(z):
-            parts = _refine._residual_parts({"dz": z.reshape(shape)}, args)
+            parts = _refine._residual_parts(unravel(z), args)
             return jnp.concatenate([p.ravel() for p in jax.tree_util.tree_leaves(parts)])
 
         jac = jax.jit(jax.jacfwd(resid))
         f = lambda z: np.asarray(resid(jnp.asarray(z)))  # noqa: E731
         J = lambda z: np.asarray(jac(jnp.asarray(z)))  # noqa: E731
-        z0 = np.zeros(int(np.prod(shape)))
+        z0 = np.asarray(z0)
         f(z0), J(z0)
 
         def run_scipy():
             return scipy.optimize.least_squares(f, z0, jac=J, method="trf", x_scale="jac",
-                                                xtol=1e-10, ftol=1e-10, gtol=1e-10)
+                                                xtol=1e-8, ftol=1e-8, gtol=1e-8, max_nfev=500)
 
         sp = run_scipy()
-        t_sp = timeit(run_scipy, repeats=3, warmup=0)
+        t_sp = timeit(run_scipy, repeats=1, warmup=0)
     obj_sp = float(np.sum(sp.fun ** 2))
-    r = {"frames": frames, "unknowns": int(np.prod(shape)), "optimistix": t_ox, "scipy": t_sp,
-         "objective_before": res.objective_before, "objective_optimistix": res.objective_after,
-         "objective_scipy": obj_sp, "optimistix_steps": res.iterations, "scipy_nfev": int(sp.nfev),
+    r = {"frames": frames, "unknowns": int(z0.size), "optimistix": t_ox, "optimistix_cold_s": t_ox_cold,
+         "scipy": t_sp, "objective_before": res.objective_before, "objective_optimistix": res.objective_after,
+         "objective_scipy": obj_sp, "optimistix_steps": res.iterations, "optimistix_converged": res.converged,
+         "scipy_nfev": int(sp.nfev), "scipy_status": int(sp.status),
          "ratio_scipy_over_optimistix": t_sp["wall_s"] / t_ox["wall_s"]}
-    md = table(f"Refinement: optimistix LM (matrix-free CG) vs scipy least_squares (trf, exact dense "
-               f"Jacobian by jax), same residuals, {frames} frames (s, warm, float64)",
+    md = table(f"Refinement: optimistix LM (matrix-free CG) vs scipy least_squares (trf, dense Jacobian by "
+               f"jax), same residuals, front-right 1 px, 2-D points free, {frames} frames, "
+               f"{int(z0.size)} unknowns (s, warm, float64)",
                ["solver", "time s", "objective after", "steps / evaluations"],
                [["start", None, res.objective_before, None],
                 ["gaitjax.refine (optimistix)", t_ox["wall_s"], res.objective_after, res.iterations],
