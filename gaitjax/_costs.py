@@ -44,11 +44,12 @@ def pair_tensor(ab_i: jax.Array, ab_j: jax.Array) -> jax.Array:
     return jnp.stack([y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2], axis=1)
 
 
-def triple_rows(w0_rows: jax.Array, w1: jax.Array, dt) -> jax.Array:
+def triple_rows(w0_rows: jax.Array, w1: jax.Array, dt, norm=jnp.sqrt) -> jax.Array:
     """Costs ``F[a, b, c]`` for a block of rows a.
 
     w0_rows : [17, 3, A, M]   pair tensor W_i restricted to rows a
     w1 : [17, 3, M, M]         pair tensor W_{i+1}
+    norm : the square root of a sum of squares (the soft DP passes one safe at 0)
     returns : [A, M, M]
 
     The 17 x 3 loop is unrolled at trace time so XLA fuses difference, norm and sum into
@@ -61,7 +62,7 @@ def triple_rows(w0_rows: jax.Array, w1: jax.Array, dt) -> jax.Array:
         for k in range(3):
             d = w1[s, k][None, :, :] - w0_rows[s, k][:, :, None]
             sq = d * d if sq is None else sq + d * d
-        acc = jnp.sqrt(sq) if acc is None else acc + jnp.sqrt(sq)
+        acc = norm(sq) if acc is None else acc + norm(sq)
     return acc / (dt * dt)
 
 

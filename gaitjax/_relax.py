@@ -43,7 +43,7 @@ import numpy as np
 from jax import lax
 
 from ._body import D, LABELLED_JOINTS, SEGMENTS, TREE_EDGES
-from ._costs import pair_tensor
+from ._costs import pair_tensor, triple_rows
 from ._dp import block_size, pad_to
 from ._errors import InputError
 
@@ -78,16 +78,8 @@ def _norm_safe(sq):
 
 
 def _triple_rows_safe(w0_rows, w1, dt):
-    """``_costs.triple_rows`` (same unrolled loop, same values where no difference vanishes)
-    with the safe norm ``_norm_safe``: ``[17, 3, A, M] x [17, 3, M, M] -> [A, M, M]``."""
-    acc = None
-    for s in range(w1.shape[0]):
-        sq = None
-        for k in range(3):
-            d = w1[s, k][None, :, :] - w0_rows[s, k][:, :, None]
-            sq = d * d if sq is None else sq + d * d
-        acc = _norm_safe(sq) if acc is None else acc + _norm_safe(sq)
-    return acc / (dt * dt)
+    """``_costs.triple_rows`` with the safe norm ``_norm_safe``: ``[17, 3, A, M] x [17, 3, M, M] -> [A, M, M]``."""
+    return triple_rows(w0_rows, w1, dt, norm=_norm_safe)
 
 
 def _softmin(x, gamma, axis):
