@@ -90,7 +90,9 @@ def _stage(V, w0, w1, succ, dt, gamma, block: int):
     """One soft stage: ``V [M, M]`` over (a, b) -> soft-min over a of V + f, over (b, c)."""
     nblk = V.shape[0] // block
 
-    @jax.checkpoint
+    # prevent_cse=False: inside the step's own checkpoint (nested rematerialisation) the
+    # default CSE barrier gave NaN gradients on some instances (tests/test_relax.py).
+    @functools.partial(jax.checkpoint, prevent_cse=False)
     def part(k):
         start = k * block
         rows = lax.dynamic_slice_in_dim(w0, start, block, axis=2)     # [17, 3, block, M]

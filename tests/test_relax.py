@@ -140,3 +140,29 @@ def test_gradients_are_finite_on_noise_free_data_in_float32():
             jnp.asarray(obs.joints2d), jnp.asarray(seq.body.lengths), jnp.asarray([seq.camera.fx, seq.camera.fy]))
         for g in grads:
             assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_gradients_are_finite_with_several_blocks_under_nested_checkpoints():
+    """Lengths 10 % short (the self-calibration's case): 18 candidates a frame, two blocks per
+    stage.  With the block's checkpoint nested in the step's and JAX's default CSE barrier,
+    every real candidate's gradient was NaN here (frames 8-10), though the value was finite."""
+    from gaitjax import BodyModel, default_knowledge
+
+    seq = synthetic_walk("front-right", frames=15)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    body = BodyModel(seq.body.lengths * 0.9)
+    it = interpret(obs, body, seq.camera, seq.head,
+                   Settings(solver="dp", knowledge=default_knowledge(length_tol=0.2, rigid_tol=0.1)),
+                   neck=seq.joints3d[:, 0])
+    c, w = it.candidates, slice(8, 11)
+    assert c.size > 9                                      # several blocks per stage
+    unary = jnp.asarray(np.where(c.mask, c.unary, 0.0)[w])
+    gamma = 0.05 * it.cost
+
+    def value(p):
+        return soft_value(p, c.mask[w], it.pair[8:10], unary, it.dt, gamma)
+
+    g = np.asarray(jax.grad(value)(jnp.asarray(c.positions[w])))
+    assert np.isfinite(float(value(jnp.asarray(c.positions[w]))))
+    assert np.all(np.isfinite(g))
+    assert np.abs(g[c.mask[w]]).max() > 0
