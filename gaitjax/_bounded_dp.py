@@ -26,6 +26,7 @@ import numpy as np
 from jax import lax
 
 from ._body import JOINT_INDEX, SEGMENTS
+from ._costs import pair_tensor, triple_rows
 from ._dp import backtrack
 
 #: Segment groups of the bound: the rigid torso (9 segments: its state is fixed by the labels of
@@ -135,28 +136,6 @@ def bounds_matrix(tables, maps, stage: int) -> np.ndarray:
     return out
 
 
-def _cross_mid(ab_mid: jax.Array, ab_other: jax.Array, b) -> jax.Array:
-    """``AB_s(b) x AB_s(x)`` for every x: ``[17, 3, M]``.  Exactly minus ``AB_s(x) x AB_s(b)``."""
-    u = ab_mid[:, :, b]                                                  # [17, 3]
-    x, y, z = ab_other[:, 0], ab_other[:, 1], ab_other[:, 2]
-    ux, uy, uz = u[:, 0:1], u[:, 1:2], u[:, 2:3]
-    return jnp.stack([uy * z - uz * y, uz * x - ux * z, ux * y - uy * x], axis=1)
-
-
-def _block_costs(x1: jax.Array, x0_rows: jax.Array, dt) -> jax.Array:
-    """``f[a, c] = sum_s |x1[s, :, c] + x0_rows[s, :, a]| / dt^2``: [17, 3, M] x [17, 3, B] -> [B, M].
-
-    The cross-product form of ``_costs.triple_rows`` (x0 = -w0 exactly)."""
-    acc = None
-    for s in range(x1.shape[0]):
-        sq = None
-        for k in range(3):
-            d = x1[s, k][None, :] - (-x0_rows[s, k])[:, None]
-            sq = d * d if sq is None else sq + d * d
-        acc = jnp.sqrt(sq) if acc is None else acc + jnp.sqrt(sq)
-    return acc / (dt * dt)
-
-
 def _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block: int):
     """``V [M_a, M_b]`` -> (V' [M_b, M_c], back-pointers, rows visited)."""
     m = V.shape[0]
@@ -168,8 +147,9 @@ def _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block:
     tol = jnp.asarray(1e-6, V.dtype)
 
     def per_b(b):
-        x1 = _cross_mid(ab_mid, ab_next, b)                               # AB(b) x AB(c)
-        x0 = _cross_mid(ab_mid, ab_prev, b)                               # AB(b) x AB(a)
+        u = lax.dynamic_slice_in_dim(ab_mid, b, 1, axis=2)                # AB(b): [17, 3, 1]
+        w1 = pair_tensor(u, ab_next)                                       # AB(b) x AB(c): [17, 3, 1, M]
+        w0 = pair_tensor(ab_prev, u)                                       # AB(a) x AB(b): [17, 3, M, 1]
         ord_b, vs_b, lb_b = order[:, b], vsort[:, b], lb[b]
 
         def go_on(state):
@@ -181,7 +161,7 @@ def _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block:
             k, best, arg = state
             rows = lax.dynamic_slice_in_dim(ord_b, k * block, block)
             vs = lax.dynamic_slice_in_dim(vs_b, k * block, block)
-            tot = vs[:, None] + _block_costs(x1, x0[:, :, rows], dt)       # [block, M_c]
+            tot = vs[:, None] + triple_rows(w0[:, :, rows], w1, dt)[:, 0]   # [block, M_c]
             low = jnp.min(tot, axis=0)
             first = jnp.min(jnp.where(tot == low[None], rows[:, None], m), axis=0)
             better = (low < best) | ((low == best) & (first < arg))
