@@ -16,9 +16,9 @@ from jax import lax
 
 import verify
 from gaitjax import SEGMENTS, exact_dp, k_nearest, stage_row_minima, to_kernel_layout
-from gaitjax import _dp
-from gaitjax._batch import _batch_scan, batch_exact_dp, pad_batch
-from gaitjax._costs import pair_tensor, stage_tensors, triple_costs, triple_rows, triple_rows_plane
+from gaitjax._search import dp as _dp
+from gaitjax._search.batch import _batch_scan, batch_exact_dp, pad_batch
+from gaitjax._search.costs import pair_tensor, stage_tensors, triple_costs, triple_rows, triple_rows_plane
 
 from ._util import run_child, table, timeit, x64
 
@@ -468,7 +468,7 @@ def _bench_refine(quick: bool):
     free to move by their noise, float64 for both."""
     from jax.flatten_util import ravel_pytree
 
-    from gaitjax import _refine
+    from gaitjax._continuous import refine as _refine
     from gaitjax import Observations, Settings, interpret, synthetic_walk
     import scipy.optimize
 
@@ -535,7 +535,7 @@ def _bench_refine(quick: bool):
 # ----------------------------------------------------------------------------- CLI cache
 def bench_cli_cache(quick: bool):
     exe = os.path.join(os.path.dirname(sys.executable), "gaitjax")
-    cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "gaitjax._cli"]
+    cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "gaitjax.cli"]
     frames = "9"
     times = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -6,32 +6,32 @@ transitions (``k_nearest``) -> costs (``triple_costs``) -> search (``exact_dp``,
 ``interpret`` ties them together; ``evaluate`` measures a result against the truth.
 """
 
-from ._astar import AStarResult, astar
-from ._body import (
+from ._candidates.candidate_set import CandidateSet, build_candidates
+from ._candidates.knowledge import Knowledge, default_knowledge, flexion_deg, swing_deg, torso_frame
+from ._candidates.transitions import all_pairs, fr_rule, k_nearest
+from ._candidates.tree import Tree, enumerate_tree, positions_for_labels, two_depths
+from ._continuous.refine import RefineError, RefineResult, refine
+from ._continuous.soft_dp import SoftResult, relax, soft_value, soft_value_from_points, tree_positions
+from ._data.bvh import BvhJoints, load_bvh_joints, parse_bvh
+from ._data.mocap import mocap_sequence
+from ._data.openpose import Keypoints, openpose_frames, read_camera, read_head_model, read_openpose, read_segments
+from ._data.walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
+from ._errors import InputError, NoCandidateError, NoPathError
+from ._metrics import evaluate, joint_errors
+from ._model.body import (
     D, F, HEAD_POINTS, JOINTS, LABELLED_JOINTS, LIMBS, R, SEGMENT_NAMES, SEGMENTS, TREE_EDGES,
     BodyModel, HeadModel, segment_vectors,
 )
-from ._camera import Camera
-from ._candidate_set import CandidateSet, build_candidates
-from ._candidates import Tree, enumerate_tree, positions_for_labels, two_depths
-from ._costs import angular_displacement_np, path_cost_np, to_kernel_layout, triple_costs
-from ._dp import exact_dp, stage_row_minima
-from ._bounded_dp import BoundedDPStats, bounded_dp
-from ._batch import Batch, batch_exact_dp, pad_batch
-from ._errors import InputError, NoCandidateError, NoPathError
-from ._headpose import HeadPose, estimate_head_pose
-from ._knowledge import Knowledge, default_knowledge, flexion_deg, swing_deg, torso_frame
-from ._metrics import evaluate, joint_errors
+from ._model.camera import Camera
+from ._perception.headpose import HeadPose, estimate_head_pose
 from ._pipeline import Interpretation, Observations, Settings, interpret, walking_direction
-from ._transitions import all_pairs, fr_rule, k_nearest
-from ._revised_astar import RevisedAStarResult, revised_astar, revised_astar_dense
-from ._rules import RuleSettings, Selection, paths_report, rule_scores, select_path
-from ._walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
-from ._bvh import BvhJoints, load_bvh_joints, parse_bvh
-from ._mocap import mocap_sequence
-from ._refine import RefineError, RefineResult, refine
-from ._relax import SoftResult, relax, soft_value, soft_value_from_points, tree_positions
-from ._openpose import Keypoints, openpose_frames, read_camera, read_head_model, read_openpose, read_segments
+from ._search.astar import AStarResult, astar
+from ._search.batch import Batch, batch_exact_dp, pad_batch
+from ._search.bounded_dp import BoundedDPStats, bounded_dp
+from ._search.costs import angular_displacement_np, path_cost_np, to_kernel_layout, triple_costs
+from ._search.dp import exact_dp, stage_row_minima
+from ._search.revised_astar import RevisedAStarResult, revised_astar, revised_astar_dense
+from ._selection import RuleSettings, Selection, paths_report, rule_scores, select_path
 
 __version__ = "0.1.0"
 

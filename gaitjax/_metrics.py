@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._body import JOINTS, LIMBS, LABELLED_JOINTS
-from ._costs import path_cost_np
+from ._model.body import JOINTS, LIMBS, LABELLED_JOINTS
 from ._pipeline import Interpretation
+from ._search.costs import path_cost_np
 
 GROSS_ERROR_M = 0.100
 

@@ -7,18 +7,18 @@ import time
 
 import numpy as np
 
-from ._astar import AStarResult, astar
-from ._body import JOINTS, BodyModel, HeadModel
-from ._camera import Camera
-from ._candidate_set import CandidateSet, build_candidates
-from ._costs import path_cost_np, to_kernel_layout
-from ._bounded_dp import bounded_dp
-from ._dp import exact_dp, stage_row_minima
+from ._candidates.candidate_set import CandidateSet, build_candidates
+from ._candidates.knowledge import Knowledge, default_knowledge
+from ._candidates.transitions import fr_rule, k_nearest
 from ._errors import InputError, NoPathError
-from ._headpose import HeadPose, estimate_head_pose
-from ._knowledge import Knowledge, default_knowledge
-from ._root import torso_consistent_root
-from ._transitions import fr_rule, k_nearest
+from ._model.body import JOINTS, BodyModel, HeadModel
+from ._model.camera import Camera
+from ._perception.headpose import HeadPose, estimate_head_pose
+from ._perception.root import torso_consistent_root
+from ._search.astar import AStarResult, astar
+from ._search.bounded_dp import bounded_dp
+from ._search.costs import path_cost_np, to_kernel_layout
+from ._search.dp import exact_dp, stage_row_minima
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,7 +105,7 @@ class Settings:
         if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not np.isfinite(thr) or thr <= 0:
             raise InputError(f"fr_threshold must be a positive number of metres, got {thr!r}")
         if self.paths is not None or self.delta is not None:
-            from ._revised_astar import check_limits
+            from ._search.revised_astar import check_limits
             check_limits(self.paths, self.delta)
         if self.dp not in ("auto", "full", "bounded"):
             raise InputError(f"dp must be 'auto', 'full' or 'bounded', got {self.dp!r}")
@@ -203,7 +203,7 @@ def interpret(
         timings["astar_s"] = time.perf_counter() - t0
     revised = None
     if settings.paths is not None or settings.delta is not None:
-        from ._revised_astar import revised_astar
+        from ._search.revised_astar import revised_astar
         t0 = time.perf_counter()
         rowmin = stage_row_minima(ab, pair, cands.unary, dt)
         slack = 1e-5 if rowmin_is_single(cands) else 1e-9

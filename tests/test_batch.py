@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from gaitjax import InputError, exact_dp
-from gaitjax._batch import _batch_scan, batch_exact_dp, pad_batch
+from gaitjax._search.batch import _batch_scan, batch_exact_dp, pad_batch
 
 DT = 1.0 / 25.0
 

@@ -10,8 +10,8 @@ from gaitjax import (
     LABELLED_JOINTS, SEGMENTS, Observations, Settings, bounded_dp, exact_dp, interpret, path_cost_np,
     synthetic_walk, to_kernel_layout,
 )
-from gaitjax._body import PARENT
-from gaitjax._bounded_dp import GROUPS, MAX_STATES, bounds_matrix, stage_bounds
+from gaitjax._model.body import PARENT
+from gaitjax._search.bounded_dp import GROUPS, MAX_STATES, bounds_matrix, stage_bounds
 
 DT = 1.0 / 30
 

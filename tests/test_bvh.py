@@ -9,8 +9,8 @@ import warnings
 import numpy as np
 import pytest
 
-from gaitjax._body import JOINTS, TREE_EDGES
-from gaitjax._bvh import (
+from gaitjax._model.body import JOINTS, TREE_EDGES
+from gaitjax._data.bvh import (
     CMU_DAZ, PRESETS, _slerp, forward_kinematics, load_bvh_joints, load_joint_map, parse_bvh,
 )
 from gaitjax._errors import InputError

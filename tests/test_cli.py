@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from gaitjax._cli import main
+from gaitjax.cli import main
 
 REQUIRED = ("frames", "view", "noise_px", "candidates_per_frame", "candidate_recall", "oracle_mpjpe_mm",
             "label_accuracy", "mpjpe_mm", "gross_error_rate", "per_joint_error_mm", "astar", "exact",
@@ -53,7 +53,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
 def test_console_script_error_has_no_traceback(tmp_path):
     """The installed entry point: one line on stderr, status 2, no partial output."""
     out = tmp_path / "x"
-    proc = subprocess.run([sys.executable, "-m", "gaitjax._cli", "demo", "--view", "nowhere", "--out", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "gaitjax.cli", "demo", "--view", "nowhere", "--out", str(out)],
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stdout == ""

@@ -7,8 +7,8 @@ import shutil
 import numpy as np
 import pytest
 
-from gaitjax._body import JOINTS
-from gaitjax._cli import main
+from gaitjax._model.body import JOINTS
+from gaitjax.cli import main
 
 DATA = pathlib.Path(__file__).parent / "data"
 CMU = DATA / "07_03_short.bvh"
@@ -120,15 +120,15 @@ def test_bad_bvh_and_joint_map(tmp_path, capsys):
     bad.write_text("\n".join(rows) + "\n")              # a short row in the motion
     _expect_error(["evaluate", str(bad), *FAST], capsys, "bad.bvh", "line")
     jm = tmp_path / "map.json"
-    from gaitjax._bvh import CMU_DAZ
+    from gaitjax._data.bvh import CMU_DAZ
     jm.write_text(json.dumps({**CMU_DAZ, "LWR": "lPinky"}))
     _expect_error(["evaluate", str(CMU), *FAST, "--joint-map", str(jm)], capsys, "LWR", "lPinky")
 
 
 def test_bad_reconstruct_inputs(tmp_path, capsys):
-    from gaitjax._body import BodyModel, HeadModel
-    from gaitjax._camera import Camera
-    from gaitjax._openpose import camera_json, openpose_frames, segments_json
+    from gaitjax._model.body import BodyModel, HeadModel
+    from gaitjax._model.camera import Camera
+    from gaitjax._data.openpose import camera_json, openpose_frames, segments_json
 
     kp = tmp_path / "kp"
     kp.mkdir()
@@ -171,8 +171,8 @@ def test_bad_reconstruct_inputs(tmp_path, capsys):
 
 def test_sagittal_angles_of_the_synthetic_walker():
     """Knee flexion is the walker's knee curve; hip flexion its hip curve up to the torso's lean."""
-    from gaitjax._recon_plots import sagittal_angles, side_axes
-    from gaitjax._walker import _HIP_MEAN, WalkerParams, _hip_curve, _knee_curve, synthetic_walk
+    from gaitjax._report.reconstruction import sagittal_angles, side_axes
+    from gaitjax._data.walker import _HIP_MEAN, WalkerParams, _hip_curve, _knee_curve, synthetic_walk
 
     seq = synthetic_walk("front-right", frames=40)
     prm = WalkerParams()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gaitjax import Camera, HeadModel, InputError
-from gaitjax._headpose import HeadPose, _so3_exp, _start, estimate_head_pose
+from gaitjax._perception.headpose import HeadPose, _so3_exp, _start, estimate_head_pose
 
 N = 64  # every call uses N frames, so the jitted refinement compiles once per dtype
 HEAD, CAM = HeadModel.default(), Camera()

@@ -6,9 +6,9 @@ import pytest
 
 import verify
 from gaitjax import SEGMENTS, exact_dp, path_cost_np, stage_row_minima, to_kernel_layout
-from gaitjax import _dp
-from gaitjax._costs import pair_tensor, triple_costs, triple_rows
-from gaitjax._dp import block_size, enable_compilation_cache, pad_to, prepare
+from gaitjax._search import dp as _dp
+from gaitjax._search.costs import pair_tensor, triple_costs, triple_rows
+from gaitjax._search.dp import block_size, enable_compilation_cache, pad_to, prepare
 
 DT = 1.0 / 30.0
 
@@ -167,7 +167,7 @@ def test_plane_basis_gives_the_cross_product_length():
     reproduce the cross-product form of the cost."""
     import jax.numpy as jnp
 
-    from gaitjax._costs import pair_tensor, plane_basis, stage_tensors, triple_rows, triple_rows_plane
+    from gaitjax._search.costs import pair_tensor, plane_basis, stage_tensors, triple_rows, triple_rows_plane
 
     rng = np.random.default_rng(5)
     u = rng.normal(size=(17, 3, 9))

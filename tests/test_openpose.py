@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from gaitjax._body import HEAD_POINTS, JOINTS, SEGMENT_NAMES, BodyModel, HeadModel
-from gaitjax._camera import Camera
+from gaitjax._model.body import HEAD_POINTS, JOINTS, SEGMENT_NAMES, BodyModel, HeadModel
+from gaitjax._model.camera import Camera
 from gaitjax._errors import InputError
-from gaitjax._openpose import (
+from gaitjax._data.openpose import (
     BODY25_HEAD, BODY25_JOINTS, BODY25_NAMES, camera_json, head_model_json, openpose_frames,
     read_camera, read_head_model, read_keypoint_file, read_openpose, read_segments, segments_json,
 )

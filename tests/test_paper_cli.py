@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gaitjax import InputError, Settings
-from gaitjax._cli import main
+from gaitjax.cli import main
 
 
 def _run_json(argv, capsys):

@@ -5,7 +5,7 @@ import pytest
 
 from gaitjax import (InputError, NoCandidateError, Observations, Settings, build_candidates,
                      default_knowledge, evaluate, interpret, synthetic_walk)
-from gaitjax._knowledge import _rule1
+from gaitjax._candidates.knowledge import _rule1
 
 
 def _run(view, frames, **settings):

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from gaitjax import Camera, InputError, synthetic_walk
-from gaitjax._body import JOINTS, SEGMENTS
-from gaitjax._cli import main
-from gaitjax._refine import RefineError, refine
+from gaitjax._model.body import JOINTS, SEGMENTS
+from gaitjax.cli import main
+from gaitjax._continuous.refine import RefineError, refine
 
 A = np.array([s[0] for s in SEGMENTS])
 B = np.array([s[1] for s in SEGMENTS])

@@ -7,9 +7,9 @@ import pytest
 
 import verify
 from gaitjax import InputError, Observations, Settings, interpret, synthetic_walk
-from gaitjax._body import SEGMENTS
-from gaitjax._relax import (labels_for_geometry, relax, soft_value, soft_value_from_points, tree_positions,
-                            unit_rays)
+from gaitjax._model.body import SEGMENTS
+from gaitjax._continuous.soft_dp import (labels_for_geometry, relax, soft_value, soft_value_from_points, tree_positions,
+                                         unit_rays)
 
 
 @pytest.fixture(scope="module")

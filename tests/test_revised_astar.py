@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 import verify
 from gaitjax import (SEGMENTS, InputError, NoPathError, exact_dp, path_cost_np, stage_row_minima,
                      to_kernel_layout)
-from gaitjax._revised_astar import revised_astar, revised_astar_dense
+from gaitjax._search.revised_astar import revised_astar, revised_astar_dense
 
 DT = 1.0 / 30
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from gaitjax import JOINTS, LABELLED_JOINTS, CandidateSet, InputError, NoPathError, positions_for_labels, synthetic_walk
-from gaitjax._rules import RULES, RuleSettings, rule_scores, select_path
-from gaitjax._transitions import FR_FRAMES, fr_rule
+from gaitjax._selection import RULES, RuleSettings, rule_scores, select_path
+from gaitjax._candidates.transitions import FR_FRAMES, fr_rule
 
 TOL = RuleSettings()
 
@@ -28,7 +28,7 @@ def _flipped(view, frames, joints):
     seq = synthetic_walk(view, frames=frames)
     rays = seq.camera.rays(seq.joints2d)
     # the true labels: the depth solution nearer the true joint, propagated down the tree
-    from gaitjax._candidates import enumerate_tree
+    from gaitjax._candidates.tree import enumerate_tree
     tree = enumerate_tree(rays, seq.joints3d[:, 0], seq.body.tree_lengths, 0.0)
     err = np.where(tree.valid, np.linalg.norm(tree.positions - seq.joints3d[:, None], axis=-1).mean(-1), np.inf)
     labels = tree.labels[np.arange(frames), err.argmin(1)].copy()

@@ -72,7 +72,7 @@ def test_dp_reports_infeasible():
 
 def test_heuristic_is_admissible_and_monotone():
     """h(node) <= the exact cost-to-go, and h(n) - h(n') <= f(n, n') on every edge."""
-    from gaitjax._astar import heuristic, heuristic_tables
+    from gaitjax._search.astar import heuristic, heuristic_tables
 
     pos, mask, allowed, unary, pair = _instance(11, 5, 3, 0.0, 0.3, ties=False)
     n, m = pos.shape[:2]

@@ -1,0 +1,270 @@
+"""Knowledge that prunes the interpretation tree (paper II-A): physiology and walking rules 1-2.
+
+Each piece of knowledge is a named pure function ``postures -> violation`` (>= 0, in the
+rule's own unit: metres or degrees beyond its tolerance; 0 means satisfied).  Used as a hard
+*filter* it removes every posture with a positive violation; used as a *penalty* it adds
+``weight * violation`` to the posture's unary cost, which the searches take unchanged.
+
+Torso frame of a posture: ``up = NCK - PEL``, ``left = LSH - RSH`` (made orthogonal to up),
+``forward = left x up``; for a person facing the camera, forward is -z.  A limb's *swing* is
+the signed angle (degrees) of its upper segment (upper arm, thigh) out of the torso's frontal
+plane, positive forwards.  It is "in front" beyond ``+dead_band`` and "behind" below
+``-dead_band``; in between it is neither.  Swing is defined by the upper segment on purpose:
+in walking the forearm stays flexed forward while the upper arm swings back (DESIGN.md 4a).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from .._model.body import BodyModel
+from .._model.body import JOINT_INDEX as J
+
+EPS = 1e-12
+
+
+def _unit(v):
+    return v / (np.linalg.norm(v, axis=-1, keepdims=True) + EPS)
+
+
+def torso_frame(pos: np.ndarray):
+    """Unit (forward, up, left) vectors ``[..., 3]`` of postures ``[..., 14, 3]``."""
+    up = _unit(pos[..., J["NCK"], :] - pos[..., J["PEL"], :])
+    left = pos[..., J["LSH"], :] - pos[..., J["RSH"], :]
+    left = _unit(left - np.sum(left * up, -1, keepdims=True) * up)
+    return np.cross(left, up), up, left
+
+
+def swing_deg(pos: np.ndarray, upper: str, lower: str) -> np.ndarray:
+    """Signed forward swing (degrees) of segment upper->lower out of the frontal plane."""
+    forward, _, _ = torso_frame(pos)
+    seg = _unit(pos[..., J[lower], :] - pos[..., J[upper], :])
+    return np.degrees(np.arcsin(np.clip(np.sum(seg * forward, -1), -1.0, 1.0)))
+
+
+def flexion_deg(pos: np.ndarray, a: str, b: str, c: str) -> np.ndarray:
+    """Signed flexion (degrees) at joint b of the chain a-b-c about the torso's left axis.
+
+    Positive when segment b->c turns backwards relative to a->b (a knee's natural flexion),
+    negative when it turns forwards (an elbow's natural flexion).
+    """
+    _, _, left = torso_frame(pos)
+    u = _unit(pos[..., J[b], :] - pos[..., J[a], :])
+    w = _unit(pos[..., J[c], :] - pos[..., J[b], :])
+    return np.degrees(np.arctan2(np.sum(np.cross(u, w) * left, -1), np.sum(u * w, -1)))
+
+
+@dataclasses.dataclass(frozen=True)
+class Knowledge:
+    """One named piece of knowledge.
+
+    ``fn(positions [..., 14, 3], residual [..., 13], body, tol, ctx) -> violation [...]``;
+    ``ctx`` may hold ``"forward"``: a reference walking direction ``[..., 3]`` (unit, camera
+    frame) that broadcasts against the postures, e.g. the head's facing direction.
+    """
+
+    name: str
+    fn: Callable
+    tolerance: float
+    unit: str
+    mode: str = "filter"       # "filter" or "penalty"
+    weight: float = 1.0        # cost per unit of violation, for penalties
+
+    def violation(self, positions, residual, body: BodyModel, ctx: dict | None = None) -> np.ndarray:
+        return self.fn(positions, residual, body, self.tolerance, ctx or {})
+
+
+def _rigid(pairs):
+    def fn(pos, residual, body, tol, ctx):
+        worst = 0.0
+        for a, b in pairs:
+            d = np.linalg.norm(pos[..., J[b], :] - pos[..., J[a], :], axis=-1)
+            worst = np.maximum(worst, np.abs(d - body.length(f"{a}-{b}")))
+        return np.maximum(worst - tol, 0.0)
+    return fn
+
+
+def _segment_length(pos, residual, body, tol, ctx):
+    return np.maximum(np.max(np.abs(residual), axis=-1) - tol, 0.0)
+
+
+def _knee(pos, residual, body, tol, ctx):
+    """Knees flex backwards only (hyperextension up to tol degrees), and at most 160 deg."""
+    out = 0.0
+    for s in "RL":
+        f = flexion_deg(pos, f"{s}HP", f"{s}KN", f"{s}AK")
+        out = out + np.maximum(-f - tol, 0.0) + np.maximum(f - 160.0, 0.0)
+    return out
+
+
+def _elbow(pos, residual, body, tol, ctx):
+    """Elbows flex forwards only (hyperextension up to tol degrees), and at most 160 deg."""
+    out = 0.0
+    for s in "RL":
+        f = -flexion_deg(pos, f"{s}SH", f"{s}EB", f"{s}WR")
+        out = out + np.maximum(-f - tol, 0.0) + np.maximum(f - 160.0, 0.0)
+    return out
+
+
+def _same_way(s1, s2, band):
+    """Degrees by which two swings are both in front of, or both behind, the dead band."""
+    front = np.minimum(s1, s2) - band
+    back = -np.maximum(s1, s2) - band
+    return np.maximum(np.maximum(front, back), 0.0)
+
+
+def _rule1(pos, residual, body, band, ctx):
+    """Rule 1: the two arms are not both in front of / behind the torso; nor are the legs."""
+    arms = _same_way(swing_deg(pos, "RSH", "REB"), swing_deg(pos, "LSH", "LEB"), band)
+    legs = _same_way(swing_deg(pos, "RHP", "RKN"), swing_deg(pos, "LHP", "LKN"), band)
+    return arms + legs
+
+
+def _rule2(pos, residual, body, band, ctx):
+    """Rule 2: the arm and the leg of one side do not swing the same way at once."""
+    out = 0.0
+    for s in "RL":
+        out = out + _same_way(swing_deg(pos, f"{s}SH", f"{s}EB"), swing_deg(pos, f"{s}HP", f"{s}KN"), band)
+    return out
+
+
+def _girdle(pos, residual, body, band, ctx):
+    """Single-frame form of rule 3: the shoulder girdle turns with the arms, the pelvis with
+    the legs.  The shoulder (hip) of the side whose upper arm (thigh) swings further forward
+    is the one ahead along the reference direction.  Violation in degrees: the smaller of the
+    girdle's yaw beyond 1 degree and the swing difference beyond ``band``, where they disagree.
+    """
+    forward = ctx.get("forward")
+    if forward is None:
+        return np.zeros(pos.shape[:-2])
+    _, up, _ = torso_frame(pos)
+    f = _unit(forward - np.sum(forward * up, -1, keepdims=True) * up)
+    out = 0.0
+    for r, l, r2, l2 in (("RSH", "LSH", "REB", "LEB"), ("RHP", "LHP", "RKN", "LKN")):
+        line = pos[..., J[r], :] - pos[..., J[l], :]
+        yaw = np.degrees(np.arcsin(np.clip(np.sum(_unit(line) * f, -1), -1, 1)))
+        sw = lambda a, b: np.degrees(np.arcsin(np.clip(np.sum(_unit(pos[..., J[b], :] - pos[..., J[a], :]) * f, -1), -1, 1)))  # noqa: E731
+        diff = sw(r, r2) - sw(l, l2)
+        disagree = np.sign(yaw) * np.sign(diff) < 0
+        amount = np.minimum(np.abs(yaw) - 1.0, np.abs(diff) - band)
+        out = out + np.where(disagree, np.maximum(amount, 0.0), 0.0)
+    return out
+
+
+def _limb_plane(pos, residual, body, band, ctx):
+    """Single-frame form of rule 4: each limb moves in a plane parallel to the walking
+    direction.  Degrees by which a thigh or shank leaves the sagittal plane (spanned by the
+    reference direction and the torso's up) beyond ``band``.  An upper arm hangs outwards by
+    up to 20 degrees more but not inwards, into the body, beyond ``band``; a forearm, which
+    crosses in front of the body in arm swing, may point 20 degrees inwards or 25 outwards
+    beyond ``band``.  This sees the lateral flips of a side view, where the camera's depth
+    axis is the body's lateral axis.
+    """
+    forward = ctx.get("forward")
+    if forward is None:
+        return np.zeros(pos.shape[:-2])
+    _, up, _ = torso_frame(pos)
+    right = _unit(np.cross(np.broadcast_to(forward, up.shape), up))   # the body's right
+
+    def outward(a, b, sign):
+        seg = _unit(pos[..., J[b], :] - pos[..., J[a], :])
+        return np.degrees(np.arcsin(np.clip(sign * np.sum(seg * right, -1), -1.0, 1.0)))
+
+    out = 0.0
+    for s, sign in (("R", 1.0), ("L", -1.0)):
+        for a, b in ((f"{s}HP", f"{s}KN"), (f"{s}KN", f"{s}AK")):
+            out = out + np.maximum(np.abs(outward(a, b, sign)) - band, 0.0)
+        for a, b, inward, outwards in ((f"{s}SH", f"{s}EB", 0.0, 20.0), (f"{s}EB", f"{s}WR", 20.0, 25.0)):
+            ang = outward(a, b, sign)
+            out = out + np.maximum(-ang - inward - band, 0.0) + np.maximum(ang - outwards - band, 0.0)
+    return out
+
+
+def _counter_swing(pos, residual, body, band, ctx):
+    """Rules 1 and 2 in differential form: the arm ahead is the one opposite the leg ahead.
+
+    ``dl`` = right thigh's swing - left thigh's, ``da`` = right upper arm's - left's (degrees).
+    Real walkers lean their torso, so both thighs may swing "forward" of the torso's frontal
+    plane at once (DESIGN.md 4b); the *difference* of the two sides cancels that bias.
+    Violation where ``dl`` and ``da`` have the same sign: the smaller magnitude beyond ``band``.
+    """
+    dl = swing_deg(pos, "RHP", "RKN") - swing_deg(pos, "LHP", "LKN")
+    da = swing_deg(pos, "RSH", "REB") - swing_deg(pos, "LSH", "LEB")
+    return np.where(dl * da > 0, np.maximum(np.minimum(np.abs(dl), np.abs(da)) - band, 0.0), 0.0)
+
+
+def _thigh_plane(pos, residual, body, band, ctx):
+    """Single-frame form of rule 4 for the thighs: each thigh's angle out of the torso's
+    sagittal plane (ab/adduction, degrees; the plane normal is the shoulder line) stays within
+    ``band``.  Violation: the summed excess of both thighs.  Needs no reference direction: a
+    thigh mirrored in depth swings sideways, which this sees where smoothness cannot.
+    """
+    _, _, left = torso_frame(pos)
+    out = 0.0
+    for s in "RL":
+        seg = _unit(pos[..., J[f"{s}KN"], :] - pos[..., J[f"{s}HP"], :])
+        out = out + np.maximum(np.abs(np.degrees(np.arcsin(np.clip(np.sum(seg * left, -1), -1, 1)))) - band, 0.0)
+    return out
+
+
+#: Knowledge measured to hold on real walking (CMU 07_03, 08_08, 16_15; DESIGN.md 4a/4b), for
+#: ``default_knowledge(rules="real")``: (name, function, tolerance in degrees, weight per degree),
+#: all penalties.
+REAL_WALKING_PENALTIES = (
+    ("counter_swing", _counter_swing, 3.0, 1.0),
+    ("thigh_plane", _thigh_plane, 10.0, 3.0),
+)
+
+
+def default_knowledge(
+    rigid_tol: float = 0.025,
+    length_tol: float = 0.05,
+    hyperextension_deg: float = 5.0,
+    dead_band_deg: float = 10.0,
+    rules: str = "both",
+    penalty_band_deg: float = 0.0,
+    rule_weight: float = 1.0,
+) -> tuple[Knowledge, ...]:
+    """The default knowledge, in the order it is applied.
+
+    Physiology (segment lengths, rigid torso and hip, knee and elbow limits) is always a hard
+    filter.  ``rules`` says how the walking rules (1, 2 and the girdle form of 3) act:
+    ``"filter"`` removes postures beyond ``dead_band_deg`` (rules 1-2 only); ``"penalty"`` adds ``rule_weight``
+    per degree beyond ``penalty_band_deg`` to the unary cost; ``"both"`` (the default) does
+    both, so grossly wrong postures go and borderline ones pay; ``"off"`` ignores them;
+    ``"real"`` replaces them by ``REAL_WALKING_PENALTIES`` (rules 1-2 in differential form and
+    the thighs' plane of motion, rule 4), penalties that hold on real captured walking, where
+    the torso leans and rules 1-2 relative to the torso's frontal plane fail.
+    Penalties are the default because real walkers bend the rules (DESIGN.md 4b): a hard
+    filter tight enough to see a small swing removes the true posture of a slow walk.
+    """
+    if rules not in ("filter", "penalty", "both", "off", "real"):
+        raise ValueError(f"rules must be 'filter', 'penalty', 'both', 'off' or 'real', got {rules!r}")
+    for name, v in (("rigid_tol", rigid_tol), ("length_tol", length_tol),
+                    ("hyperextension_deg", hyperextension_deg), ("dead_band_deg", dead_band_deg),
+                    ("penalty_band_deg", penalty_band_deg), ("rule_weight", rule_weight)):
+        if not np.isfinite(v) or v < 0:
+            raise ValueError(f"{name} must be a non-negative number, got {v}")
+    out = [
+        Knowledge("segment_length", _segment_length, length_tol, "m"),
+        Knowledge("rigid_torso", _rigid([("RSH", "LSH"), ("RSH", "PEL"), ("LSH", "PEL")]), rigid_tol, "m"),
+        Knowledge("rigid_hip", _rigid([("RHP", "LHP")]), rigid_tol, "m"),
+        Knowledge("knee_limit", _knee, hyperextension_deg, "deg"),
+        Knowledge("elbow_limit", _elbow, hyperextension_deg, "deg"),
+    ]
+    walking = (("walking_rule_1", _rule1), ("walking_rule_2", _rule2), ("girdle_swing", _girdle),
+               ("limb_plane", _limb_plane))
+    if rules in ("filter", "both"):
+        # The girdle's yaw rests on the depths of joints whose segments lie nearly in the image
+        # plane, the most noise-sensitive depths there are: it is never a hard filter.
+        out += [Knowledge(name, fn, dead_band_deg, "deg") for name, fn in walking if name != "girdle_swing"]
+    if rules in ("penalty", "both"):
+        out += [Knowledge(f"{name}_penalty", fn, penalty_band_deg, "deg", "penalty", rule_weight)
+                for name, fn in walking]
+    if rules == "real":
+        out += [Knowledge(name, fn, tol, "deg", "penalty", weight * rule_weight)
+                for name, fn, tol, weight in REAL_WALKING_PENALTIES]
+    return tuple(out)

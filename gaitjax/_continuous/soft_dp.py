@@ -1,0 +1,313 @@
+"""The soft relaxation of the biframe DP (DESIGN.md section 4, "The relaxation").
+
+Replace every ``min`` of the exact DP (``_dp.py``) by the soft-min at temperature ``gamma``,
+``softmin_gamma(x) = -gamma log sum exp(-x / gamma)``:
+
+    V_0(a, b)     = u_0(a) + u_1(b) + P_0(a, b)
+    V_{i+1}(b, c) = softmin_a [V_i(a, b) + f_i(a, b, c)] + P_{i+1}(b, c) + u_{i+2}(c)
+    soft value    = softmin_{b, c} V_{N-2}(b, c)
+
+``softmin <= min`` and ``min - softmin <= gamma log(#paths)``, so the soft value tends to the
+exact optimum as ``gamma -> 0``; it is the free energy ``-gamma log Z`` of the Gibbs
+distribution ``p(path) ~ exp(-cost(path) / gamma)`` over paths.  Each unary ``u_n(m)`` enters
+every path once, so ``d soft / d u_n(m) = p(x_n = m)``: the per-frame marginal probabilities
+of every candidate are the gradient of the soft value with respect to the unary costs.
+
+Streaming is as in the exact DP: each stage's triple costs are computed inside the
+``lax.scan`` that consumes them, a block of rows at a time, through the same kernel pieces
+(``pair_tensor``, and ``_triple_rows_safe``: ``triple_rows`` with a safe norm, below).
+``jax.checkpoint`` on the stage and on the block keeps reverse-mode memory at O(frames x M^2) rather than O(frames x M^3).
+
+Forbidden transitions are +inf in the exact DP; here they cost ``FORBIDDEN`` (a huge finite
+number), whose Gibbs weight underflows to exactly 0, so gradients never meet ``inf - inf``.
+Padded or masked candidates get the positions of a real candidate of their frame (never all
+zero).  The triple costs' norms ``|W' - W|`` are exactly zero wherever a segment translates
+without rotating (noise-free data: the trunk), where ``sqrt`` has no derivative; the stage
+uses ``_triple_rows_safe``, ``triple_rows`` with a norm whose derivative is 0 there (and
+``jnp.sqrt``'s elsewhere), so gradients stay finite in float32 and float64 alike.
+
+Differentiable geometry: ``tree_positions`` rebuilds the candidate postures in JAX from the
+2-D points, the root, the segment lengths and the intrinsics for fixed label vectors
+(``t = r.A -/+ sqrt(disc)`` for F / R, ``t = r.A`` for D), so ``soft_value_from_points`` has
+gradients with respect to all of those.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from .._errors import InputError
+from .._model.body import D, LABELLED_JOINTS, SEGMENTS, TREE_EDGES
+from .._search.costs import pair_tensor, triple_rows
+from .._search.dp import block_size, pad_to
+
+#: Cost standing in for +inf (a forbidden transition) inside the soft DP.
+FORBIDDEN = 1e30
+_A = np.array([s[0] for s in SEGMENTS])
+_B = np.array([s[1] for s in SEGMENTS])
+
+
+def check_gamma(gamma) -> float:
+    """``gamma`` as a positive finite float, else InputError."""
+    try:
+        g = float(gamma)
+    except (TypeError, ValueError):
+        raise InputError(f"soft-min temperature gamma must be a number, got {gamma!r}") from None
+    if not np.isfinite(g) or g <= 0:
+        raise InputError(f"soft-min temperature gamma must be a positive number, got {gamma}")
+    return g
+
+
+def _norm_safe(sq):
+    """``sqrt(sq)`` for ``sq >= 0`` with a finite derivative everywhere.
+
+    ``d sqrt(sq) / d sq`` is infinite at 0, and reverse mode multiplies it by ``d sq / d w = 2 w
+    = 0``: NaN, which then reaches every input even from triples of zero Gibbs weight.  Below the
+    smallest normal float (``sqrt`` of it is ~1e-19 in float32) the norm is taken as 0 with
+    derivative 0 (the double ``where``: the ``sqrt`` never sees 0); elsewhere the value and
+    derivative are exactly ``jnp.sqrt``'s, so ``|d norm / d w| <= 1`` throughout.
+    """
+    ok = sq > jnp.finfo(sq.dtype).tiny
+    return jnp.where(ok, jnp.sqrt(jnp.where(ok, sq, 1.0)), 0.0)
+
+
+def _triple_rows_safe(w0_rows, w1, dt):
+    """``_costs.triple_rows`` with the safe norm ``_norm_safe``: ``[17, 3, A, M] x [17, 3, M, M] -> [A, M, M]``."""
+    return triple_rows(w0_rows, w1, dt, norm=_norm_safe)
+
+
+def _softmin(x, gamma, axis):
+    return -gamma * jax.nn.logsumexp(-x / gamma, axis=axis)
+
+
+def _stage(V, w0, w1, succ, dt, gamma, block: int):
+    """One soft stage: ``V [M, M]`` over (a, b) -> soft-min over a of V + f, over (b, c)."""
+    nblk = V.shape[0] // block
+
+    # prevent_cse=False: inside the step's own checkpoint (nested rematerialisation) the
+    # default CSE barrier gave NaN gradients on some instances (tests/test_relax.py).
+    @functools.partial(jax.checkpoint, prevent_cse=False)
+    def part(k):
+        start = k * block
+        rows = lax.dynamic_slice_in_dim(w0, start, block, axis=2)     # [17, 3, block, M]
+        f = _triple_rows_safe(rows, w1, dt)                             # [block, M_b, M_c]
+        tot = lax.dynamic_slice_in_dim(V, start, block, axis=0)[:, :, None] + f
+        return jax.nn.logsumexp(-tot / gamma, axis=0)                   # [M_b, M_c]
+
+    def body(k, acc):
+        return jnp.logaddexp(acc, part(k))
+
+    acc = lax.fori_loop(1, nblk, body, part(0)) if nblk > 1 else part(0)
+    return -gamma * acc + succ
+
+
+@functools.partial(jax.jit, static_argnames=("block",))
+def _soft_scan(ab, pair, unary, dt, gamma, block: int):
+    """ab [N, 17, 3, M], pair [N-1, M, M] (0 / FORBIDDEN), unary [N, M] -> soft value."""
+    v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
+
+    @jax.checkpoint
+    def step(carry, xs):
+        V, ab_prev2, ab_prev = carry
+        ab_next, pair_next, unary_next = xs
+        w_prev = pair_tensor(ab_prev2, ab_prev)
+        w_next = pair_tensor(ab_prev, ab_next)
+        V = _stage(V, w_prev, w_next, pair_next + unary_next[None, :], dt, gamma, block)
+        return (V, ab_prev, ab_next), None
+
+    (v_last, _, _), _ = lax.scan(step, (v0, ab[0], ab[1]), (ab[2:], pair[1:], unary[2:]))
+    return _softmin(v_last.reshape(-1), gamma, axis=0)
+
+
+def _fill_masked(x, mask):
+    """Give masked candidates ``x [N, M, ...]`` the value of the first real candidate of their
+    frame (keeps the kernel away from zero-length segments)."""
+    first = jnp.argmax(mask, axis=1)                                     # [N]
+    ref = jnp.take_along_axis(x, first.reshape((-1, 1) + (1,) * (x.ndim - 2)), axis=1)
+    keep = mask.reshape(mask.shape + (1,) * (x.ndim - 2))
+    return jnp.where(keep, x, ref)
+
+
+def _kernel_inputs(positions, mask, pair, unary):
+    """Pad M to the block size and switch to the kernel layout and the finite forbidden cost."""
+    n, m = mask.shape
+    block = block_size(m)
+    mp = pad_to(m, block)
+    mask = jnp.asarray(mask, bool)
+    positions = _fill_masked(jnp.asarray(positions), mask)
+    pair = jnp.asarray(pair)
+    unary = jnp.asarray(unary)
+    if mp != m:
+        extra = mp - m
+        positions = jnp.concatenate([positions, jnp.repeat(positions[:, :1], extra, axis=1)], axis=1)
+        pair = jnp.pad(pair, ((0, 0), (0, extra), (0, extra)), constant_values=jnp.inf)
+        unary = jnp.pad(unary, ((0, 0), (0, extra)))
+        mask = jnp.pad(mask, ((0, 0), (0, extra)))
+    pair = jnp.where(jnp.isfinite(pair), pair, FORBIDDEN)
+    # Masked candidates are forbidden whatever ``pair`` says.
+    allowed = mask[:-1, :, None] & mask[1:, None, :]
+    pair = jnp.where(allowed, pair, FORBIDDEN)
+    ab = positions[..., _B, :] - positions[..., _A, :]                   # [N, M, 17, 3]
+    ab = jnp.moveaxis(ab, 1, -1)                                         # [N, 17, 3, M]
+    return ab, pair, unary, block
+
+
+def soft_value(positions, mask, pair, unary, dt, gamma) -> jax.Array:
+    """The soft-min value of the biframe DP (differentiable in positions and unary).
+
+    Parameters
+    ----------
+    positions : float[N, M, 14, 3]   candidate postures (m); masked entries may hold anything
+    mask : bool[N, M]                real candidates
+    pair : float[N-1, M, M]          0 for an allowed transition, +inf otherwise
+    unary : float[N, M]              per-candidate penalties (finite where masked too)
+    dt : float                       seconds between frames
+    gamma : float > 0                temperature, in the cost's units
+
+    Returns
+    -------
+    scalar: ``-gamma log sum_paths exp(-cost / gamma)``; ``>= FORBIDDEN / 2`` means no path.
+    """
+    gamma = check_gamma(gamma)
+    ab, pair, unary, block = _kernel_inputs(positions, mask, pair, unary)
+    return _soft_scan(ab, pair, unary, jnp.asarray(dt, ab.dtype), jnp.asarray(gamma, ab.dtype), block=block)
+
+
+@dataclasses.dataclass(frozen=True)
+class SoftResult:
+    """The relaxation's outputs.
+
+    value : float                        soft value (cost units)
+    gamma : float                        temperature used
+    marginals : float64[N, M]            p(x_n = m); 0 on masked candidates; rows sum to 1
+    label_probability : float64[N, 13, 3]  p(joint j of frame n has label F / R / D)
+    expected_positions : float64[N, 14, 3] marginal-weighted mean posture (m)
+    """
+
+    value: float
+    gamma: float
+    marginals: np.ndarray
+    label_probability: np.ndarray
+    expected_positions: np.ndarray
+
+    def chosen_label_probability(self, labels: np.ndarray) -> np.ndarray:
+        """``p(label of the chosen path)``: labels int[N, 13] -> float[N, 13]."""
+        lab = np.asarray(labels, dtype=np.int64)
+        return np.take_along_axis(self.label_probability, lab[..., None], axis=-1)[..., 0]
+
+
+def label_probabilities(marginals: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """``[N, M]`` marginals and ``int[N, M, 13]`` labels (-1 masked) -> ``[N, 13, 3]``."""
+    onehot = (np.asarray(labels)[..., None] == np.arange(3)).astype(np.float64)  # [N, M, 13, 3]
+    return np.einsum("nm,nmjl->njl", np.asarray(marginals, np.float64), onehot)
+
+
+def relax(candidates, pair: np.ndarray, dt: float, gamma: float) -> SoftResult:
+    """Soft DP over a ``CandidateSet`` with transitions ``pair``: value and marginals.
+
+    The marginals come from reverse-mode autodiff of the soft value w.r.t. the unary costs.
+
+    Raises
+    ------
+    InputError
+        ``gamma`` not a positive number, or no feasible path.
+    """
+    gamma = check_gamma(gamma)
+    c = candidates
+    unary = jnp.asarray(np.where(c.mask, c.unary, 0.0))
+    fn = jax.value_and_grad(lambda u: soft_value(c.positions, c.mask, pair, u, dt, gamma))
+    value, marg = fn(unary)
+    value = float(value)
+    if not np.isfinite(value) or value >= FORBIDDEN / 2:
+        raise InputError("soft DP: no feasible path through the biframe graph")
+    marg = np.where(c.mask, np.asarray(marg, np.float64), 0.0)
+    return SoftResult(
+        value=value, gamma=gamma, marginals=marg,
+        label_probability=label_probabilities(marg, c.labels),
+        expected_positions=np.einsum("nm,nmjk->njk", marg, c.positions),
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# Differentiable candidate geometry for fixed label vectors
+# ----------------------------------------------------------------------------------------------
+
+def unit_rays(joints2d, fx, fy, cx, cy):
+    """Pixels ``[..., 2]`` -> unit rays ``[..., 3]`` (JAX, differentiable in all arguments)."""
+    x = (joints2d[..., 0] - cx) / fx
+    y = (joints2d[..., 1] - cy) / fy
+    d = jnp.stack([x, y, jnp.ones_like(x)], axis=-1)
+    return d / jnp.sqrt(jnp.sum(d * d, axis=-1, keepdims=True))
+
+
+def _safe_sqrt(x):
+    tiny = jnp.asarray(1e-12, x.dtype)
+    return jnp.sqrt(jnp.where(x > tiny, x, tiny))
+
+
+def tree_positions(rays, neck, tree_lengths, labels):
+    """Candidate postures for fixed label vectors, in JAX.
+
+    Parameters
+    ----------
+    rays : float[N, 14, 3]          unit viewing rays of the joints
+    neck : float[N, 3]              the root's position (m)
+    tree_lengths : float[13]        lengths of ``TREE_EDGES`` (m)
+    labels : int[N, M, 13]          F=0 (near root), R=1 (far root), D=2 (closest point r.A);
+                                    -1 (masked) is treated as D
+
+    Returns
+    -------
+    float[N, M, 14, 3].  Where a label asks for F or R but ``disc < 0`` (lengths too short for
+    the rays) both roots collapse onto ``r.A`` (the D point), continuously.
+    """
+    n, m = labels.shape[:2]
+    pos = [None] * 14
+    pos[0] = jnp.broadcast_to(neck[:, None, :], (n, m, 3))
+    for j, (parent, child) in enumerate(TREE_EDGES):
+        A = pos[parent]                                                  # [N, M, 3]
+        r = rays[:, None, child, :]                                      # [N, 1, 3]
+        ra = jnp.sum(r * A, axis=-1)
+        disc = ra * ra - jnp.sum(A * A, axis=-1) + tree_lengths[j] ** 2
+        root = _safe_sqrt(disc) * (disc > 0)
+        lab = labels[..., j]
+        sign = jnp.where(lab == 1, 1.0, jnp.where(lab == 0, -1.0, 0.0)).astype(ra.dtype)
+        t = ra + sign * root
+        pos[child] = t[..., None] * r
+    return jnp.stack(pos, axis=2)
+
+
+def soft_value_from_points(joints2d, neck, lengths, focal, camera, labels, mask, pair, unary, dt, gamma):
+    """Soft value as a function of the 2-D points, root, segment lengths and focal length.
+
+    Parameters
+    ----------
+    joints2d : float[N, 14, 2] px;  neck : float[N, 3] m;  lengths : float[17] m (the 13 tree
+    edges enter the postures; the rigid four do not);  focal : float or float[2] (fx, fy) px;
+    camera : Camera (its cx, cy);  labels int[N, M, 13], mask, pair, unary, dt, gamma as in
+    ``soft_value``.
+
+    Returns a JAX scalar; differentiate with ``jax.grad`` in any of the first four arguments.
+    """
+    focal = jnp.broadcast_to(jnp.asarray(focal), (2,))
+    rays = unit_rays(jnp.asarray(joints2d), focal[0], focal[1], camera.cx, camera.cy)
+    labels = jnp.asarray(labels)
+    positions = tree_positions(rays, jnp.asarray(neck), jnp.asarray(lengths)[: len(TREE_EDGES)], labels)
+    return soft_value(positions, mask, pair, unary, dt, gamma)
+
+
+def labels_for_geometry(labels: np.ndarray) -> np.ndarray:
+    """Labels with masked (-1) entries replaced by D, as ``tree_positions`` expects."""
+    lab = np.asarray(labels).astype(np.int32)
+    return np.where(lab < 0, D, lab)
+
+
+__all__ = ["FORBIDDEN", "SoftResult", "check_gamma", "label_probabilities", "labels_for_geometry",
+           "relax", "soft_value", "soft_value_from_points", "tree_positions", "unit_rays",
+           "LABELLED_JOINTS"]

@@ -1,0 +1,170 @@
+"""Real motion capture seen by a virtual pinhole camera (DESIGN.md section 5).
+
+Convention
+----------
+The capture's world (any up axis; BVH files are usually Y-up) is turned into the walker's
+frame of ``_walker.py``: X along the walking direction, Y up, Z to the walker's right, the
+ground at the capture's zero height.  The walking direction is the horizontal displacement of
+the pelvis over the frames used (the mean facing of the torso when the subject hardly moves),
+so ``front`` / ``front-right`` / ``side`` (``_walker.VIEWS``) mean the same as for the
+synthetic walker.  The camera looks horizontally at the mid-sequence pelvis from ``distance``
+metres, its centre ``height`` metres above the ground.
+
+The head features are the head model attached rigidly to the frame of the BVH joint mapped to
+NCK: a fixed rotation from the head frame (x forward, y up, z right) to that joint's local
+frame, chosen so that on average over the frames the head faces the torso's forward direction.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .._errors import InputError
+from .._model.body import JOINT_INDEX as J
+from .._model.body import SEGMENT_NAMES, BodyModel, HeadModel, segment_vectors
+from .._model.camera import Camera
+from .bvh import BvhJoints
+from .walker import SyntheticSequence, camera_pose, parse_view
+
+#: Pelvis displacement (m) below which the walking direction comes from the torso instead.
+MIN_TRAVEL_M = 0.2
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _project_so3(M: np.ndarray) -> np.ndarray:
+    """Nearest rotation to a 3x3 matrix (polar decomposition)."""
+    U, _, Vt = np.linalg.svd(M)
+    S = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    return U @ S @ Vt
+
+
+def torso_axes(joints: np.ndarray, up: np.ndarray):
+    """Per-frame (forward, up, right) unit vectors ``[F, 3]`` of a captured body (world frame).
+
+    Up is the world's; right is the shoulder line made horizontal; forward = up x right.
+    """
+    right = joints[:, J["RSH"]] - joints[:, J["LSH"]]
+    right = _unit(right - (right @ up)[:, None] * up)
+    forward = np.cross(up, right)
+    return forward, np.broadcast_to(up, right.shape), right
+
+
+def walking_frame(joints: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Rotation ``[3, 3]`` from the capture's world to the walker frame (rows: X fwd, Y up, Z right)."""
+    up = _unit(np.asarray(up, dtype=np.float64))
+    travel = joints[-1, J["PEL"]] - joints[0, J["PEL"]]
+    travel = travel - (travel @ up) * up
+    if np.linalg.norm(travel) >= MIN_TRAVEL_M:
+        fwd = _unit(travel)
+    else:
+        fwd = torso_axes(joints, up)[0].mean(0)
+        fwd = _unit(fwd - (fwd @ up) * up)
+    return np.stack([fwd, up, np.cross(fwd, up)])
+
+
+def head_attachment(joints: np.ndarray, neck_rotation: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Fixed rotation C ``[3, 3]``: head frame -> the NCK joint's local frame.
+
+    Chosen as the rotation nearest to the mean over frames of ``R_neck^T B`` where
+    ``B = [forward, up, right]`` (columns) is the torso's frame, so the head faces forward.
+    """
+    f, u, r = torso_axes(joints, _unit(np.asarray(up, dtype=np.float64)))
+    B = np.stack([f, u, r], axis=-1)
+    return _project_so3(np.einsum("fji,fjk->ik", neck_rotation, B))
+
+
+def head_points_world(bvh: BvhJoints, head: HeadModel) -> np.ndarray:
+    """Head feature points ``[F, P, 3]`` (world frame, m), rigid in the NCK joint's frame."""
+    C = head_attachment(bvh.joints, bvh.neck_rotation, bvh.up_axis)
+    R = bvh.neck_rotation @ C
+    return bvh.joints[:, J["NCK"], None, :] + np.einsum("fij,pj->fpi", R, head.points)
+
+
+def measured_body(joints: np.ndarray) -> BodyModel:
+    """Segment lengths measured from the capture: the mean over frames (the torso is not rigid)."""
+    return BodyModel.from_positions(joints)
+
+
+def segment_length_spread(joints: np.ndarray) -> dict[str, float]:
+    """Max - min of each segment's length over the frames (m): how far from a stick figure."""
+    L = np.linalg.norm(segment_vectors(joints), axis=-1)
+    return {n: float(v) for n, v in zip(SEGMENT_NAMES, L.max(0) - L.min(0))}
+
+
+@dataclasses.dataclass(frozen=True)
+class MocapView:
+    """Where the virtual camera stands: world -> camera rotation ``R`` and centre (capture world)."""
+
+    R: np.ndarray
+    centre: np.ndarray
+    walking: np.ndarray
+
+
+def mocap_sequence(
+    bvh: BvhJoints,
+    view: str | float = "front-right",
+    distance: float = 5.0,
+    height: float = 1.2,
+    focal_px: float = 1000.0,
+    noise_px: float = 0.0,
+    seed: int = 0,
+    head: HeadModel | None = None,
+    image_size: tuple[int, int] = (1280, 720),
+) -> tuple[SyntheticSequence, MocapView]:
+    """The capture as one virtual camera sees it.
+
+    Parameters
+    ----------
+    bvh : BvhJoints            the 14 joints (world frame, m) and the neck's rotation
+    view : a name of ``VIEWS`` or an azimuth (degrees, 0 = straight ahead, 90 = right side)
+    distance : float           metres from the mid-sequence pelvis to the camera (horizontally)
+    height : float             camera centre above the ground (m)
+    focal_px : float           focal length (px); the principal point is the image centre
+    noise_px, seed             Gaussian pixel noise (std, px) on the 2-D points only
+    head : HeadModel           default: ``HeadModel.default()``
+
+    Returns
+    -------
+    (SyntheticSequence, MocapView): true joints and head points in the camera frame, their
+    pixels, the camera, the measured body (mean segment lengths), the head model.
+
+    Raises
+    ------
+    InputError  if a point falls behind the camera or an option is out of range.
+    """
+    for name, v in (("distance", distance), ("focal_px", focal_px)):
+        if not np.isfinite(v) or v <= 0:
+            raise InputError(f"{name} must be a positive number, got {v}")
+    if not np.isfinite(height):
+        raise InputError(f"camera height must be a finite number of metres, got {height}")
+    if not np.isfinite(noise_px) or noise_px < 0:
+        raise InputError(f"noise_px must be a non-negative number, got {noise_px}")
+    name, yaw = parse_view(view)
+    head = head or HeadModel.default()
+    joints_w = np.asarray(bvh.joints, dtype=np.float64)
+    if joints_w.shape[0] < 3:
+        raise InputError(f"need at least 3 frames, got {joints_w.shape[0]}")
+    W = walking_frame(joints_w, bvh.up_axis)
+    jw = joints_w @ W.T                      # walker frame; ground at the capture's zero height
+    hw = head_points_world(bvh, head) @ W.T
+    mid = 0.5 * (jw[0, J["PEL"]] + jw[-1, J["PEL"]])
+    Rc, centre_w = camera_pose(yaw, mid, distance, height)
+    camera = Camera(focal_px, focal_px, image_size[0] / 2.0, image_size[1] / 2.0)
+    joints_c = (jw - centre_w) @ Rc.T
+    head_c = (hw - centre_w) @ Rc.T
+    j2 = camera.project(joints_c, "capture joint")
+    h2 = camera.project(head_c, "head point")
+    if noise_px > 0:
+        rng = np.random.default_rng(seed)
+        j2 = j2 + rng.normal(0.0, noise_px, j2.shape)
+        h2 = h2 + rng.normal(0.0, noise_px, h2.shape)
+        h2[:, 0] = j2[:, 0]          # one neck detection: the head's NCK is the body's
+    seq = SyntheticSequence(joints_c, head_c, j2, h2, camera, measured_body(joints_w), head,
+                            float(bvh.fps), name, float(noise_px))
+    R_world = Rc @ W
+    return seq, MocapView(R_world, W.T @ centre_w, W[0])

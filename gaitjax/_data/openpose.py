@@ -1,0 +1,250 @@
+"""OpenPose BODY_25 keypoints and the small JSON files ``gaitjax reconstruct`` takes.
+
+Convention
+----------
+One OpenPose JSON file per frame, ``people[0].pose_keypoints_2d`` = 25 x (u, v, confidence)
+in BODY_25 order (pixels, u right, v down).  The 14 joints map as DESIGN.md section 3 says:
+1 Neck = NCK, 2/5 shoulders, 3/6 elbows, 4/7 wrists, 8 MidHip = PEL, 9/12 hips, 10/13 knees,
+11/14 ankles; the head features are 1 Neck, 0 Nose, 15/16 eyes, 17/18 ears, in the order of
+``HEAD_POINTS``.  A keypoint is *missing* where OpenPose wrote (0, 0, 0) or its confidence is
+below ``min_confidence``.
+
+Frames are the folder's ``*.json`` files in natural order of their names (``*_keypoints.json``
+only, when there are such).  Side files: camera ``{"fx", "fy", "cx", "cy"}`` (pixels), segments
+``{"A-B": metres}`` for all 17 segments, head model ``{"NCK": [x, y, z], "nose": ..., ...}``
+(metres, any head-fixed frame).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .._errors import InputError
+from .._model.body import HEAD_POINTS, JOINTS, SEGMENT_NAMES, BodyModel, HeadModel
+from .._model.camera import Camera
+
+BODY25_NAMES: tuple[str, ...] = (
+    "Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "MidHip",
+    "RHip", "RKnee", "RAnkle", "LHip", "LKnee", "LAnkle", "REye", "LEye", "REar", "LEar",
+    "LBigToe", "LSmallToe", "LHeel", "RBigToe", "RSmallToe", "RHeel",
+)
+#: BODY_25 index of each of the 14 joints, in ``JOINTS`` order.
+BODY25_JOINTS: tuple[int, ...] = (1, 2, 5, 3, 6, 4, 7, 8, 9, 12, 10, 13, 11, 14)
+#: BODY_25 index of each head feature, in ``HEAD_POINTS`` order.
+BODY25_HEAD: tuple[int, ...] = (1, 0, 15, 16, 17, 18)
+N_KEYPOINTS = len(BODY25_NAMES)
+
+
+@dataclasses.dataclass(frozen=True)
+class Keypoints:
+    """2-D observations read from OpenPose files.
+
+    joints2d : float64[frames, 14, 2]   pixels, ``JOINTS`` order (gaps bridged)
+    head2d : float64[frames, 6, 2]      pixels, ``HEAD_POINTS`` order
+    files : tuple of str                one file per frame
+    bridged : list of dict              ``{"joint", "first_frame", "last_frame", "frames"}``
+    """
+
+    joints2d: np.ndarray
+    head2d: np.ndarray
+    files: tuple[str, ...]
+    bridged: list
+
+
+def _natural_key(name: str):
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
+
+
+def keypoint_files(folder: str | os.PathLike) -> list[Path]:
+    """The frame files of an OpenPose output folder, in natural order of their names."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: not a folder of OpenPose JSON files")
+    files = [p for p in folder.iterdir() if p.is_file() and p.name.endswith("_keypoints.json")]
+    if not files:
+        files = [p for p in folder.iterdir() if p.is_file() and p.suffix == ".json"]
+    if not files:
+        raise InputError(f"{folder}: no OpenPose JSON files (*.json) in this folder")
+    return sorted(files, key=lambda p: _natural_key(p.name))
+
+
+def _read_json(path: Path, what: str):
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except OSError as err:
+        raise InputError(f"{path}: cannot read {what}: {err.strerror}") from None
+    except json.JSONDecodeError as err:
+        raise InputError(f"{path}:{err.lineno}: invalid JSON ({what}): {err.msg}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file ({what})") from None
+
+
+def read_keypoint_file(path: Path) -> np.ndarray:
+    """``float64[25, 3]`` (u, v, confidence) of the first person of one OpenPose file."""
+    data = _read_json(path, "OpenPose keypoints")
+    people = data.get("people") if isinstance(data, dict) else None
+    if not isinstance(people, list):
+        raise InputError(f"{path}: not an OpenPose file (no 'people' list)")
+    if not people:
+        raise InputError(f"{path}: no person detected (empty 'people')")
+    kp = people[0].get("pose_keypoints_2d") if isinstance(people[0], dict) else None
+    if not isinstance(kp, list):
+        raise InputError(f"{path}: people[0] has no 'pose_keypoints_2d' list")
+    if len(kp) != 3 * N_KEYPOINTS:
+        raise InputError(f"{path}: pose_keypoints_2d has {len(kp)} numbers, expected "
+                         f"{3 * N_KEYPOINTS} (BODY_25: 25 keypoints x (u, v, confidence))")
+    try:
+        arr = np.array([float(v) for v in kp]).reshape(N_KEYPOINTS, 3)
+    except (TypeError, ValueError):
+        raise InputError(f"{path}: pose_keypoints_2d holds a value that is not a number") from None
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{path}: pose_keypoints_2d holds a non-finite value")
+    return arr
+
+
+def _runs(flags: np.ndarray):
+    """(start, stop) of the runs of True in a 1-D boolean array."""
+    d = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
+def read_openpose(folder: str | os.PathLike, min_confidence: float = 0.1, max_gap: int = 3) -> Keypoints:
+    """Read a folder of OpenPose BODY_25 files; bridge short gaps of body joints.
+
+    A body joint other than the neck missing for at most ``max_gap`` consecutive frames, with
+    a detection before and after, is interpolated linearly in the image and reported in
+    ``bridged``.
+
+    Raises
+    ------
+    InputError
+        A file that cannot be read, with no person or the wrong keypoint count; a missing
+        head feature (neck, nose, eyes, ears: the head pose needs them all); a gap longer
+        than ``max_gap`` or at the start or end of the sequence.  The message names the
+        frame, the file and the joint.
+    """
+    if not math.isfinite(min_confidence) or min_confidence < 0:
+        raise InputError(f"min_confidence must be a non-negative number, got {min_confidence}")
+    if int(max_gap) != max_gap or max_gap < 0:
+        raise InputError(f"max_gap must be a non-negative integer, got {max_gap}")
+    files = keypoint_files(folder)
+    kp = np.stack([read_keypoint_file(p) for p in files])          # [F, 25, 3]
+    missing = (kp[..., 2] < min_confidence) | np.all(kp == 0.0, axis=-1)
+    for h, idx in zip(HEAD_POINTS, BODY25_HEAD):
+        bad = np.flatnonzero(missing[:, idx])
+        if bad.size:
+            f = int(bad[0])
+            raise InputError(f"frame {f} ({files[f].name}): head point {h} (BODY_25 {idx} "
+                             f"{BODY25_NAMES[idx]}) is missing (confidence {kp[f, idx, 2]:g}); "
+                             f"the head pose needs every head point")
+    uv = kp[..., :2].copy()
+    n = len(files)
+    bridged = []
+    for name, idx in zip(JOINTS, BODY25_JOINTS):
+        for a, b in _runs(missing[:, idx]):
+            where = (f"frame {a} ({files[a].name}): joint {name} (BODY_25 {idx} {BODY25_NAMES[idx]}) "
+                     f"is missing for {b - a} frame(s)")
+            if a == 0 or b == n:
+                raise InputError(f"{where} at the {'start' if a == 0 else 'end'} of the sequence; "
+                                 f"only gaps between two detections can be bridged")
+            if b - a > max_gap:
+                raise InputError(f"{where}, longer than the --max-gap of {max_gap}")
+            w = (np.arange(a, b) - (a - 1)) / (b - (a - 1))
+            uv[a:b, idx] = (1 - w)[:, None] * uv[a - 1, idx] + w[:, None] * uv[b, idx]
+            bridged.append({"joint": name, "first_frame": int(a), "last_frame": int(b - 1), "frames": int(b - a)})
+    return Keypoints(uv[:, list(BODY25_JOINTS)], uv[:, list(BODY25_HEAD)], tuple(str(p) for p in files), bridged)
+
+
+def openpose_frames(joints2d: np.ndarray, head2d: np.ndarray, prefix: str = "frame") -> dict[str, str]:
+    """OpenPose BODY_25 JSON text per frame, ``{"<prefix>_<12 digits>_keypoints.json": text}``.
+
+    Confidence 1 for the 19 mapped keypoints, (0, 0, 0) for the feet (not observed).  The head's
+    first point is the neck, one keypoint with the joint NCK: ``head2d[:, 0]`` must equal
+    ``joints2d[:, 0]``.  Numbers
+    are written with full double precision, so reading them back gives the same pixels.
+    """
+    joints2d, head2d = np.asarray(joints2d, dtype=np.float64), np.asarray(head2d, dtype=np.float64)
+    if head2d.shape[1] != len(BODY25_HEAD):
+        raise InputError(f"OpenPose export needs the {len(BODY25_HEAD)} head points {', '.join(HEAD_POINTS)}")
+    if not np.array_equal(head2d[:, 0], joints2d[:, 0]):
+        raise InputError("OpenPose has one neck keypoint: the head's NCK pixels must equal the joint's")
+    out = {}
+    for f in range(joints2d.shape[0]):
+        kp = np.zeros((N_KEYPOINTS, 3))
+        kp[list(BODY25_JOINTS), :2] = joints2d[f]
+        kp[list(BODY25_HEAD), :2] = head2d[f]
+        kp[list(BODY25_JOINTS) + list(BODY25_HEAD), 2] = 1.0
+        doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": [float(v) for v in kp.ravel()],
+                                           "face_keypoints_2d": [], "hand_left_keypoints_2d": [],
+                                           "hand_right_keypoints_2d": []}]}
+        out[f"{prefix}_{f:012d}_keypoints.json"] = json.dumps(doc) + "\n"
+    return out
+
+
+def read_camera(path: str | os.PathLike) -> Camera:
+    """Camera intrinsics from JSON ``{"fx", "fy", "cx", "cy"}`` (pixels)."""
+    data = _read_json(Path(path), "camera")
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: camera file must hold a JSON object with fx, fy, cx, cy")
+    missing = [k for k in ("fx", "fy", "cx", "cy") if k not in data]
+    if missing:
+        raise InputError(f"{path}: camera file lacks {', '.join(missing)} (pixels)")
+    vals = {}
+    for k in ("fx", "fy", "cx", "cy"):
+        v = data[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise InputError(f"{path}: camera {k} must be a finite number of pixels, got {v!r}")
+        vals[k] = float(v)
+    try:
+        return Camera(**vals)
+    except InputError as err:
+        raise InputError(f"{path}: {err}") from None
+
+
+def camera_json(camera: Camera) -> str:
+    return json.dumps({k: float(v) for k, v in camera.as_dict().items()}, indent=2) + "\n"
+
+
+def read_segments(path: str | os.PathLike) -> BodyModel:
+    """Segment lengths from JSON ``{"A-B": metres}`` naming all 17 segments."""
+    data = _read_json(Path(path), "segment lengths")
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: segment file must hold a JSON object {{\"A-B\": metres}}")
+    for k, v in data.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InputError(f"{path}: segment {k}: length {v!r} is not a number")
+    try:
+        return BodyModel.from_dict(data)
+    except InputError as err:
+        raise InputError(f"{path}: {err}") from None
+
+
+def segments_json(body: BodyModel) -> str:
+    return json.dumps(dict(zip(SEGMENT_NAMES, (float(v) for v in body.lengths))), indent=2) + "\n"
+
+
+def read_head_model(path: str | os.PathLike) -> HeadModel:
+    """Head feature points from JSON ``{"NCK": [x, y, z], "nose": ..., ...}`` (metres)."""
+    data = _read_json(Path(path), "head model")
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: head-model file must hold a JSON object {{name: [x, y, z]}}")
+    for k in HEAD_POINTS:
+        v = data.get(k)
+        if v is not None and (not isinstance(v, list) or len(v) != 3):
+            raise InputError(f"{path}: head point {k} must be [x, y, z] in metres, got {v!r}")
+    try:
+        return HeadModel.from_dict(data)
+    except InputError as err:
+        raise InputError(f"{path}: {err}") from None
+
+
+def head_model_json(head: HeadModel) -> str:
+    return json.dumps({n: [float(c) for c in p] for n, p in zip(head.names, head.points)}, indent=2) + "\n"

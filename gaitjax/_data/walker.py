@@ -1,0 +1,243 @@
+"""A parametric synthetic walker in the spirit of Cutting (1978), seen by a pinhole camera.
+
+Convention
+----------
+World frame: X along the walking direction, Y up, Z to the walker's right (metres, right-handed),
+ground at Y = 0.  Gait phase p in [0, 1), right heel strike at p = 0.  Joint angles in degrees:
+hip flexion is the thigh's forward angle from the vertical, knee flexion bends the shank
+backwards, shoulder flexion swings the upper arm forwards, elbow flexion bends the forearm
+forwards.  The arm swings opposite to the leg of its side; pelvis and shoulders counter-rotate.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .._errors import InputError
+from .._model.body import DEFAULT_HEIGHT_M, JOINT_INDEX, JOINTS, BodyModel, HeadModel
+from .._model.camera import Camera
+
+#: Named camera azimuths (degrees) around the walker, measured from straight ahead towards
+#: the walker's right: ``front`` looks back along the walking direction (the walker
+#: approaches along the optical axis, as the paper's IMG1), ``front-right`` stands ahead
+#: and to the right (IMG2), ``side`` sees the walker's right side.
+VIEWS: dict[str, float] = {"front": 0.0, "front-right": 40.0, "side": 90.0}
+
+# Joint-angle key points over the gait cycle (phase, degrees); smoothed by a Fourier fit.
+_HIP = [(0.00, 22), (0.10, 20), (0.30, 4), (0.50, -16), (0.60, -12), (0.75, 8), (0.88, 24)]
+_KNEE = [(0.00, 5), (0.15, 18), (0.40, 5), (0.55, 18), (0.70, 60), (0.80, 50), (0.92, 14)]
+
+
+def _fourier_curve(keys, harmonics: int = 4):
+    """Periodic smooth curve through piecewise-linear key points: phase -> degrees."""
+    grid = np.linspace(0.0, 1.0, 512, endpoint=False)
+    ph = np.array([k[0] for k in keys] + [1.0])
+    val = np.array([k[1] for k in keys] + [keys[0][1]], dtype=float)
+    samples = np.interp(grid, ph, val)
+    coef = np.fft.rfft(samples) / grid.size
+    coef[harmonics + 1:] = 0.0
+
+    def curve(p):
+        p = np.asarray(p, dtype=float)
+        out = np.full(p.shape, coef[0].real)
+        for h in range(1, harmonics + 1):
+            out += 2.0 * (coef[h].real * np.cos(2 * np.pi * h * p) - coef[h].imag * np.sin(2 * np.pi * h * p))
+        return out
+
+    return curve
+
+
+_hip_curve = _fourier_curve(_HIP)
+_knee_curve = _fourier_curve(_KNEE)
+_HIP_MEAN = float(np.mean(_hip_curve(np.linspace(0, 1, 256, endpoint=False))))
+
+
+def _rot_y(angle):
+    """Rotations about the world's vertical Y, ``[...] rad -> [..., 3, 3]``."""
+    c, s = np.cos(angle), np.sin(angle)
+    z, o = np.zeros_like(c), np.ones_like(c)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+
+
+def _rot_z(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    z, o = np.zeros_like(c), np.ones_like(c)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+def _sagittal(angle, abduction=0.0):
+    """Unit limb direction in a body frame, swung forward by ``angle`` (rad) from straight down."""
+    ca = np.cos(abduction)
+    return np.stack([np.sin(angle) * ca, -np.cos(angle) * ca, np.full_like(angle, np.sin(abduction))], -1)
+
+
+@dataclasses.dataclass(frozen=True)
+class WalkerParams:
+    """Parameters of the synthetic walker (SI units; cadence in steps per minute)."""
+
+    height: float = DEFAULT_HEIGHT_M
+    speed: float = 1.3
+    cadence: float = 110.0
+    fps: float = 30.0
+    phase0: float = 0.05
+    bob: float = 0.02
+    sway: float = 0.015
+    pelvis_rotation_deg: float = 5.0
+    shoulder_rotation_deg: float = 4.0
+    lean_deg: float = 2.0
+
+    def __post_init__(self):
+        for name in ("height", "speed", "cadence", "fps"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v <= 0:
+                raise InputError(f"walker: {name} must be a positive number, got {v}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SyntheticSequence:
+    """A synthetic walk as a camera sees it.
+
+    Attributes
+    ----------
+    joints3d : float64[frames, 14, 3]   true joints, camera frame (m)
+    head3d : float64[frames, P, 3]      true head feature points, camera frame (m)
+    joints2d : float64[frames, 14, 2]   observed joint pixels (with noise if asked)
+    head2d : float64[frames, P, 2]      observed head-feature pixels
+    """
+
+    joints3d: np.ndarray
+    head3d: np.ndarray
+    joints2d: np.ndarray
+    head2d: np.ndarray
+    camera: Camera
+    body: BodyModel
+    head: HeadModel
+    fps: float
+    view: str
+    noise_px: float
+
+
+def parse_view(view: str | float) -> tuple[str, float]:
+    """A view name or a yaw in degrees -> (name, azimuth in degrees)."""
+    if isinstance(view, (int, float)) and not isinstance(view, bool):
+        yaw = float(view)
+    elif isinstance(view, str) and view in VIEWS:
+        return view, VIEWS[view]
+    else:
+        try:
+            yaw = float(view)
+        except (TypeError, ValueError):
+            raise InputError(f"unknown view {view!r}: use one of {', '.join(VIEWS)} or a yaw angle in degrees") from None
+    if not np.isfinite(yaw):
+        raise InputError(f"view yaw must be finite, got {yaw}")
+    return f"{yaw:g}", yaw
+
+
+def walk_world(params: WalkerParams, frames: int, body: BodyModel, head: HeadModel):
+    """Joints ``[frames, 14, 3]`` and head points ``[frames, P, 3]`` in the world frame (m)."""
+    t = np.arange(frames) / params.fps
+    stride_time = 120.0 / params.cadence
+    p = (params.phase0 + t / stride_time) % 1.0
+    two_pi_p = 2 * np.pi * p
+    L = body.as_dict()
+    deg = np.pi / 180
+
+    # Thigh angles are centred on the vertical, so in the torso's frame neither thigh is ahead
+    # of the other by more than the lean when the legs pass each other (walking rule 1).
+    hip_r, hip_l = _hip_curve(p) - _HIP_MEAN, _hip_curve((p + 0.5) % 1) - _HIP_MEAN
+    knee_r, knee_l = _knee_curve(p), _knee_curve((p + 0.5) % 1)
+    # Arms swing opposite to the leg of their side, coupled to it so the rules hold exactly.
+    sh_r, sh_l = -0.6 * hip_r, -0.6 * hip_l
+    el_r, el_l = 22 + 0.5 * (sh_r + 12), 22 + 0.5 * (sh_l + 12)
+
+    leg_len = L["RHP-RKN"] + L["RKN-RAK"]
+    pel = np.stack([
+        params.speed * t,
+        leg_len * np.cos(8 * deg) - params.bob * np.cos(4 * np.pi * p),
+        params.sway * np.sin(two_pi_p),
+    ], -1)
+    R_pel = _rot_y(params.pelvis_rotation_deg * deg * np.cos(two_pi_p))
+    R_tor = _rot_z(np.full(frames, -params.lean_deg * deg)) @ _rot_y(
+        -params.shoulder_rotation_deg * deg * np.cos(two_pi_p))
+
+    def rot(R, v):
+        return np.einsum("fij,fj->fi", R, v)
+
+    ez = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (frames, 3))
+    ey = np.broadcast_to(np.array([0.0, 1.0, 0.0]), (frames, 3))
+    J = np.zeros((frames, len(JOINTS), 3))
+    put = lambda name, value: J.__setitem__((slice(None), JOINT_INDEX[name]), value)  # noqa: E731
+    get = lambda name: J[:, JOINT_INDEX[name]]  # noqa: E731
+
+    put("PEL", pel)
+    put("RHP", pel + L["PEL-RHP"] * rot(R_pel, ez))
+    put("LHP", pel - L["PEL-LHP"] * rot(R_pel, ez))
+    put("NCK", pel + L["NCK-PEL"] * rot(R_tor, ey))
+    put("RSH", get("NCK") + L["NCK-RSH"] * rot(R_tor, ez))
+    put("LSH", get("NCK") - L["NCK-LSH"] * rot(R_tor, ez))
+    for side, hip, knee, sh, el, sgn in (("R", hip_r, knee_r, sh_r, el_r, 1.0), ("L", hip_l, knee_l, sh_l, el_l, -1.0)):
+        put(f"{side}KN", get(f"{side}HP") + L[f"{side}HP-{side}KN"] * rot(R_pel, _sagittal(hip * deg)))
+        put(f"{side}AK", get(f"{side}KN") + L[f"{side}KN-{side}AK"] * rot(R_pel, _sagittal((hip - knee) * deg)))
+        put(f"{side}EB", get(f"{side}SH") + L[f"{side}SH-{side}EB"] * rot(R_tor, _sagittal(sh * deg, sgn * 6 * deg)))
+        put(f"{side}WR", get(f"{side}EB") + L[f"{side}EB-{side}WR"] * rot(R_tor, _sagittal((sh + el) * deg, sgn * 3 * deg)))
+    # The head faces the walking direction, nodding slightly with the step.
+    R_head = _rot_y(np.zeros(frames)) @ _rot_z(-2 * deg * np.sin(4 * np.pi * p))
+    heads = get("NCK")[:, None, :] + np.einsum("fij,pj->fpi", R_head, head.points)
+    return J, heads
+
+
+def camera_pose(azimuth_deg: float, target: np.ndarray, distance: float, height: float):
+    """World->camera rotation (3x3) and camera centre for a camera at ``azimuth_deg``
+    (0 = straight ahead of the walker, 90 = on the walker's right) looking horizontally at
+    ``target`` from ``distance`` metres, its centre ``height`` metres above the ground."""
+    a = np.deg2rad(azimuth_deg)
+    out = np.array([np.cos(a), 0.0, np.sin(a)])
+    centre = np.array([target[0], height, target[2]]) + distance * out
+    z = -out
+    y = np.array([0.0, -1.0, 0.0])
+    x = np.cross(y, z)
+    return np.stack([x, y, z]), centre
+
+
+def synthetic_walk(
+    view: str | float = "front",
+    frames: int = 30,
+    fps: float = 30.0,
+    noise_px: float = 0.0,
+    seed: int = 0,
+    params: WalkerParams | None = None,
+    camera: Camera | None = None,
+    distance: float = 5.0,
+    camera_height: float = 1.2,
+) -> SyntheticSequence:
+    """Simulate ``frames`` frames of walking seen from ``view``; see ``VIEWS``.
+
+    The camera looks at the walker's mid-sequence position from ``distance`` metres (more if
+    needed to keep the whole walk at least 2.5 m in front of it).  Gaussian pixel noise of
+    standard deviation ``noise_px`` (seeded by ``seed``) is added to the 2-D points only.
+    """
+    if int(frames) != frames or frames < 3:
+        raise InputError(f"frames must be an integer >= 3, got {frames}")
+    if not np.isfinite(noise_px) or noise_px < 0:
+        raise InputError(f"noise_px must be a non-negative number, got {noise_px}")
+    name, yaw = parse_view(view)
+    params = dataclasses.replace(params or WalkerParams(), fps=fps)
+    body = BodyModel.default(params.height)
+    head = HeadModel.default(params.height)
+    camera = camera or Camera()
+    joints_w, head_w = walk_world(params, int(frames), body, head)
+    mid = 0.5 * (joints_w[0, JOINT_INDEX["PEL"]] + joints_w[-1, JOINT_INDEX["PEL"]])
+    half_path = 0.5 * np.linalg.norm(joints_w[-1, JOINT_INDEX["PEL"]] - joints_w[0, JOINT_INDEX["PEL"]])
+    distance = max(distance, half_path + 2.5)
+    Rc, centre = camera_pose(yaw, mid, distance, camera_height)
+    joints_c = (joints_w - centre) @ Rc.T
+    head_c = (head_w - centre) @ Rc.T
+    j2 = camera.project(joints_c, "walker joint")
+    h2 = camera.project(head_c, "walker head point")
+    if noise_px > 0:
+        rng = np.random.default_rng(seed)
+        j2 = j2 + rng.normal(0.0, noise_px, j2.shape)
+        h2 = h2 + rng.normal(0.0, noise_px, h2.shape)
+    return SyntheticSequence(joints_c, head_c, j2, h2, camera, body, head, float(fps), name, float(noise_px))

@@ -1,0 +1,240 @@
+"""Head pose from one image: perspective-n-point for the rigid head, giving the neck in 3-D.
+
+Model: ``X_cam = R @ X_head + t`` with ``R`` a proper rotation and ``X_head = head.points``.
+Start per frame (numpy, float64): the DLT of the 3x4 projection on ``K^-1``-normalised pixels,
+projected onto SO(3) (exact on noise-free data), or POSIT where it fits better (with only 6
+points the 11-parameter DLT breaks down under 1 px of noise).  Refinement: Levenberg-Marquardt
+(optimistix, vmapped and jitted) on the pixel residuals of a small correction
+``R = Exp(dw) @ R0, t = t0 + dt``, applied to the float64 start in numpy; the better of start and
+refinement is kept, so noise-free data comes back to float64 round-off even when JAX is float32.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from .._errors import InputError
+from .._model.body import HeadModel
+from .._model.camera import Camera
+
+
+@dataclasses.dataclass(frozen=True)
+class HeadPose:
+    """Per-frame head pose in the camera frame.
+
+    Attributes
+    ----------
+    R : float64[N, 3, 3]
+        Rotations head frame -> camera frame (det +1).
+    t : float64[N, 3]
+        Translations, metres (the camera-frame position of the head-frame origin).
+    neck : float64[N, 3]
+        Camera-frame position of head point 0 (``"NCK"``), metres.
+    rms_px : float64[N]
+        Root-mean-square reprojection error over the P points, pixels.
+    converged : bool[N]
+        Whether the Levenberg-Marquardt refinement reported success.
+    """
+
+    R: np.ndarray
+    t: np.ndarray
+    neck: np.ndarray
+    rms_px: np.ndarray
+    converged: np.ndarray
+
+
+def _sinc_sq(s2, xp):
+    """sin(s)/s as a function of s**2, with a Taylor branch near 0 (finite gradients there)."""
+    small = s2 < 1e-6
+    s = xp.sqrt(xp.where(small, 1.0, s2))
+    return xp.where(small, 1.0 - s2 / 6.0 + s2 * s2 / 120.0, xp.sin(s) / s)
+
+
+def _so3_exp(w, xp=jnp):
+    """Rodrigues, rotation vectors ``[..., 3]`` (rad) -> ``[..., 3, 3]``, with ``xp`` jnp or np:
+    ``Exp(w) = I + sinc(θ) [w]x + ½ sinc(θ/2)² [w]x²``, exact and differentiable at ``w = 0``."""
+    theta2 = xp.sum(w * w, axis=-1)[..., None, None]
+    a = _sinc_sq(theta2, xp)
+    b = 0.5 * _sinc_sq(theta2 / 4.0, xp) ** 2
+    x, y, z = w[..., 0], w[..., 1], w[..., 2]
+    o = xp.zeros_like(x)
+    k = xp.stack([xp.stack([o, -z, y], -1), xp.stack([z, o, -x], -1), xp.stack([-y, x, o], -1)], -2)
+    return xp.broadcast_to(xp.eye(3, dtype=k.dtype), k.shape) + a * k + b * (k @ k)
+
+
+def _project(X, cam, xp):
+    """Camera-frame points ``[..., 3]`` (m) -> pixels ``[..., 2]``; ``cam = (fx, fy, cx, cy)``."""
+    z = X[..., 2]
+    return xp.stack([cam[0] * X[..., 0] / z + cam[2], cam[1] * X[..., 1] / z + cam[3]], axis=-1)
+
+
+def _dlt(x, points):
+    """DLT on normalised image points ``x [N,P,2]``: the 3x4 projection by SVD (object points
+    centred and scaled first), its 3x3 block projected onto SO(3) -> ``R [N,3,3]``, ``t [N,3]``.
+    Exact on noise-free data; the sign makes det R = +1, so a negative depth is the data's.
+    ``t`` is nan where the 3x3 block is far from a scaled rotation."""
+    n, p = x.shape[:2]
+    c = points.mean(0)
+    s = np.sqrt(((points - c) ** 2).sum(1).mean() / 3.0)
+    T = np.block([[np.eye(3) / s, -c[:, None] / s], [np.zeros((1, 3)), np.ones((1, 1))]])
+    Xh = np.broadcast_to(np.c_[(points - c) / s, np.ones(p)], (n, p, 4))
+    zero = np.zeros_like(Xh)
+    A = np.concatenate([np.concatenate([Xh, zero, -x[..., :1] * Xh], -1),
+                        np.concatenate([zero, Xh, -x[..., 1:] * Xh], -1)], axis=1)
+    P = np.linalg.svd(A)[2][:, -1, :].reshape(n, 3, 4) @ T
+    P = P * np.where(np.linalg.det(P[:, :, :3]) < 0, -1.0, 1.0)[:, None, None]
+    U, S, Vt = np.linalg.svd(P[:, :, :3])
+    ok = S[:, -1] > 1e-3 * S[:, 0]  # else no rotation fits: degenerate points
+    return U @ Vt, np.where(ok[:, None], P[:, :, 3] / S.mean(-1)[:, None], np.nan)
+
+
+def _posit(x, points, iters=20):
+    """POSIT (DeMenthon & Davis 1995) on normalised image points ``x [N,P,2]``: scaled-orthographic
+    pose iterated towards perspective, in a virtual camera turned by ``Q`` to look along point 0's
+    ray (so off-axis heads stay near-orthographic).  Head in front; robust to noise."""
+    r = np.concatenate([x, np.ones_like(x[..., :1])], -1)
+    axis = np.cross(r[:, 0], [0.0, 0.0, 1.0])
+    sin = np.linalg.norm(axis, axis=-1, keepdims=True)
+    Q = _so3_exp(axis / np.maximum(sin, 1e-300) * np.arctan2(sin, r[:, 0, 2:]), np)  # Q r0 ~ e_z
+    r = r @ np.swapaxes(Q, -1, -2)
+    x = r[..., :2] / r[..., 2:]
+    A = points[1:] - points[0]
+    B = np.linalg.pinv(A)
+    eps = np.zeros(x.shape[:1] + (len(A),))
+    for _ in range(iters):
+        I = (x[:, 1:, 0] * (1 + eps) - x[:, :1, 0]) @ B.T
+        J = (x[:, 1:, 1] * (1 + eps) - x[:, :1, 1]) @ B.T
+        nI, nJ = np.linalg.norm(I, axis=-1), np.linalg.norm(J, axis=-1)
+        i, j = I / nI[:, None], J / nJ[:, None]
+        k = np.cross(i, j)
+        k = k / np.linalg.norm(k, axis=-1, keepdims=True)
+        z0 = 1.0 / np.sqrt(nI * nJ)
+        eps = (k @ A.T) / z0[:, None]
+    U, _, Vt = np.linalg.svd(np.nan_to_num(np.stack([i, j, k], axis=1)))
+    R = np.swapaxes(Q, -1, -2) @ (U @ Vt)
+    neck = np.einsum("nji,nj->ni", Q, np.c_[x[:, 0] * z0[:, None], z0])
+    return R, neck - points[0] @ np.swapaxes(R, -1, -2)
+
+
+def _rms(R, t, points, uv, cam):
+    """Per-frame RMS reprojection error (pixels) and whether all points are in front."""
+    X = points @ np.swapaxes(R, -1, -2) + t[:, None, :]
+    err = np.sqrt(((_project(X, cam, np) - uv) ** 2).sum(-1).mean(-1))
+    return err, (X[..., 2] > 0).all(-1)
+
+
+def _start(uv, points, cam):
+    """Linear start per frame: the better-fitting of DLT and POSIT that lies in front.
+    Returns ``R0, t0, rms0 [N]`` and the DLT's RMS where it puts the head behind (else inf)."""
+    with np.errstate(all="ignore"):  # degenerate frames give nan here and are reported later
+        x = (uv - cam[2:]) / cam[:2]
+        (Rd, td), (Rp, tp) = _dlt(x, points), _posit(x, points)
+        (rd, fd), (rp, fp) = _rms(Rd, td, points, uv, cam), _rms(Rp, tp, points, uv, cam)
+    rd, rp = np.where(np.isnan(rd), np.inf, rd), np.where(fp & ~np.isnan(rp), rp, np.inf)
+    use_d = fd & (rd <= rp)
+    R0, t0 = np.where(use_d[:, None, None], Rd, Rp), np.where(use_d[:, None], td, tp)
+    return R0, t0, np.where(use_d, rd, rp), np.where(fd, np.inf, rd)
+
+
+def _residuals(y, args):
+    """Pixel residuals of the corrected pose, as (change from the start) + (start residual)."""
+    R0, t0, pts, offset, cam = args
+    R = _so3_exp(y[:3]) @ R0
+    moved = _project(pts @ R.T + (t0 + y[3:])[None, :], cam, jnp)
+    start = _project(pts @ R0.T + t0[None, :], cam, jnp)
+    return ((moved - start) + offset).ravel()
+
+
+@jax.jit
+def _refine(R0, t0, pts, offset, cam):
+    """Batched LM: ``R0 [N,3,3]``, ``t0 [N,3]``, ``offset [N,P,2]`` -> ``y [N,6]``, ``ok [N]``.
+
+    optimistix tests termination only on accepted steps, so a solve that reaches the optimum
+    and then rejects round-off-sized steps ends at ``max_steps``; that counts as converged when
+    the gradient ``J^T r`` is zero to ``sqrt(eps)`` relative to ``|J| |r|``.
+    """
+    eps = jnp.finfo(R0.dtype).eps
+    tol = 1e-8 if R0.dtype == jnp.float64 else 1e-5
+    solver = optx.LevenbergMarquardt(rtol=tol, atol=tol)
+
+    def one(R0, t0, offset):
+        args = (R0, t0, pts, offset, cam)
+        sol = optx.least_squares(_residuals, solver, jnp.zeros(6, R0.dtype), args=args,
+                                 max_steps=100, throw=False)
+        r, J = _residuals(sol.value, args), jax.jacfwd(_residuals)(sol.value, args)
+        scale = jnp.max(jnp.abs(J)) * jnp.sqrt(jnp.sum(r * r)) + jnp.finfo(R0.dtype).tiny
+        stationary = jnp.max(jnp.abs(J.T @ r)) <= jnp.sqrt(eps) * scale
+        ok = (sol.result == optx.RESULTS.successful) | (
+            (sol.result == optx.RESULTS.nonlinear_max_steps_reached) & stationary)
+        return sol.value, ok
+
+    return jax.vmap(one)(R0, t0, offset)
+
+
+def estimate_head_pose(image_points, head: HeadModel, camera: Camera) -> HeadPose:
+    """Head pose (and so the neck's 3-D position) in every frame.
+
+    Parameters
+    ----------
+    image_points : float[N, P, 2]
+        Pixels (u right, v down) of the head's P feature points, in ``head.names`` order.
+    head : HeadModel
+        Rigid head, ``P >= 6`` non-coplanar points in metres; point 0 is the neck.
+    camera : Camera
+        Pinhole intrinsics.
+
+    Returns
+    -------
+    HeadPose
+        ``R [N,3,3]``, ``t [N,3]`` (m), ``neck [N,3]`` (m), ``rms_px [N]``, ``converged [N]``.
+
+    Raises
+    ------
+    InputError
+        Wrong shape, a non-finite coordinate (names frame and point), a degenerate frame, or a
+        frame whose recovered head lies behind the camera.
+    """
+    P = len(head.names)
+    try:
+        uv = np.asarray(image_points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError("head image points: must be numbers, shape [frames, points, 2]") from None
+    if uv.ndim != 3 or uv.shape[1:] != (P, 2) or uv.shape[0] == 0:
+        raise InputError(f"head image points: expected shape [frames >= 1, {P}, 2] "
+                         f"({', '.join(head.names)}), got {uv.shape}")
+    bad = np.argwhere(~np.isfinite(uv).all(-1))
+    if len(bad):
+        f, j = (int(i) for i in bad[0])
+        raise InputError(f"head image points: frame {f}, point {head.names[j]}: "
+                         f"coordinates {tuple(uv[f, j])} are not finite")
+    cam = np.array([camera.fx, camera.fy, camera.cx, camera.cy])
+
+    R0, t0, rms0, rms_behind = _start(uv, head.points, cam)
+    _check_front(~np.isfinite(rms0), rms_behind)
+    offset = _project(head.points @ np.swapaxes(R0, -1, -2) + t0[:, None, :], cam, np) - uv
+    y, ok = _refine(*(jnp.asarray(a, dtype=float)  # JAX's default float width
+                      for a in (R0, t0, head.points, offset, cam)))
+    y = np.asarray(y, dtype=np.float64)
+    R1, t1 = _so3_exp(y[:, :3], np) @ R0, t0 + y[:, 3:]
+    rms1, front1 = _rms(R1, t1, head.points, uv, cam)
+    better = front1 & (rms1 <= rms0)
+    R, t = np.where(better[:, None, None], R1, R0), np.where(better[:, None], t1, t0)
+    rms = np.where(better, rms1, rms0)
+    _check_front(rms_behind < 0.1 * rms, rms_behind)
+    neck = head.points[0] @ np.swapaxes(R, -1, -2) + t
+    return HeadPose(R=R, t=t, neck=neck, rms_px=rms, converged=np.asarray(ok, dtype=bool))
+
+
+def _check_front(bad, rms_behind):
+    """Raise for the first frame in ``bad``: no pose in front fits, or one behind fits far better."""
+    if bad.any():
+        f = int(np.argmax(bad))
+        what = ("the head they show lies behind the camera (left/right points swapped?)"
+                if np.isfinite(rms_behind[f])
+                else "the points are degenerate (no head pose fits)")
+        raise InputError(f"head image points: frame {f}: {what}")

@@ -1,0 +1,2 @@
+"""What a person looks at: stick figures, error tables and the reconstruction's figures; files
+written atomically."""

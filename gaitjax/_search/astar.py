@@ -1,0 +1,111 @@
+"""The paper's algorithm A* on the biframe graph (IV-A).
+
+Node (i, a, b) is the biframe (x_i = a, x_{i+1} = b) at stage i = 0..N-2; the start node links
+to every allowed stage-0 pair at cost u_0(a) + u_1(b).  ``g`` is the path cost so far and
+
+    h(i, a, b) = min_c f'_i(a, b, c) + min_{c, d} f'_{i+1}(b, c, d) + sum_{k >= i+2} min f'_k
+
+where ``f'_i(a, b, c) = f_i(a, b, c) + P_{i+1}(b, c) + u_{i+2}(c)`` is the edge cost including
+the transition rule and the unary penalties.  h is admissible and monotone, so no node is
+reopened; the first goal node (stage N-2) taken from the open list ends the search.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import itertools
+
+import numpy as np
+
+from .costs import segment_vectors_np, triple_row_np
+
+
+@dataclasses.dataclass(frozen=True)
+class AStarResult:
+    cost: float
+    path: np.ndarray
+    nodes_expanded: int
+    nodes_generated: int
+
+
+def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0):
+    """(rowmin, firstmin-to-go, tail) tables from ``rowmin [N-2, M, M]``.
+
+    ``slack`` shrinks every bound by that relative amount, to keep h admissible when the
+    minima were computed in float32 and g is accumulated in float64.
+    """
+    rowmin = rowmin * (1.0 - slack)
+    first = rowmin.min(axis=2)                  # [N-2, M]: min over (b, c) given a
+    gmin = first.min(axis=1)                    # [N-2]
+    finite_g = np.where(np.isfinite(gmin), gmin, 0.0)
+    # tail[i] = sum_{k >= i} gmin[k]; tail has one extra zero at the end.
+    tail = np.concatenate([np.cumsum(finite_g[::-1])[::-1], [0.0, 0.0]])
+    return rowmin, first, tail
+
+
+def heuristic(tables, n: int, i: int, a: int, b: int) -> float:
+    """h(i, a, b) of node (x_i = a, x_{i+1} = b) in an ``n``-frame sequence; 0 at the goal."""
+    rowmin, first, tail = tables
+    if i == n - 2:
+        return 0.0
+    out = rowmin[i, a, b]
+    if i + 1 <= n - 3:
+        out += first[i + 1, b] + tail[i + 2]
+    return out
+
+
+def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult:
+    """Run A*.
+
+    Parameters
+    ----------
+    positions : float[N, M, 14, 3]  candidate postures (m)
+    pair : float[N-1, M, M]         transition set (0 / +inf)
+    unary : float[N, M]             unary penalties
+    rowmin : float[N-2, M, M]       from ``stage_row_minima`` (same pair and unary)
+    """
+    n, m = positions.shape[:2]
+    ab = segment_vectors_np(positions)                       # [N, M, 17, 3]
+    tables = heuristic_tables(rowmin, slack)
+
+    def h(i, a, b):
+        return heuristic(tables, n, i, a, b)
+
+    best_g = np.full((n - 1, m, m), np.inf)
+    parent = np.full((n - 1, m, m), -1, dtype=np.int64)
+    closed = np.zeros((n - 1, m, m), dtype=bool)
+    # Heap entries (f, -stage, tie, stage, a, b, g): at equal f prefer the deeper node (it is
+    # closer to a goal), then first-in first-out by the counter so the order is deterministic
+    # and tuples never compare the arrays behind them.
+    counter = itertools.count()
+    heap = []
+    start_a, start_b = np.nonzero(np.isfinite(pair[0]))
+    for a, b in zip(start_a, start_b):
+        g = unary[0, a] + unary[1, b]
+        best_g[0, a, b] = g
+        heap.append((g + h(0, a, b), 0, next(counter), 0, int(a), int(b), g))
+    heapq.heapify(heap)
+    generated = len(heap)
+    expanded = 0
+    while heap:
+        _, _, _, i, a, b, g = heapq.heappop(heap)
+        if closed[i, a, b]:
+            continue
+        closed[i, a, b] = True
+        expanded += 1
+        if i == n - 2:
+            path = [a, b]
+            for k in range(i, 0, -1):
+                a, b = int(parent[k, a, b]), a
+                path.insert(0, a)
+            return AStarResult(float(g), np.array(path), expanded, generated)
+        row = triple_row_np(ab[i], ab[i + 1], ab[i + 2], a, b, dt) + pair[i + 1, b] + unary[i + 2]
+        g2 = g + row
+        better = (g2 < best_g[i + 1, b]) & ~closed[i + 1, b]
+        for c in np.flatnonzero(better):
+            best_g[i + 1, b, c] = g2[c]
+            parent[i + 1, b, c] = a
+            heapq.heappush(heap, (g2[c] + h(i + 1, b, c), -(i + 1), next(counter), i + 1, b, int(c), g2[c]))
+            generated += 1
+    return AStarResult(np.inf, None, expanded, generated)

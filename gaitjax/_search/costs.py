@@ -1,0 +1,152 @@
+"""Batched angular-acceleration costs of candidate triples (paper III), in JAX.
+
+For segment s and candidates a, b, c of frames i, i+1, i+2 the paper's cost is
+``f_i(a, b, c) = sum_s |AB_s(b) x AB_s(c) - AB_s(a) x AB_s(b)| / dt^2``.  The kernels use
+the equal form ``sum_s |AB_s(b) x (AB_s(a) + AB_s(c))|``: per stage, two tensors
+``[17, 2, M, M]`` hold each a's and each c's segment vector projected on the plane normal to
+``AB_s(b)`` (``stage_tensors``), and the triple cost is a fused sum-norm-sum of the two
+(``triple_rows_plane``).  The pair tensors of the cross-product form (``pair_tensor``,
+``triple_rows``) remain for the soft DP.  Layout: segments and components outermost, the
+successor candidate innermost (contiguous for the vector units).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._model.body import SEGMENTS
+
+_A = np.array([s[0] for s in SEGMENTS])
+_B = np.array([s[1] for s in SEGMENTS])
+
+
+def segment_vectors_np(positions: np.ndarray) -> np.ndarray:
+    """``[..., 14, 3] -> [..., 17, 3]`` segment vectors AB = B - A (numpy, float64)."""
+    return positions[..., _B, :] - positions[..., _A, :]
+
+
+def to_kernel_layout(positions: np.ndarray, dtype=None) -> jax.Array:
+    """Candidate positions ``[frames, M, 14, 3]`` -> segment vectors ``[frames, 17, 3, M]``.
+
+    Differences are taken in float64 before the cast, so float32 loses nothing to the
+    camera distance.
+    """
+    ab = segment_vectors_np(np.asarray(positions, dtype=np.float64))
+    return jnp.asarray(np.moveaxis(ab, -3, -1), dtype=dtype or jnp.result_type(float))
+
+
+def pair_tensor(ab_i: jax.Array, ab_j: jax.Array) -> jax.Array:
+    """``W[s, k, a, b] = (AB_s(a) x AB_s(b))_k``: ``[17, 3, M] x [17, 3, M] -> [17, 3, M, M]``."""
+    x1, y1, z1 = ab_i[:, 0, :, None], ab_i[:, 1, :, None], ab_i[:, 2, :, None]
+    x2, y2, z2 = ab_j[:, 0, None, :], ab_j[:, 1, None, :], ab_j[:, 2, None, :]
+    return jnp.stack([y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2], axis=1)
+
+
+def triple_rows(w0_rows: jax.Array, w1: jax.Array, dt, norm=jnp.sqrt) -> jax.Array:
+    """Costs ``F[a, b, c]`` for a block of rows a.
+
+    w0_rows : [17, 3, A, M]   pair tensor W_i restricted to rows a
+    w1 : [17, 3, M, M]         pair tensor W_{i+1}
+    norm : the square root of a sum of squares (the soft DP passes one safe at 0)
+    returns : [A, M, M]
+
+    The 17 x 3 loop is unrolled at trace time so XLA fuses difference, norm and sum into
+    one pass over ``[A, M, M]`` (30x faster on the CPU than a reduction over a
+    materialised ``[17, 3, A, M, M]`` difference).
+    """
+    acc = None
+    for s in range(w1.shape[0]):
+        sq = None
+        for k in range(3):
+            d = w1[s, k][None, :, :] - w0_rows[s, k][:, :, None]
+            sq = d * d if sq is None else sq + d * d
+        acc = norm(sq) if acc is None else acc + norm(sq)
+    return acc / (dt * dt)
+
+
+def _cross3(a: jax.Array, b: jax.Array) -> jax.Array:
+    """Cross product along axis 1 of ``[17, 3, ...]`` arrays."""
+    return jnp.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                      a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+
+
+def plane_basis(ab_mid: jax.Array) -> jax.Array:
+    """``E [17, 2, 3, M]``: ``|u|`` times an orthonormal basis of the plane normal to each
+    ``u = AB_s(b)``, so that ``|u x w| = |E[s, :, :, b] @ w|`` (zero for a zero ``u``)."""
+    u = ab_mid                                                        # [17, 3, M]
+    t = jax.nn.one_hot(jnp.argmin(jnp.abs(u), axis=1), 3, axis=1, dtype=u.dtype)  # least aligned axis
+    c = _cross3(u, t)                                                  # normal to u
+    n = jnp.sqrt(jnp.sum(c * c, axis=1, keepdims=True))
+    ok = n > 0
+    e1 = jnp.where(ok, c / jnp.where(ok, n, 1), 0)                     # unit, normal to u
+    lu = jnp.sqrt(jnp.sum(u * u, axis=1, keepdims=True))
+    return jnp.stack([e1 * lu, _cross3(u, e1)], axis=1)               # u x e1 has length |u|
+
+
+def stage_tensors(ab_prev: jax.Array, ab_mid: jax.Array, ab_next: jax.Array):
+    """The two ``[17, 2, M, M]`` tensors of one stage's triple costs (kernel layout in).
+
+    ``AB(b) x AB(c) - AB(a) x AB(b) = AB(b) x (AB(a) + AB(c))``, and the length of ``u x w`` is
+    that of w's component normal to u times |u|: with ``E = plane_basis(AB(b))``,
+    ``f(a, b, c) = sum_s |P[s, :, a, b] + Q[s, :, b, c]| / dt^2`` where ``P = E . AB(a)`` and
+    ``Q = E . AB(c)``.  Two components per segment instead of three: 1.3x faster in the DP
+    (``benchmarks``, "scale"), equal to the cross-product form to float rounding.
+    """
+    E = plane_basis(ab_mid)
+    p = jnp.einsum("skjb,sja->skab", E, ab_prev)                       # [17, 2, M_a, M_b]
+    q = jnp.einsum("skjb,sjc->skbc", E, ab_next)                       # [17, 2, M_b, M_c]
+    return p, q
+
+
+def triple_rows_plane(p_rows: jax.Array, q: jax.Array, dt) -> jax.Array:
+    """Costs ``F[a, b, c]`` for a block of rows a from ``stage_tensors``: p_rows [17, 2, A, M],
+    q [17, 2, M, M] -> [A, M, M]; fused like ``triple_rows``."""
+    acc = None
+    for s in range(q.shape[0]):
+        d0 = q[s, 0][None, :, :] + p_rows[s, 0][:, :, None]
+        d1 = q[s, 1][None, :, :] + p_rows[s, 1][:, :, None]
+        r = jnp.sqrt(d0 * d0 + d1 * d1)
+        acc = r if acc is None else acc + r
+    return acc / (dt * dt)
+
+
+@jax.jit
+def triple_costs(ab_i: jax.Array, ab_j: jax.Array, ab_k: jax.Array, dt) -> jax.Array:
+    """All triple costs of three frames: segment vectors ``[17, 3, M]`` each -> ``[M, M, M]``."""
+    p, q = stage_tensors(ab_i, ab_j, ab_k)
+    return triple_rows_plane(p, q, dt)
+
+
+def angular_displacement_np(pos_j: np.ndarray, pos_k: np.ndarray) -> np.ndarray:
+    """Summed angle (rad) between matching segments of two frames' candidates.
+
+    ``[M, 14, 3] x [M, 14, 3] -> [M, M]``: ``sum_s angle(AB_s(a), AB_s(b))`` (paper IV-A).
+    """
+    u = segment_vectors_np(pos_j)
+    v = segment_vectors_np(pos_k)
+    u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
+    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+    cos = np.einsum("ask,bsk->abs", u, v)
+    cross = np.linalg.norm(np.cross(u[:, None], v[None, :]), axis=-1)
+    return np.arctan2(cross, cos).sum(-1)
+
+
+def triple_row_np(ab_i: np.ndarray, ab_j: np.ndarray, ab_k: np.ndarray, a: int, b: int, dt: float) -> np.ndarray:
+    """One row ``F[a, b, :]`` in float64 numpy: segment vectors ``[M, 17, 3]`` per frame."""
+    w0 = np.cross(ab_i[a], ab_j[b])                       # [17, 3]
+    w1 = np.cross(ab_j[b][None], ab_k)                    # [M, 17, 3]
+    return np.linalg.norm(w1 - w0[None], axis=-1).sum(-1) / (dt * dt)
+
+
+def path_cost_np(positions: np.ndarray, path, dt: float, unary: np.ndarray | None = None) -> float:
+    """Total cost (float64) of one path through ``positions [frames, M, 14, 3]``."""
+    path = np.asarray(path)
+    x = positions[np.arange(len(path)), path]             # [N, 14, 3]
+    ab = segment_vectors_np(x)
+    w = np.cross(ab[:-1], ab[1:])                          # [N-1, 17, 3]
+    cost = float(np.linalg.norm(w[1:] - w[:-1], axis=-1).sum() / (dt * dt))
+    if unary is not None:
+        cost += float(unary[np.arange(len(path)), path].sum())
+    return cost

@@ -1,0 +1,187 @@
+"""Exact optimum on the biframe graph by dynamic programming (Viterbi), streamed in JAX.
+
+State at stage i is the biframe node (x_i, x_{i+1}).  ``V_0(a, b) = u_0(a) + u_1(b) + P_0(a, b)``
+and ``V_{i+1}(b, c) = min_a [V_i(a, b) + f_i(a, b, c)] + P_{i+1}(b, c) + u_{i+2}(c)``, where ``P``
+is 0 for an allowed transition and +inf otherwise and ``u`` is the unary knowledge penalty.
+Each stage's triple costs are computed inside the ``lax.scan`` that consumes them, a block of
+rows a at a time, so peak memory is ``O(block M^2)`` whatever the sequence length; only the
+back-pointers ``[N-2, M, M]`` (int32) are kept.  Ties go to the smallest predecessor index.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from .costs import stage_tensors, triple_rows_plane
+
+#: Elements (floats) of one block of the fused triple-cost computation.  A block's
+#: ``[block, M, M]`` costs are written once and read once by the running minimum, so they
+#: should stay in the core's L2 cache (1 MiB here): 2**18 float32 elements.  Measured at
+#: M = 128 on the 2-core EPYC (``python -m benchmarks``, "blocks" table): ~2x the
+#: throughput of a 2e6-element budget, whose 8 MB blocks spill to L3.
+BLOCK_BUDGET = 262_144
+
+
+def block_size(m: int, budget: int | None = None) -> int:
+    """Rows per block for ``m`` candidates: within the memory budget, with little padding.
+
+    At least two blocks whenever ``m > 1``: with a single block XLA turns the one-trip loop
+    into straight-line code and fuses the cost computation into the running minimum's row
+    loop, which was measured 10x slower (M = 32 and 64 on the 2-core EPYC).
+    """
+    m = int(m)
+    budget = BLOCK_BUDGET if budget is None else int(budget)
+    bmax = max(1, min(budget // max(1, m * m), -(-m // 2)))
+    nblk = -(-m // bmax)
+    return -(-m // nblk)
+
+
+def pad_to(m: int, block: int) -> int:
+    return -(-m // block) * block
+
+
+def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool):
+    """One DP stage: ``V [M, M]`` over (a, b) -> new V over (b, c), back-pointers, row minima.
+
+    ``w0, w1`` are the stage's ``stage_tensors`` ``[17, 2, M, M]``."""
+    m = V.shape[0]
+    inf = jnp.asarray(jnp.inf, V.dtype)
+    succ = pair_next + unary_next[None, :]                        # [M_b, M_c]
+
+    def body(k, carry):
+        best, arg, rowmin = carry
+        start = k * block
+        rows = lax.dynamic_slice_in_dim(w0, start, block, axis=2)  # [17, 2, block, M]
+        f = triple_rows_plane(rows, w1, dt)                         # [block, M_b, M_c]
+        tot = lax.dynamic_slice_in_dim(V, start, block, axis=0)[:, :, None] + f
+
+        # A running minimum over the block's rows is 3-7x faster on the CPU than XLA's
+        # min/argmin reductions over the leading axis; strict < keeps the first index.
+        def row(j, c2):
+            bm, ba = c2
+            better = tot[j] < bm
+            return jnp.where(better, tot[j], bm), jnp.where(better, start + j, ba)
+
+        best, arg = lax.fori_loop(0, block, row, (best, arg))
+        if with_rowmin:
+            rm = jnp.min(f + succ[None], axis=2)                   # [block, M_b]
+            rowmin = lax.dynamic_update_slice_in_dim(rowmin, rm, start, axis=0)
+        return best, arg, rowmin
+
+    init = (jnp.full((m, m), inf), jnp.zeros((m, m), jnp.int32),
+            jnp.full((m, m) if with_rowmin else (1, 1), inf))
+    best, arg, rowmin = lax.fori_loop(0, m // block, body, init)
+    return best + succ, arg, rowmin
+
+
+@functools.partial(jax.jit, static_argnames=("block", "with_rowmin"))
+def _scan(ab, pair, unary, dt, block: int, with_rowmin: bool = False):
+    """ab [N, 17, 3, M], pair [N-1, M, M] (0 / inf), unary [N, M] -> (V_last, backptr, rowmin)."""
+    v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
+
+    def step(carry, xs):
+        V, ab_prev, ab_mid = carry
+        ab_next, pair_next, unary_next = xs
+        w0, w1 = stage_tensors(ab_prev, ab_mid, ab_next)
+        V, arg, rowmin = _stage(V, w0, w1, pair_next, unary_next, dt, block, with_rowmin)
+        return (V, ab_mid, ab_next), (arg, rowmin)
+
+    (v_last, _, _), (back, rowmin) = lax.scan(step, (v0, ab[0], ab[1]), (ab[2:], pair[1:], unary[2:]))
+    return v_last, back, rowmin
+
+
+def prepare(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dtype=None):
+    """Pad ``M`` to a multiple of the block size; padded candidates are forbidden."""
+    n, _, _, m = ab.shape
+    block = block_size(m)
+    mp = pad_to(m, block)
+    dtype = dtype or jnp.result_type(float)
+    if mp != m:
+        ab = np.concatenate([ab, np.zeros(ab.shape[:-1] + (mp - m,))], axis=-1)
+        pair = np.pad(pair, ((0, 0), (0, mp - m), (0, mp - m)), constant_values=np.inf)
+        unary = np.pad(unary, ((0, 0), (0, mp - m)))
+    return jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype), block
+
+
+def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None):
+    """The exact optimum.
+
+    Parameters
+    ----------
+    ab : float[N, 17, 3, M]   segment vectors of every frame's candidates (kernel layout)
+    pair : float[N-1, M, M]   0 where transition (x_j = a, x_{j+1} = b) is allowed, +inf otherwise
+    unary : float[N, M]       per-candidate penalties (finite)
+    dt : float                seconds between frames
+    dtype : the kernel's float type; default jax's default float (float32 unless x64 is on)
+
+    Returns
+    -------
+    (cost, path) : the optimum's value in the kernel's dtype and ``int[N]`` candidate indices.
+    ``cost`` is inf (and path None) if no path is feasible.
+    """
+    m = ab.shape[-1]
+    ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
+    v_last, back, _ = _scan(ab_j, pair_j, unary_j, dt, block=block)
+    return backtrack(np.asarray(v_last)[:m, :m], np.asarray(back))
+
+
+def backtrack(v_last: np.ndarray, back: np.ndarray):
+    """(cost, path) from the last stage's values ``[M, M]`` and back-pointers ``[N-2, M, M]``."""
+    m = v_last.shape[0]
+    flat = int(np.argmin(v_last))
+    cost = float(v_last.flat[flat])
+    if not np.isfinite(cost):
+        return np.inf, None
+    b, c = divmod(flat, m)
+    n = back.shape[0] + 2
+    path = np.zeros(n, dtype=np.int64)
+    path[-2:] = b, c
+    for i in range(n - 3, -1, -1):
+        a = int(back[i, b, c])
+        path[i] = a
+        b, c = a, b
+    return cost, path
+
+
+def stage_row_minima(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None) -> np.ndarray:
+    """``rowmin[i, a, b] = min_c f_i(a, b, c) + P_{i+1}(b, c) + u_{i+2}(c)``: float[N-2, M, M].
+
+    These give the A* heuristic of paper IV-A; computed in the same streamed scan.
+    """
+    m = ab.shape[-1]
+    ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
+    _, _, rowmin = _scan(ab_j, pair_j, unary_j, dt, block=block, with_rowmin=True)
+    return np.asarray(rowmin, dtype=np.float64)[:, :m, :m]
+
+
+def enable_compilation_cache(path: str | None = None) -> str | None:
+    """Persist compiled XLA programs in a per-user folder, so a second run skips compilation.
+
+    The folder is ``path``, else ``$GAITJAX_CACHE_DIR``, else ``$XDG_CACHE_HOME/gaitjax/jax``
+    (``~/.cache/gaitjax/jax``).  Does nothing (returns None) when ``$GAITJAX_NO_CACHE`` is set,
+    under pytest unless a folder is named explicitly, or when the folder cannot be created.
+    Call it before the first compilation.  Returns the folder used.
+    """
+    import os
+
+    if os.environ.get("GAITJAX_NO_CACHE"):
+        return None
+    path = path or os.environ.get("GAITJAX_CACHE_DIR")
+    if path is None:
+        if "PYTEST_CURRENT_TEST" in os.environ:
+            return None
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        path = os.path.join(base, "gaitjax", "jax")
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return None
+    jax.config.update("jax_compilation_cache_dir", path)
+    # Cache every program that took a noticeable time to compile (the default is 1 s).
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    return path

@@ -1,0 +1,176 @@
+"""``gaitjax evaluate FILE.bvh``: the whole chain on real motion capture, against its truth."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import io
+import json
+import os
+import time
+
+import numpy as np
+
+from .._data.bvh import PRESETS, UNITS, load_bvh_joints
+from .._data.mocap import mocap_sequence, segment_length_spread
+from .._data.openpose import camera_json, head_model_json, openpose_frames, segments_json
+from .._data.walker import VIEWS
+from .._errors import InputError
+from .._metrics import evaluate
+from .._pipeline import Observations, interpret
+from .._report.sticks import per_joint_markdown, stick_figure_png, write_outputs
+from ._common import (Progress, int_at_least, log, make_dir, nonneg_float, output_dir,
+                      positive_float, print_json)
+from ._continuous import add_refine_arguments, refine_outputs
+from .demo import add_settings_arguments, settings_from, summary_lines
+
+#: Default first file frame: CMU walks ease out of the rest pose over their first frames
+#: (hands move ~25 m/s at 120 fps in frames 1-5 of 07_03).
+DEFAULT_START_FRAME = 10
+
+
+def units_arg(text: str):
+    if text in UNITS:
+        return text
+    try:
+        return positive_float(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(UNITS)} or metres per file unit, got {text!r}") from None
+
+
+def add_capture_arguments(p) -> None:
+    """Options that turn a BVH file into the observations of a virtual camera."""
+    p.add_argument("bvh", metavar="FILE.bvh", help="motion capture in BVH format")
+    p.add_argument("--view", default="front-right", metavar="VIEW",
+                   help=f"camera: {' | '.join(VIEWS)} | a yaw in degrees from straight ahead "
+                   "(the walking direction is estimated from the pelvis' travel)")
+    p.add_argument("--distance", type=positive_float, default=5.0, help="camera distance from the mid-walk pelvis (m)")
+    p.add_argument("--height", type=float, default=1.2, help="camera height above the ground (m)")
+    p.add_argument("--focal-px", type=positive_float, default=1000.0, help="focal length (px), image 1280 x 720")
+    p.add_argument("--noise-px", type=nonneg_float, default=0.0, help="Gaussian pixel noise (std, px)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the pixel noise")
+    p.add_argument("--start-frame", type=int_at_least(0), default=DEFAULT_START_FRAME,
+                   help="first frame of the file used (frame 0 of CMU files is a rest pose)")
+    p.add_argument("--frames", type=int_at_least(3), default=60, help="number of frames, at --fps")
+    p.add_argument("--fps", type=positive_float, default=30.0,
+                   help="frame rate to resample to (every n-th frame, or slerp between frames)")
+    p.add_argument("--skeleton", choices=tuple(PRESETS), default="cmu-daz",
+                   help="built-in joint map from the 14 joints to the file's joint names")
+    p.add_argument("--joint-map", metavar="FILE", default=None,
+                   help='JSON joint map {"NCK": "<BVH joint>", ...} (replaces --skeleton)')
+    p.add_argument("--units", type=units_arg, default="cm", help="file length unit: cm | m | mm | in | metres per unit")
+
+
+def load_capture(args):
+    """(SyntheticSequence, BvhJoints, MocapView) of the options of ``add_capture_arguments``."""
+    if args.joint_map is not None and not os.path.isfile(args.joint_map):
+        raise InputError(f"--joint-map {args.joint_map}: no such file")
+    jmap = args.joint_map if args.joint_map is not None else args.skeleton
+    bvh = load_bvh_joints(args.bvh, jmap, units=args.units, fps=args.fps,
+                          start_frame=args.start_frame, frames=args.frames)
+    seq, view = mocap_sequence(bvh, args.view, distance=args.distance, height=args.height,
+                               focal_px=args.focal_px, noise_px=args.noise_px, seed=args.seed)
+    return seq, bvh, view
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "evaluate",
+        help="evaluate the chain on real motion capture (BVH) seen by a virtual camera",
+        description="Forward kinematics of a BVH file -> the 14 joints -> a virtual pinhole "
+        "camera -> 2-D points (optionally noisy) -> the whole chain -> the metrics of "
+        "'gaitjax demo --json', plus per-limb label accuracy. Segment lengths are measured from "
+        "the capture (mean over frames); the head is rigid in the neck joint's frame.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    add_capture_arguments(p)
+    p.add_argument("--root", choices=("pnp", "torso", "oracle"), default="pnp",
+                   help="neck position: the head pose's (pnp), the head pose's slid along its ray "
+                   "to fit the rigid torso (torso), or the true one (oracle: separates head-pose "
+                   "error from the rest)")
+    p.add_argument("--export-openpose", metavar="DIR", default=None,
+                   help="also write the 2-D points as OpenPose BODY_25 JSON (DIR/keypoints/) with "
+                   "camera.json, segments.json and head_model.json, the inputs of 'gaitjax reconstruct'")
+    add_settings_arguments(p)
+    add_refine_arguments(p)
+    p.set_defaults(func=run, rules="real")
+
+
+def export_files(seq, fps: float) -> dict[str, str]:
+    """The files of ``--export-openpose``: keypoints/ and the side files reconstruct takes."""
+    files = {f"keypoints/{k}": v for k, v in openpose_frames(seq.joints2d, seq.head2d).items()}
+    files["camera.json"] = camera_json(seq.camera)
+    files["segments.json"] = segments_json(seq.body)
+    files["head_model.json"] = head_model_json(seq.head)
+    return files
+
+
+def reconstruct_command(export_dir: str, fps: float, args) -> str:
+    d = export_dir.rstrip("/")
+    return (f"gaitjax reconstruct {d}/keypoints --camera {d}/camera.json --segments {d}/segments.json "
+            f"--head-model {d}/head_model.json --fps {fps:g} --solver {args.solver} --rules {args.rules} "
+            f"--root {'torso' if args.root == 'torso' else 'pnp'} "
+            f"--merge-mm {args.merge_mm:g}" + (f" --k {args.k}" if args.k is not None else ""))
+
+
+def run(args) -> int:
+    t_start = time.perf_counter()
+    out = output_dir(args.out, "gaitjax-eval")
+    export = None
+    if args.export_openpose is not None:
+        export = output_dir(args.export_openpose, "unused")
+    settings = dataclasses.replace(settings_from(args), root="torso" if args.root == "torso" else "pnp")
+    seq, bvh, view = load_capture(args)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    bar = Progress(obs.frames, "candidates", args.quiet)
+    try:
+        neck = seq.joints3d[:, 0] if args.root == "oracle" else None
+        interp = interpret(obs, seq.body, seq.camera, seq.head, settings, neck=neck, truth=seq.joints3d, progress=bar)
+    finally:
+        bar.close()
+    result = {"file": os.fspath(args.bvh), "view": seq.view, "noise_px": seq.noise_px, "seed": args.seed,
+              "fps": seq.fps, "start_frame": args.start_frame, "root": args.root, "k": args.k,
+              "solver": args.solver, "rules": args.rules, "distance_m": args.distance,
+              "camera_height_m": args.height, "focal_px": args.focal_px,
+              "walking_direction_world": [float(v) for v in view.walking]}
+    result.update(evaluate(interp, seq.joints3d))
+    extra = refine_outputs(args, interp, obs, seq.body, seq.camera, truth=seq.joints3d)
+    extra.pop("_arrays")
+    result.update(extra)
+    if "exact" in result and "astar" in result:
+        e, a = result["exact"]["cost"], result["astar"]["cost"]
+        result["astar_exact_relative_difference"] = abs(a - e) / max(abs(e), 1e-300)
+    result["segment_lengths_m"] = seq.body.as_dict()
+    result["segment_length_spread_mm"] = {k: round(1000 * v, 3) for k, v in segment_length_spread(bvh.joints).items()}
+    result["head_pose_rms_px"] = float(np.mean(interp.head_pose.rms_px))
+    result["timings_s"] = {k: round(v, 3) for k, v in interp.timings.items()}
+    result["run_time_s"] = round(time.perf_counter() - t_start, 3)
+    result["out"] = str(out)
+    if export is not None:
+        result["export_openpose"] = str(export)
+        result["reconstruct_command"] = reconstruct_command(str(export), seq.fps, args)
+
+    title = f"{os.path.basename(args.bvh)}, view {seq.view}, {obs.frames} frames at {seq.fps:g} fps, noise {seq.noise_px:g} px"
+    buf = io.BytesIO()
+    np.savez(buf, truth=seq.joints3d, recovered=interp.joints3d, path=interp.path, labels=interp.labels)
+    files = {
+        "joints3d.npz": buf.getvalue(),
+        "per_joint_errors.md": per_joint_markdown(result["per_joint_error_mm"], f"Per-joint position error, {title}"),
+        "stick_figures.png": stick_figure_png(seq.joints3d, interp.joints3d, title),
+        "result.json": json.dumps(result, indent=2) + "\n",
+    }
+    if export is not None:
+        make_dir(export / "keypoints")
+        write_outputs(export, export_files(seq, seq.fps))
+    write_outputs(make_dir(out), files)
+    if args.json:
+        print_json(result)
+    else:
+        print("\n".join(summary_lines(result)))
+        limbs = ", ".join(f"{k} {v:.2f}" for k, v in result["limb_label_accuracy"].items())
+        print(f"limb label accuracy: {limbs}")
+        print(f"wrote {out}/result.json, per_joint_errors.md, stick_figures.png, joints3d.npz")
+        if export is not None:
+            print(f"wrote OpenPose JSON to {export}; reconstruct with:\n  {result['reconstruct_command']}")
+    log(f"done in {result['run_time_s']:.1f} s", args.quiet or args.json)
+    return 0

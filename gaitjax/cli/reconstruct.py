@@ -1,0 +1,145 @@
+"""``gaitjax reconstruct``: 3-D gait from real 2-D keypoints (OpenPose BODY_25 JSON)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import io
+import json
+import os
+import time
+
+import numpy as np
+
+from .._data.openpose import read_camera, read_head_model, read_openpose, read_segments
+from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, BodyModel, HeadModel
+from .._pipeline import Observations, interpret
+from .._report.reconstruction import angles_png, reconstruction_png, sagittal_angles
+from .._report.sticks import write_outputs
+from ._common import (Progress, int_at_least, log, make_dir, nonneg_float, output_dir,
+                      positive_float, print_json)
+from ._continuous import add_refine_arguments, refine_outputs
+from .demo import add_settings_arguments, settings_from
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "reconstruct",
+        help="recover 3-D gait from a folder of OpenPose BODY_25 JSON files",
+        description="Read one OpenPose JSON file per frame (people[0].pose_keypoints_2d, BODY_25), "
+        "the camera intrinsics and the person's segment lengths, and recover the 3-D joints "
+        "(camera frame, metres). Writes joints3d.csv, joints3d.npz, result.json, "
+        "reconstruction.png and angles.png under --out, only after everything is computed.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("keypoints", metavar="DIR", help="folder of OpenPose JSON files, one per frame")
+    p.add_argument("--camera", required=True, metavar="FILE.json", help='intrinsics {"fx", "fy", "cx", "cy"} (px)')
+    p.add_argument("--fps", type=positive_float, required=True, help="frame rate of the sequence")
+    body = p.add_mutually_exclusive_group(required=True)
+    body.add_argument("--segments", metavar="FILE.json", default=None,
+                      help='segment lengths {"A-B": metres} for all 17 segments (e.g. "NCK-RSH")')
+    body.add_argument("--height", type=positive_float, default=None,
+                      help="person's height (m): default body proportions instead of --segments")
+    p.add_argument("--head-model", metavar="FILE.json", default=None,
+                   help=f"head points {{name: [x, y, z]}} (m, any head-fixed frame) for {', '.join(HEAD_POINTS)}; "
+                   "default: a standard head (scaled by --height when given)")
+    p.add_argument("--min-confidence", type=nonneg_float, default=0.1,
+                   help="keypoints below this confidence count as missing")
+    p.add_argument("--max-gap", type=int_at_least(0), default=3,
+                   help="longest gap (frames) of a body joint bridged by interpolation")
+    p.add_argument("--root", choices=("pnp", "torso"), default="pnp",
+                   help="neck position: the head pose's (pnp) or the head pose's slid along its ray "
+                   "to fit the rigid torso (torso)")
+    add_settings_arguments(p)
+    add_refine_arguments(p)
+    p.set_defaults(func=run, rules="real")
+
+
+def joints_csv(joints3d: np.ndarray) -> str:
+    """``frame,joint,x,y,z`` rows (metres, camera frame), 14 per frame in ``JOINTS`` order;
+    numbers written to round-trip exactly."""
+    lines = ["frame,joint,x,y,z"]
+    for f in range(joints3d.shape[0]):
+        for j, name in enumerate(JOINTS):
+            x, y, z = (float(v) for v in joints3d[f, j])
+            lines.append(f"{f},{name},{x!r},{y!r},{z!r}")
+    return "\n".join(lines) + "\n"
+
+
+def label_strings(labels: np.ndarray) -> list[str]:
+    """One string of 13 characters F / R / D per frame, joints in ``LABELLED_JOINTS`` order."""
+    return ["".join(LABEL_CHARS[int(v)] for v in row) for row in labels]
+
+
+def run(args) -> int:
+    t_start = time.perf_counter()
+    out = output_dir(args.out, "gaitjax-recon")
+    settings = dataclasses.replace(settings_from(args), root=args.root)
+    camera = read_camera(args.camera)
+    body = read_segments(args.segments) if args.segments is not None else BodyModel.default(args.height)
+    if args.head_model is not None:
+        head = read_head_model(args.head_model)
+    else:
+        head = HeadModel.default(args.height) if args.height is not None else HeadModel.default()
+    kp = read_openpose(args.keypoints, args.min_confidence, args.max_gap)
+    for b in kp.bridged:
+        log(f"bridged {b['joint']} over frames {b['first_frame']}-{b['last_frame']} ({b['frames']} frame(s))",
+            args.quiet or args.json)
+    obs = Observations(kp.joints2d, kp.head2d, args.fps)
+    bar = Progress(obs.frames, "candidates", args.quiet)
+    try:
+        interp = interpret(obs, body, camera, head, settings, progress=bar)
+    finally:
+        bar.close()
+    c = interp.candidates
+    angles = sagittal_angles(interp.joints3d)
+    result = {
+        "input": os.fspath(args.keypoints), "frames": int(obs.frames), "fps": float(args.fps),
+        "solver": args.solver, "rules": args.rules, "k": args.k, "merge_mm": args.merge_mm, "root": args.root,
+        "cost": float(interp.cost),
+        "label_joints": [JOINTS[j] for j in LABELLED_JOINTS],
+        "labels": label_strings(interp.labels),
+        "path": [int(x) for x in interp.path],
+        "candidates_per_frame": [int(x) for x in c.counts],
+        "tree_postures_per_frame": [int(x) for x in c.tree_counts],
+        "filter_report": {k: [int(x) for x in v] for k, v in c.report.items()},
+        "bridged": kp.bridged,
+        "head_pose_rms_px": float(np.mean(interp.head_pose.rms_px)),
+        "camera": camera.as_dict(),
+        "segment_lengths_m": body.as_dict(),
+        "sagittal_angles_deg": {k: [round(float(v), 3) for v in a] for k, a in angles.items()},
+    }
+    if interp.exact is not None:
+        result["exact_cost"] = float(interp.exact[0])
+    if interp.astar is not None:
+        result["astar"] = {"cost": float(interp.astar.cost), "nodes_expanded": int(interp.astar.nodes_expanded)}
+    extra = refine_outputs(args, interp, obs, body, camera)
+    arrays = extra.pop("_arrays")
+    result.update(extra)
+    result["timings_s"] = {k: round(v, 3) for k, v in interp.timings.items()}
+    result["run_time_s"] = round(time.perf_counter() - t_start, 3)
+    result["out"] = str(out)
+
+    title = f"{os.path.basename(os.path.normpath(args.keypoints))}: {obs.frames} frames at {args.fps:g} fps"
+    buf = io.BytesIO()
+    np.savez(buf, joints3d=interp.joints3d, joints=np.array(JOINTS), labels=interp.labels, path=interp.path,
+             cost=interp.cost, fps=args.fps)
+    files = {
+        "joints3d.csv": joints_csv(interp.joints3d),
+        "joints3d.npz": buf.getvalue(),
+        "reconstruction.png": reconstruction_png(interp.joints3d, title),
+        "angles.png": angles_png(interp.joints3d, args.fps, f"Sagittal joint angles, {title}"),
+        "result.json": json.dumps(result, indent=2) + "\n",
+    }
+    if "joints3d_refined" in arrays:
+        files["joints3d_refined.csv"] = joints_csv(arrays["joints3d_refined"])
+    write_outputs(make_dir(out), files)
+    if args.json:
+        print_json(result)
+    else:
+        print(f"{obs.frames} frames, candidates per frame: median {int(np.median(c.counts))}, max {int(c.counts.max())}")
+        print(f"cost {interp.cost:.4f} ({args.solver}); head-pose rms {result['head_pose_rms_px']:.2f} px; "
+              f"{len(kp.bridged)} gap(s) bridged")
+        print(f"wrote {out}/joints3d.csv, joints3d.npz, result.json, reconstruction.png, angles.png")
+    log(f"done in {result['run_time_s']:.1f} s", args.quiet or args.json)
+    return 0
