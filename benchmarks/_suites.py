@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-import verify
+import gaitjax_verify as verify
 from gaitjax import SEGMENTS, exact_dp, k_nearest, stage_row_minima, to_kernel_layout
 from gaitjax._search import dp as _dp
 from gaitjax._search.batch import _batch_scan, batch_exact_dp, pad_batch

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import verify
+import gaitjax_verify as verify
 from gaitjax import (
     LABELLED_JOINTS, SEGMENTS, Observations, Settings, bounded_dp, exact_dp, interpret, path_cost_np,
     synthetic_walk, to_kernel_layout,

@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import verify
+import gaitjax_verify as verify
 from gaitjax import SEGMENTS, exact_dp, path_cost_np, stage_row_minima, to_kernel_layout
 from gaitjax._search import dp as _dp
 from gaitjax._search.costs import pair_tensor, triple_costs, triple_rows

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import verify
+import gaitjax_verify as verify
 from gaitjax import InputError, Observations, Settings, interpret, synthetic_walk
 from gaitjax._model.body import SEGMENTS
 from gaitjax._continuous.soft_dp import (labels_for_geometry, relax, soft_value, soft_value_from_points, tree_positions,

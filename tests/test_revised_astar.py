@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import verify
+import gaitjax_verify as verify
 from gaitjax import (SEGMENTS, InputError, NoPathError, exact_dp, path_cost_np, stage_row_minima,
                      to_kernel_layout)
 from gaitjax._search.revised_astar import revised_astar, revised_astar_dense

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from verify import brute_force, dense_triple_costs, dp_optimum, k_best, numpy_triple_costs, triple_cost_reference
+from gaitjax_verify import brute_force, dense_triple_costs, dp_optimum, k_best, numpy_triple_costs, triple_cost_reference
 
 # integer costs 0..5 (ties) with ~1/3 forbidden entries
 _ENTRY = st.integers(0, 8).map(lambda v: math.inf if v > 5 else float(v))
@@ -168,7 +168,7 @@ def test_dense_validation():
 def test_verify_is_independent_of_gaitjax():
     import pathlib
 
-    import verify
+    import gaitjax_verify as verify
 
     for f in pathlib.Path(verify.__file__).parent.glob("*.py"):
         text = f.read_text()

@@ -1,7 +1,9 @@
 """Independent exact-search oracle for the biframe-graph gait problem.
 
 This package never imports :mod:`gaitjax`; it depends only on numpy and the
-standard library, so it can check gaitjax's solvers from the outside.
+standard library, so it can check gaitjax's solvers from the outside.  The
+folder ``verify/`` installs as the package ``gaitjax_verify`` (a top-level
+name ``verify`` could collide with another distribution's).
 
 A path ``x = (x_0, ..., x_{N-1})`` picks one of ``M`` candidates per frame. Its
 cost is the left-to-right sum ``C[0, x_0, x_1, x_2] + C[1, x_1, x_2, x_3] + ...``

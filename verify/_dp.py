@@ -3,7 +3,7 @@
 State ``(b, c)`` at stage ``i`` is the pair ``(x_{i+1}, x_{i+2})``; the edge from
 ``(a, b)`` costs ``C[i, a, b, c]``. Values are accumulated forwards,
 ``V_i = V_{i-1} + C[i, ...]`` starting from ``0.0 + C[0, ...]``, which is exactly
-the left-to-right path sum that :func:`verify.brute_force` computes, so costs are
+the left-to-right path sum that :func:`brute_force` computes, so costs are
 bit-identical to brute force for any float input.
 
 Tie order: results are ordered by ``(cost, path)`` with ``path`` compared

@@ -15,7 +15,7 @@ lexicographically.  With non-negative edge costs every prefix of a path P of cos
 ``f <= c`` and ``g <= c``, and a proper prefix sorts before any longer tuple it is not greater
 than, so all prefixes of P leave the open list before the goal entry ``(c, c, Q)`` of any Q
 with ``(c, P) < (c, Q)``.  The paths are therefore returned in ``(cost, path)`` order, exactly
-the order of :func:`verify.k_best` and :func:`verify.brute_force`, ties included, whenever
+the order of :func:`gaitjax_verify.k_best` and :func:`gaitjax_verify.brute_force`, ties included, whenever
 path sums are exact (e.g. integer costs).  Costs are summed left to right in float64 as there,
 so they are bit-identical.  With general floats the *costs* are still exact, but a tie created
 only by rounding (two different sums rounding to the same value, or ``fl(g + h)`` equal for
@@ -25,7 +25,7 @@ cannot reach the best n), which is the same pruning as the list Viterbi's k valu
 
 Two entry points run the same search (:func:`_search`): :func:`revised_astar` on candidate
 postures (costs computed row by row, as in the paper), and :func:`revised_astar_dense` on a
-dense cost tensor ``C[N-2, M, M, M]`` in the layout of :mod:`verify`.
+dense cost tensor ``C[N-2, M, M, M]`` in the layout of :mod:`gaitjax_verify`.
 """
 
 from __future__ import annotations
@@ -189,7 +189,7 @@ def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
 
 
 def revised_astar_dense(C, n: int | None = None, delta: float | None = None) -> RevisedAStarResult:
-    """Revised A* on a dense cost tensor ``C [N-2, M, M, M]`` (the layout of :mod:`verify`).
+    """Revised A* on a dense cost tensor ``C [N-2, M, M, M]`` (the layout of :mod:`gaitjax_verify`).
 
     A path costs ``0.0 + C[0, x0, x1, x2] + C[1, x1, x2, x3] + ...`` (left to right); +inf
     forbids a triple.  Costs must be non-negative (the tie-order argument needs it).
