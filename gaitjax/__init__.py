@@ -7,11 +7,11 @@ transitions (``k_nearest``) -> costs (``triple_costs``) -> search (``exact_dp``,
 """
 
 from ._candidates.candidate_set import CandidateSet, build_candidates
-from ._candidates.knowledge import Knowledge, default_knowledge, flexion_deg, swing_deg, torso_frame
+from ._candidates.knowledge import Knowledge, default_knowledge
 from ._candidates.transitions import all_pairs, fr_rule, k_nearest
-from ._candidates.tree import Tree, enumerate_tree, positions_for_labels, two_depths
+from ._candidates.tree import Tree, enumerate_tree
 from ._continuous.refine import RefineError, RefineResult, refine
-from ._continuous.soft_dp import SoftResult, relax, soft_value, soft_value_from_points, tree_positions
+from ._continuous.soft_dp import SoftResult, relax, soft_value, soft_value_from_points
 from ._data.bvh import BvhJoints, load_bvh_joints, parse_bvh
 from ._data.mocap import mocap_sequence
 from ._data.openpose import Keypoints, openpose_frames, read_camera, read_head_model, read_openpose, read_segments
@@ -23,12 +23,14 @@ from ._model.body import (
     BodyModel, HeadModel, segment_vectors,
 )
 from ._model.camera import Camera
+from ._model.frames import flexion_deg, swing_deg, torso_frame
+from ._model.geometry import angular_displacement_np, positions_for_labels, tree_positions, two_depths
 from ._perception.headpose import HeadPose, estimate_head_pose
 from ._pipeline import Interpretation, Observations, Settings, interpret, walking_direction
 from ._search.astar import AStarResult, astar
 from ._search.batch import Batch, batch_exact_dp, pad_batch
 from ._search.bounded_dp import BoundedDPStats, bounded_dp
-from ._search.costs import angular_displacement_np, path_cost_np, to_kernel_layout, triple_costs
+from ._search.costs import path_cost_np, to_kernel_layout, triple_costs
 from ._search.dp import exact_dp, stage_row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar, revised_astar_dense
 from ._selection import RuleSettings, Selection, paths_report, rule_scores, select_path

@@ -31,8 +31,9 @@ import dataclasses
 
 import numpy as np
 
-from ._candidates.knowledge import flexion_deg
 from ._model.body import JOINT_INDEX as J
+from ._model.frames import flexion_deg, path_walking_frame
+from ._model.geometry import unit
 
 #: limb -> (root, middle, distal) joints
 LIMB_CHAINS = {
@@ -65,21 +66,6 @@ class RuleSettings:
     still_deg: float = 0.25
 
 
-def _unit(v):
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
-
-
-def walking_frame(joints3d: np.ndarray, forward: np.ndarray | None = None):
-    """(forward, up, left) unit vectors [3] of a path ``joints3d [N, 14, 3]``."""
-    up = _unit(_unit(joints3d[:, J["NCK"]] - joints3d[:, J["PEL"]]).mean(0))
-    if forward is None:
-        left = (joints3d[:, J["LSH"]] - joints3d[:, J["RSH"]]).mean(0)
-        forward = np.cross(left, up)
-    forward = np.asarray(forward, dtype=np.float64)
-    forward = _unit(forward - np.dot(forward, up) * up)
-    return forward, up, np.cross(up, forward)
-
-
 def _sagittal_deg(seg, forward, up):
     return np.degrees(np.arctan2(seg @ forward, -(seg @ up)))
 
@@ -99,7 +85,7 @@ def rule_scores(joints3d: np.ndarray, forward: np.ndarray | None = None,
     {limb: {"rule3": ..., "rule4": ...}}.
     """
     x = np.asarray(joints3d, dtype=np.float64)
-    fwd, up, left = walking_frame(x, forward)
+    fwd, up, left = path_walking_frame(x, forward)
     per_limb, r3, r4 = {}, [], []
     for limb, (a, b, c) in LIMB_CHAINS.items():
         upper = _sagittal_deg(x[:, J[b]] - x[:, J[a]], fwd, up)
@@ -116,7 +102,7 @@ def rule_scores(joints3d: np.ndarray, forward: np.ndarray | None = None,
         r4.append(v4)
     flex = np.stack([flexion_deg(x, f"{s}HP", f"{s}KN", f"{s}AK") for s in "RL"], -1)   # [N, 2]
     both = np.maximum(flex.min(-1) - settings.knee_tol, 0.0)
-    tilt = np.stack([np.degrees(np.arccos(np.clip(_unit(x[:, J[f"{s}AK"]] - x[:, J[f"{s}HP"]]) @ -up, -1, 1)))
+    tilt = np.stack([np.degrees(np.arccos(np.clip(unit(x[:, J[f"{s}AK"]] - x[:, J[f"{s}HP"]]) @ -up, -1, 1)))
                      for s in "RL"], -1)                                                 # [N, 2]
     other_tilt = tilt[:, ::-1]
     vertical = np.where(flex > settings.clear_deg, np.maximum(other_tilt - settings.vertical_tol, 0.0), 0.0).max(-1)

@@ -171,7 +171,7 @@ def test_bad_reconstruct_inputs(tmp_path, capsys):
 
 def test_sagittal_angles_of_the_synthetic_walker():
     """Knee flexion is the walker's knee curve; hip flexion its hip curve up to the torso's lean."""
-    from gaitjax._report.reconstruction import sagittal_angles, side_axes
+    from gaitjax._model.frames import sagittal_angles, travel_axes as side_axes
     from gaitjax._data.walker import _HIP_MEAN, WalkerParams, _hip_curve, _knee_curve, synthetic_walk
 
     seq = synthetic_walk("front-right", frames=40)

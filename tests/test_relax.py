@@ -8,8 +8,8 @@ import pytest
 import gaitjax_verify as verify
 from gaitjax import InputError, Observations, Settings, interpret, synthetic_walk
 from gaitjax._model.body import SEGMENTS
-from gaitjax._continuous.soft_dp import (labels_for_geometry, relax, soft_value, soft_value_from_points, tree_positions,
-                                         unit_rays)
+from gaitjax._continuous.soft_dp import relax, soft_value, soft_value_from_points
+from gaitjax._model.geometry import labels_for_geometry, tree_positions, unit_rays
 
 
 @pytest.fixture(scope="module")

@@ -22,39 +22,7 @@ import numpy as np
 
 from .._model.body import BodyModel
 from .._model.body import JOINT_INDEX as J
-
-EPS = 1e-12
-
-
-def _unit(v):
-    return v / (np.linalg.norm(v, axis=-1, keepdims=True) + EPS)
-
-
-def torso_frame(pos: np.ndarray):
-    """Unit (forward, up, left) vectors ``[..., 3]`` of postures ``[..., 14, 3]``."""
-    up = _unit(pos[..., J["NCK"], :] - pos[..., J["PEL"], :])
-    left = pos[..., J["LSH"], :] - pos[..., J["RSH"], :]
-    left = _unit(left - np.sum(left * up, -1, keepdims=True) * up)
-    return np.cross(left, up), up, left
-
-
-def swing_deg(pos: np.ndarray, upper: str, lower: str) -> np.ndarray:
-    """Signed forward swing (degrees) of segment upper->lower out of the frontal plane."""
-    forward, _, _ = torso_frame(pos)
-    seg = _unit(pos[..., J[lower], :] - pos[..., J[upper], :])
-    return np.degrees(np.arcsin(np.clip(np.sum(seg * forward, -1), -1.0, 1.0)))
-
-
-def flexion_deg(pos: np.ndarray, a: str, b: str, c: str) -> np.ndarray:
-    """Signed flexion (degrees) at joint b of the chain a-b-c about the torso's left axis.
-
-    Positive when segment b->c turns backwards relative to a->b (a knee's natural flexion),
-    negative when it turns forwards (an elbow's natural flexion).
-    """
-    _, _, left = torso_frame(pos)
-    u = _unit(pos[..., J[b], :] - pos[..., J[a], :])
-    w = _unit(pos[..., J[c], :] - pos[..., J[b], :])
-    return np.degrees(np.arctan2(np.sum(np.cross(u, w) * left, -1), np.sum(u * w, -1)))
+from .._model.frames import flexion_deg, swing_deg, torso_frame, torso_unit
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,12 +109,12 @@ def _girdle(pos, residual, body, band, ctx):
     if forward is None:
         return np.zeros(pos.shape[:-2])
     _, up, _ = torso_frame(pos)
-    f = _unit(forward - np.sum(forward * up, -1, keepdims=True) * up)
+    f = torso_unit(forward - np.sum(forward * up, -1, keepdims=True) * up)
     out = 0.0
     for r, l, r2, l2 in (("RSH", "LSH", "REB", "LEB"), ("RHP", "LHP", "RKN", "LKN")):
         line = pos[..., J[r], :] - pos[..., J[l], :]
-        yaw = np.degrees(np.arcsin(np.clip(np.sum(_unit(line) * f, -1), -1, 1)))
-        sw = lambda a, b: np.degrees(np.arcsin(np.clip(np.sum(_unit(pos[..., J[b], :] - pos[..., J[a], :]) * f, -1), -1, 1)))  # noqa: E731
+        yaw = np.degrees(np.arcsin(np.clip(np.sum(torso_unit(line) * f, -1), -1, 1)))
+        sw = lambda a, b: np.degrees(np.arcsin(np.clip(np.sum(torso_unit(pos[..., J[b], :] - pos[..., J[a], :]) * f, -1), -1, 1)))  # noqa: E731
         diff = sw(r, r2) - sw(l, l2)
         disagree = np.sign(yaw) * np.sign(diff) < 0
         amount = np.minimum(np.abs(yaw) - 1.0, np.abs(diff) - band)
@@ -167,10 +135,10 @@ def _limb_plane(pos, residual, body, band, ctx):
     if forward is None:
         return np.zeros(pos.shape[:-2])
     _, up, _ = torso_frame(pos)
-    right = _unit(np.cross(np.broadcast_to(forward, up.shape), up))   # the body's right
+    right = torso_unit(np.cross(np.broadcast_to(forward, up.shape), up))   # the body's right
 
     def outward(a, b, sign):
-        seg = _unit(pos[..., J[b], :] - pos[..., J[a], :])
+        seg = torso_unit(pos[..., J[b], :] - pos[..., J[a], :])
         return np.degrees(np.arcsin(np.clip(sign * np.sum(seg * right, -1), -1.0, 1.0)))
 
     out = 0.0
@@ -205,7 +173,7 @@ def _thigh_plane(pos, residual, body, band, ctx):
     _, _, left = torso_frame(pos)
     out = 0.0
     for s in "RL":
-        seg = _unit(pos[..., J[f"{s}KN"], :] - pos[..., J[f"{s}HP"], :])
+        seg = torso_unit(pos[..., J[f"{s}KN"], :] - pos[..., J[f"{s}HP"], :])
         out = out + np.maximum(np.abs(np.degrees(np.arcsin(np.clip(np.sum(seg * left, -1), -1, 1)))) - band, 0.0)
     return out
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._errors import InputError, NoPathError
-from .._search.costs import angular_displacement_np
+from .._model.geometry import angular_displacement_np
 from .candidate_set import CandidateSet
 
 

@@ -16,9 +16,10 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from jaxtyping import Float, Int
+from jaxtyping import Float
 
 from .._model.body import D, JOINTS, LABELLED_JOINTS, PARENT, ROOT, TREE_EDGES
+from .._model.geometry import two_depths
 
 N_LABELLED = len(LABELLED_JOINTS)
 TREE_SIZE = 2 ** N_LABELLED
@@ -63,18 +64,6 @@ class Tree:
     residual: np.ndarray
 
 
-def two_depths(ray: np.ndarray, parent: np.ndarray, length):
-    """The two depths along unit rays ``[..., 3]`` at distance ``length`` from ``parent``.
-
-    Returns ``(t_near, t_far, disc)`` with ``t_near <= t_far`` where ``disc >= 0``; where
-    ``disc < 0`` both equal ``r.A`` (the closest point of the ray to the parent).
-    """
-    ra = np.sum(ray * parent, axis=-1)
-    disc = ra * ra - np.sum(parent * parent, axis=-1) + np.asarray(length) ** 2
-    sq = np.sqrt(np.maximum(disc, 0.0))
-    return ra - sq, ra + sq, disc
-
-
 def enumerate_tree(
     rays: Float[np.ndarray, "frames 14 3"],
     neck: Float[np.ndarray, "frames 3"],
@@ -114,23 +103,3 @@ def enumerate_tree(
         residual[:, :, slots] = np.where(degenerate, np.linalg.norm(point - A, axis=-1) - L, 0.0)
         valid &= ~np.any(degenerate & bit, axis=-1) & np.all(t > 0, axis=-1)
     return Tree(pos, labels, valid, fr, residual)
-
-
-def positions_for_labels(
-    rays: Float[np.ndarray, "frames 14 3"],
-    neck: Float[np.ndarray, "frames 3"],
-    tree_lengths: Float[np.ndarray, "13"],
-    labels: Int[np.ndarray, "frames 13"],
-) -> Float[np.ndarray, "frames 14 3"]:
-    """Positions ``[frames, 14, 3]`` of one label vector per frame ``labels: int[frames, 13]``.
-
-    D takes the ray's closest point to the parent, F the near root, R the far root.
-    """
-    pos = np.zeros(rays.shape)
-    pos[:, ROOT] = neck
-    for j, (parent, child) in enumerate(TREE_EDGES):
-        near, far, _ = two_depths(rays[:, child], pos[:, parent], tree_lengths[j])
-        lab = labels[:, j]
-        t = np.where(lab == D, 0.5 * (near + far), np.where(lab == 1, far, near))
-        pos[:, child] = t[:, None] * rays[:, child]
-    return pos

@@ -32,7 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._model.body import SEGMENT_NAMES, TREE_EDGES, BodyModel
-from .soft_dp import check_gamma, labels_for_geometry, soft_value_from_points, tree_positions, unit_rays
+from .._model.geometry import labels_for_geometry, tree_positions
+from .soft_dp import check_gamma, soft_value_from_points
 
 #: Left/right-symmetric groups of the 13 tree edges (indices into ``TREE_EDGES``).
 GROUPS = np.array([0, 0, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6])
@@ -71,7 +72,7 @@ def calibrate_lengths(joints2d, neck, camera, candidates, pair, dt, guess: BodyM
     labels = jnp.asarray(labels_for_geometry(c.labels))
     unary = jnp.asarray(np.where(c.mask, c.unary, 0.0))
     guess_tree = jnp.asarray(guess.tree_lengths)
-    rays = unit_rays(jnp.asarray(joints2d), camera.fx, camera.fy, camera.cx, camera.cy)
+    rays = camera.intrinsics().rays(jnp.asarray(joints2d), jnp)
     frames = np.arange(c.frames)
     path = np.zeros(c.frames, int) if path is None else np.asarray(path)
     path_labels = labels[frames, path][:, None, :]                       # [N, 1, 13]

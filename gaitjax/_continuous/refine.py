@@ -48,11 +48,9 @@ import numpy as np
 import optimistix as optx
 
 from .._errors import InputError
-from .._model.body import JOINTS, SEGMENTS, TREE_EDGES, BodyModel
-from .._model.camera import Camera
+from .._model.body import JOINTS, SEGMENTS, TREE_EDGES, BodyModel, segment_vectors
+from .._model.camera import Camera, Intrinsics
 
-_A = np.array([s[0] for s in SEGMENTS])
-_B = np.array([s[1] for s in SEGMENTS])
 N_TREE = len(TREE_EDGES)
 
 
@@ -150,25 +148,17 @@ class RefineResult:
         }
 
 
-def _directions(uv, cam):
-    """Pixels ``[..., 2]`` -> ray directions with unit z ``[..., 3]``."""
-    fx, fy, cx, cy = cam[0], cam[1], cam[2], cam[3]
-    x = (uv[..., 0] - cx) / fx
-    y = (uv[..., 1] - cy) / fy
-    return jnp.stack([x, y, jnp.ones_like(x)], axis=-1)
-
-
 def _points(y, args):
     """Joints ``[N, 14, 3]`` from the (scaled) unknowns: ``z = z0 + dz``, ``uv = uv0 + duv``."""
     z0, uv, cam, scale = args["z0"], args["uv"], args["cam"], args["scale"]
     if "duv" in y:
         uv = uv + y["duv"] / scale["duv"]
-    return (z0 + y["dz"] / scale["dz"])[..., None] * _directions(uv, cam)
+    return (z0 + y["dz"] / scale["dz"])[..., None] * Intrinsics.from_array(cam).directions(uv, jnp)
 
 
 def _residual_parts(y, args):
     x = _points(y, args)                                        # [N, 14, 3]
-    ab = x[:, _B] - x[:, _A]                                    # [N, 17, 3]
+    ab = segment_vectors(x)                                     # [N, 17, 3]
     length = jnp.sqrt(jnp.sum(ab * ab, axis=-1))
     parts = {"length": (length - args["lengths"][None, :]) / args["sigma"][None, :]}
     w = jnp.cross(ab[:-1], ab[1:])                              # [N-1, 17, 3]
@@ -416,7 +406,7 @@ def refine(
     sigma[_SOFT_TORSO] = rigid_sigma
     args = {
         "z0": jnp.asarray(x0[..., 2]), "uv": jnp.asarray(uv),
-        "cam": jnp.asarray([camera.fx, camera.fy, camera.cx, camera.cy], dtype=float),
+        "cam": camera.as_array(),
         "lengths": jnp.asarray(body.lengths), "sigma": jnp.asarray(sigma),
         "sqrt_w": jnp.asarray(np.sqrt(smooth_weight)), "dt": jnp.asarray(1.0 / fps),
         "pixel_noise": jnp.asarray(pixel_noise),
@@ -453,12 +443,11 @@ def refine(
         parts_out, obj_out = after, obj1
     else:
         joints, points2d, parts_out, obj_out = x0, uv, before, obj0
-    lengths = np.linalg.norm(joints[:, _B] - joints[:, _A], axis=-1)
     return RefineResult(
         joints3d=joints, joints2d=points2d, objective_before=obj0, objective_after=obj_out,
         iterations=int(steps), converged=converged, accepted=accepted, result=message,
         residuals_before=_kinds(before, args, move_2d), residuals_after=_kinds(parts_out, args, move_2d),
-        max_length_residual_mm=float(1000.0 * np.abs(lengths - body.lengths[None, :]).max()),
+        max_length_residual_mm=float(np.abs(length_residuals_mm(joints, body)).max()),
     )
 
 
@@ -474,7 +463,7 @@ def _result_text(result) -> str:
 def length_residuals_mm(joints3d: np.ndarray, body: BodyModel) -> np.ndarray:
     """``|AB_s| - L_s`` in mm for every frame and segment: ``[frames, 17]``."""
     x = np.asarray(joints3d, dtype=np.float64)
-    return 1000.0 * (np.linalg.norm(x[:, _B] - x[:, _A], axis=-1) - body.lengths[None, :])
+    return 1000.0 * (np.linalg.norm(segment_vectors(x), axis=-1) - body.lengths[None, :])
 
 
 __all__ = ["RefineError", "RefineResult", "refine", "length_residuals_mm"]

@@ -43,14 +43,14 @@ import numpy as np
 from jax import lax
 
 from .._errors import InputError
-from .._model.body import D, LABELLED_JOINTS, SEGMENTS, TREE_EDGES
+from .._model.body import TREE_EDGES, segment_vectors
+from .._model.camera import Intrinsics
+from .._model.geometry import tree_positions
 from .._search.costs import pair_tensor, triple_rows
 from .._search.dp import block_size, pad_to
 
 #: Cost standing in for +inf (a forbidden transition) inside the soft DP.
 FORBIDDEN = 1e30
-_A = np.array([s[0] for s in SEGMENTS])
-_B = np.array([s[1] for s in SEGMENTS])
 
 
 def check_gamma(gamma) -> float:
@@ -153,7 +153,7 @@ def _kernel_inputs(positions, mask, pair, unary):
     # Masked candidates are forbidden whatever ``pair`` says.
     allowed = mask[:-1, :, None] & mask[1:, None, :]
     pair = jnp.where(allowed, pair, FORBIDDEN)
-    ab = positions[..., _B, :] - positions[..., _A, :]                   # [N, M, 17, 3]
+    ab = segment_vectors(positions)                                      # [N, M, 17, 3]
     ab = jnp.moveaxis(ab, 1, -1)                                         # [N, 17, 3, M]
     return ab, pair, unary, block
 
@@ -234,55 +234,6 @@ def relax(candidates, pair: np.ndarray, dt: float, gamma: float) -> SoftResult:
     )
 
 
-# ----------------------------------------------------------------------------------------------
-# Differentiable candidate geometry for fixed label vectors
-# ----------------------------------------------------------------------------------------------
-
-def unit_rays(joints2d, fx, fy, cx, cy):
-    """Pixels ``[..., 2]`` -> unit rays ``[..., 3]`` (JAX, differentiable in all arguments)."""
-    x = (joints2d[..., 0] - cx) / fx
-    y = (joints2d[..., 1] - cy) / fy
-    d = jnp.stack([x, y, jnp.ones_like(x)], axis=-1)
-    return d / jnp.sqrt(jnp.sum(d * d, axis=-1, keepdims=True))
-
-
-def _safe_sqrt(x):
-    tiny = jnp.asarray(1e-12, x.dtype)
-    return jnp.sqrt(jnp.where(x > tiny, x, tiny))
-
-
-def tree_positions(rays, neck, tree_lengths, labels):
-    """Candidate postures for fixed label vectors, in JAX.
-
-    Parameters
-    ----------
-    rays : float[N, 14, 3]          unit viewing rays of the joints
-    neck : float[N, 3]              the root's position (m)
-    tree_lengths : float[13]        lengths of ``TREE_EDGES`` (m)
-    labels : int[N, M, 13]          F=0 (near root), R=1 (far root), D=2 (closest point r.A);
-                                    -1 (masked) is treated as D
-
-    Returns
-    -------
-    float[N, M, 14, 3].  Where a label asks for F or R but ``disc < 0`` (lengths too short for
-    the rays) both roots collapse onto ``r.A`` (the D point), continuously.
-    """
-    n, m = labels.shape[:2]
-    pos = [None] * 14
-    pos[0] = jnp.broadcast_to(neck[:, None, :], (n, m, 3))
-    for j, (parent, child) in enumerate(TREE_EDGES):
-        A = pos[parent]                                                  # [N, M, 3]
-        r = rays[:, None, child, :]                                      # [N, 1, 3]
-        ra = jnp.sum(r * A, axis=-1)
-        disc = ra * ra - jnp.sum(A * A, axis=-1) + tree_lengths[j] ** 2
-        root = _safe_sqrt(disc) * (disc > 0)
-        lab = labels[..., j]
-        sign = jnp.where(lab == 1, 1.0, jnp.where(lab == 0, -1.0, 0.0)).astype(ra.dtype)
-        t = ra + sign * root
-        pos[child] = t[..., None] * r
-    return jnp.stack(pos, axis=2)
-
-
 def soft_value_from_points(joints2d, neck, lengths, focal, camera, labels, mask, pair, unary, dt, gamma):
     """Soft value as a function of the 2-D points, root, segment lengths and focal length.
 
@@ -296,18 +247,7 @@ def soft_value_from_points(joints2d, neck, lengths, focal, camera, labels, mask,
     Returns a JAX scalar; differentiate with ``jax.grad`` in any of the first four arguments.
     """
     focal = jnp.broadcast_to(jnp.asarray(focal), (2,))
-    rays = unit_rays(jnp.asarray(joints2d), focal[0], focal[1], camera.cx, camera.cy)
+    rays = Intrinsics(focal[0], focal[1], camera.cx, camera.cy).rays(jnp.asarray(joints2d), jnp)
     labels = jnp.asarray(labels)
     positions = tree_positions(rays, jnp.asarray(neck), jnp.asarray(lengths)[: len(TREE_EDGES)], labels)
     return soft_value(positions, mask, pair, unary, dt, gamma)
-
-
-def labels_for_geometry(labels: np.ndarray) -> np.ndarray:
-    """Labels with masked (-1) entries replaced by D, as ``tree_positions`` expects."""
-    lab = np.asarray(labels).astype(np.int32)
-    return np.where(lab < 0, D, lab)
-
-
-__all__ = ["FORBIDDEN", "SoftResult", "check_gamma", "label_probabilities", "labels_for_geometry",
-           "relax", "soft_value", "soft_value_from_points", "tree_positions", "unit_rays",
-           "LABELLED_JOINTS"]

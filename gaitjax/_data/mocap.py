@@ -25,16 +25,10 @@ from .._errors import InputError
 from .._model.body import JOINT_INDEX as J
 from .._model.body import SEGMENT_NAMES, BodyModel, HeadModel, segment_vectors
 from .._model.camera import Camera
+from .._model.frames import horizontal_torso_axes, world_to_walker
+from .._model.geometry import unit
 from .bvh import BvhJoints
 from .walker import SyntheticSequence, camera_pose, parse_view
-
-#: Pelvis displacement (m) below which the walking direction comes from the torso instead.
-MIN_TRAVEL_M = 0.2
-
-
-def _unit(v):
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
 
 def _project_so3(M: np.ndarray) -> np.ndarray:
     """Nearest rotation to a 3x3 matrix (polar decomposition)."""
@@ -43,37 +37,13 @@ def _project_so3(M: np.ndarray) -> np.ndarray:
     return U @ S @ Vt
 
 
-def torso_axes(joints: np.ndarray, up: np.ndarray):
-    """Per-frame (forward, up, right) unit vectors ``[F, 3]`` of a captured body (world frame).
-
-    Up is the world's; right is the shoulder line made horizontal; forward = up x right.
-    """
-    right = joints[:, J["RSH"]] - joints[:, J["LSH"]]
-    right = _unit(right - (right @ up)[:, None] * up)
-    forward = np.cross(up, right)
-    return forward, np.broadcast_to(up, right.shape), right
-
-
-def walking_frame(joints: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """Rotation ``[3, 3]`` from the capture's world to the walker frame (rows: X fwd, Y up, Z right)."""
-    up = _unit(np.asarray(up, dtype=np.float64))
-    travel = joints[-1, J["PEL"]] - joints[0, J["PEL"]]
-    travel = travel - (travel @ up) * up
-    if np.linalg.norm(travel) >= MIN_TRAVEL_M:
-        fwd = _unit(travel)
-    else:
-        fwd = torso_axes(joints, up)[0].mean(0)
-        fwd = _unit(fwd - (fwd @ up) * up)
-    return np.stack([fwd, up, np.cross(fwd, up)])
-
-
 def head_attachment(joints: np.ndarray, neck_rotation: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Fixed rotation C ``[3, 3]``: head frame -> the NCK joint's local frame.
 
     Chosen as the rotation nearest to the mean over frames of ``R_neck^T B`` where
     ``B = [forward, up, right]`` (columns) is the torso's frame, so the head faces forward.
     """
-    f, u, r = torso_axes(joints, _unit(np.asarray(up, dtype=np.float64)))
+    f, u, r = horizontal_torso_axes(joints, unit(np.asarray(up, dtype=np.float64)))
     B = np.stack([f, u, r], axis=-1)
     return _project_so3(np.einsum("fji,fjk->ik", neck_rotation, B))
 
@@ -149,7 +119,7 @@ def mocap_sequence(
     joints_w = np.asarray(bvh.joints, dtype=np.float64)
     if joints_w.shape[0] < 3:
         raise InputError(f"need at least 3 frames, got {joints_w.shape[0]}")
-    W = walking_frame(joints_w, bvh.up_axis)
+    W = world_to_walker(joints_w, bvh.up_axis)
     jw = joints_w @ W.T                      # walker frame; ground at the capture's zero height
     hw = head_points_world(bvh, head) @ W.T
     mid = 0.5 * (jw[0, J["PEL"]] + jw[-1, J["PEL"]])

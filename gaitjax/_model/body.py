@@ -40,6 +40,9 @@ RIGID_PAIRS: tuple[tuple[int, int], ...] = tuple(
 #: All 17 segments: the 13 tree edges, then the 4 rigid distances.
 SEGMENTS: tuple[tuple[int, int], ...] = TREE_EDGES + RIGID_PAIRS
 SEGMENT_NAMES: tuple[str, ...] = tuple(f"{JOINTS[a]}-{JOINTS[b]}" for a, b in SEGMENTS)
+#: Joint indices of the segments' ends A and B (``segment_vectors`` is ``x[B] - x[A]``).
+SEG_A: np.ndarray = np.array([a for a, _ in SEGMENTS])
+SEG_B: np.ndarray = np.array([b for _, b in SEGMENTS])
 
 #: Non-root joints in tree order; a candidate's label vector is indexed like this (13 entries).
 LABELLED_JOINTS: tuple[int, ...] = tuple(child for _, child in TREE_EDGES)
@@ -161,11 +164,9 @@ class BodyModel:
         return cls(norms.reshape(-1, len(SEGMENTS)).mean(0))
 
 
-def segment_vectors(joints: np.ndarray) -> np.ndarray:
-    """Vectors AB = B - A of the 17 segments: ``[..., 14, 3] -> [..., 17, 3]``."""
-    a = np.array([s[0] for s in SEGMENTS])
-    b = np.array([s[1] for s in SEGMENTS])
-    return joints[..., b, :] - joints[..., a, :]
+def segment_vectors(joints):
+    """Vectors AB = B - A of the 17 segments: ``[..., 14, 3] -> [..., 17, 3]`` (numpy or JAX)."""
+    return joints[..., SEG_B, :] - joints[..., SEG_A, :]
 
 
 # ----------------------------------------------------------------------------------------------

@@ -1,4 +1,5 @@
-"""Pinhole camera.
+"""Pinhole camera: ``Camera`` (validated, numpy) and ``Intrinsics`` (the same four numbers as a
+JAX pytree, with the one set of pinhole formulas both use).
 
 Convention
 ----------
@@ -11,9 +12,54 @@ from __future__ import annotations
 
 import dataclasses
 
+import equinox as eqx
 import numpy as np
+from jaxtyping import ArrayLike, Float
 
 from .._errors import InputError
+
+
+class Intrinsics(eqx.Module):
+    """``fx, fy, cx, cy`` (pixels) as a pytree, and the pinhole formulas on them.
+
+    Every formula takes ``xp`` (``numpy`` or ``jax.numpy``), so numpy and JAX code compute the
+    same thing the same way.  Leaves are whatever was given: Python floats (weakly typed: JAX
+    computes in the pixels' dtype), numpy scalars, JAX arrays or tracers (differentiable, e.g.
+    the focal length in ``soft_value_from_points``).  ``Camera.intrinsics`` builds one.
+
+    Into a jitted solver the four numbers travel as one array, ``Camera.as_array()`` (a
+    ``float[4]`` leaf), and ``Intrinsics.from_array`` unpacks it inside: XLA compiles the
+    divisions by four separate scalar arguments differently (it may turn them into
+    multiplications by reciprocals), which moves results in their last bits.
+    """
+
+    fx: Float[ArrayLike, ""]
+    fy: Float[ArrayLike, ""]
+    cx: Float[ArrayLike, ""]
+    cy: Float[ArrayLike, ""]
+
+    @classmethod
+    def from_array(cls, k) -> "Intrinsics":
+        """From ``k = (fx, fy, cx, cy)``: ``float[4]``, e.g. ``Camera.as_array()`` inside a jit."""
+        return cls(k[0], k[1], k[2], k[3])
+
+    def project(self, points, xp=np):
+        """Camera-frame points ``[..., 3]`` (m) -> pixels ``[..., 2]`` (no checks)."""
+        z = points[..., 2]
+        u = self.fx * points[..., 0] / z + self.cx
+        v = self.fy * points[..., 1] / z + self.cy
+        return xp.stack([u, v], axis=-1)
+
+    def directions(self, pixels, xp=np):
+        """Pixels ``[..., 2]`` -> viewing directions with unit z, ``((u - cx) / fx, (v - cy) / fy, 1)``."""
+        x = (pixels[..., 0] - self.cx) / self.fx
+        y = (pixels[..., 1] - self.cy) / self.fy
+        return xp.stack([x, y, xp.ones_like(x)], axis=-1)
+
+    def rays(self, pixels, xp=np):
+        """Pixels ``[..., 2]`` -> unit viewing rays ``[..., 3]`` (camera frame, z > 0)."""
+        d = self.directions(pixels, xp)
+        return d / xp.sqrt(xp.sum(d * d, axis=-1, keepdims=True))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,6 +83,17 @@ class Camera:
             object.__setattr__(self, name, value)
         if self.fx <= 0 or self.fy <= 0:
             raise InputError(f"camera: focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
+
+    def intrinsics(self) -> Intrinsics:
+        """The four numbers as an ``Intrinsics`` (Python floats)."""
+        return Intrinsics(self.fx, self.fy, self.cx, self.cy)
+
+    def as_array(self, dtype=float):
+        """``jax.numpy`` array ``(fx, fy, cx, cy)`` of ``dtype`` (default: JAX's default float), the
+        form the camera takes into jitted code (see ``Intrinsics``)."""
+        import jax.numpy as jnp
+
+        return jnp.asarray([self.fx, self.fy, self.cx, self.cy], dtype=dtype)
 
     @property
     def K(self) -> np.ndarray:
@@ -67,9 +124,7 @@ class Camera:
         if np.any(z <= 0):
             idx = np.argwhere(z <= 0)[0]
             raise InputError(f"{what} at index {tuple(int(i) for i in idx)} is behind the camera (z = {z[tuple(idx)]:.3f} m)")
-        u = self.fx * points[..., 0] / z + self.cx
-        v = self.fy * points[..., 1] / z + self.cy
-        return np.stack([u, v], axis=-1)
+        return self.intrinsics().project(points)
 
     def rays(self, pixels: np.ndarray) -> np.ndarray:
         """Pixels ``[..., 2]`` -> unit viewing rays ``[..., 3]`` (camera frame, z > 0)."""
@@ -78,15 +133,10 @@ class Camera:
             raise InputError(f"image points: expected [..., 2] pixel coordinates, got shape {pixels.shape}")
         if not np.all(np.isfinite(pixels)):
             raise InputError("image points: pixel coordinates must be finite")
-        x = (pixels[..., 0] - self.cx) / self.fx
-        y = (pixels[..., 1] - self.cy) / self.fy
-        d = np.stack([x, y, np.ones_like(x)], axis=-1)
-        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+        return self.intrinsics().rays(pixels)
 
     def back_project(self, pixels: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """Pixels ``[..., 2]`` and depths z ``[...]`` (m) -> camera-frame points ``[..., 3]``."""
         pixels = np.asarray(pixels, dtype=np.float64)
         depth = np.asarray(depth, dtype=np.float64)
-        x = (pixels[..., 0] - self.cx) / self.fx
-        y = (pixels[..., 1] - self.cy) / self.fy
-        return np.stack([x * depth, y * depth, depth], axis=-1)
+        return self.intrinsics().directions(pixels) * depth[..., None]

@@ -20,7 +20,7 @@ import optimistix as optx
 
 from .._errors import InputError
 from .._model.body import HeadModel
-from .._model.camera import Camera
+from .._model.camera import Camera, Intrinsics
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,12 +65,6 @@ def _so3_exp(w, xp=jnp):
     o = xp.zeros_like(x)
     k = xp.stack([xp.stack([o, -z, y], -1), xp.stack([z, o, -x], -1), xp.stack([-y, x, o], -1)], -2)
     return xp.broadcast_to(xp.eye(3, dtype=k.dtype), k.shape) + a * k + b * (k @ k)
-
-
-def _project(X, cam, xp):
-    """Camera-frame points ``[..., 3]`` (m) -> pixels ``[..., 2]``; ``cam = (fx, fy, cx, cy)``."""
-    z = X[..., 2]
-    return xp.stack([cam[0] * X[..., 0] / z + cam[2], cam[1] * X[..., 1] / z + cam[3]], axis=-1)
 
 
 def _dlt(x, points):
@@ -121,18 +115,20 @@ def _posit(x, points, iters=20):
     return R, neck - points[0] @ np.swapaxes(R, -1, -2)
 
 
-def _rms(R, t, points, uv, cam):
+def _rms(R, t, points, uv, cam: Intrinsics):
     """Per-frame RMS reprojection error (pixels) and whether all points are in front."""
     X = points @ np.swapaxes(R, -1, -2) + t[:, None, :]
-    err = np.sqrt(((_project(X, cam, np) - uv) ** 2).sum(-1).mean(-1))
+    err = np.sqrt(((cam.project(X) - uv) ** 2).sum(-1).mean(-1))
     return err, (X[..., 2] > 0).all(-1)
 
 
 def _start(uv, points, cam):
     """Linear start per frame: the better-fitting of DLT and POSIT that lies in front.
-    Returns ``R0, t0, rms0 [N]`` and the DLT's RMS where it puts the head behind (else inf)."""
+    Returns ``R0, t0, rms0 [N]`` and the DLT's RMS where it puts the head behind (else inf).
+    ``cam``: ``Intrinsics``, or the four numbers ``(fx, fy, cx, cy)``."""
+    cam = cam if isinstance(cam, Intrinsics) else Intrinsics(*cam)
     with np.errstate(all="ignore"):  # degenerate frames give nan here and are reported later
-        x = (uv - cam[2:]) / cam[:2]
+        x = cam.directions(uv)[..., :2]
         (Rd, td), (Rp, tp) = _dlt(x, points), _posit(x, points)
         (rd, fd), (rp, fp) = _rms(Rd, td, points, uv, cam), _rms(Rp, tp, points, uv, cam)
     rd, rp = np.where(np.isnan(rd), np.inf, rd), np.where(fp & ~np.isnan(rp), rp, np.inf)
@@ -144,15 +140,17 @@ def _start(uv, points, cam):
 def _residuals(y, args):
     """Pixel residuals of the corrected pose, as (change from the start) + (start residual)."""
     R0, t0, pts, offset, cam = args
+    cam = Intrinsics.from_array(cam)
     R = _so3_exp(y[:3]) @ R0
-    moved = _project(pts @ R.T + (t0 + y[3:])[None, :], cam, jnp)
-    start = _project(pts @ R0.T + t0[None, :], cam, jnp)
+    moved = cam.project(pts @ R.T + (t0 + y[3:])[None, :], jnp)
+    start = cam.project(pts @ R0.T + t0[None, :], jnp)
     return ((moved - start) + offset).ravel()
 
 
 @jax.jit
 def _refine(R0, t0, pts, offset, cam):
-    """Batched LM: ``R0 [N,3,3]``, ``t0 [N,3]``, ``offset [N,P,2]`` -> ``y [N,6]``, ``ok [N]``.
+    """Batched LM: ``R0 [N,3,3]``, ``t0 [N,3]``, ``offset [N,P,2]``, ``cam = Camera.as_array()``
+    -> ``y [N,6]``, ``ok [N]``.
 
     optimistix tests termination only on accepted steps, so a solve that reaches the optimum
     and then rejects round-off-sized steps ends at ``max_steps``; that counts as converged when
@@ -212,13 +210,13 @@ def estimate_head_pose(image_points, head: HeadModel, camera: Camera) -> HeadPos
         f, j = (int(i) for i in bad[0])
         raise InputError(f"head image points: frame {f}, point {head.names[j]}: "
                          f"coordinates {tuple(uv[f, j])} are not finite")
-    cam = np.array([camera.fx, camera.fy, camera.cx, camera.cy])
+    cam = camera.intrinsics()
 
     R0, t0, rms0, rms_behind = _start(uv, head.points, cam)
     _check_front(~np.isfinite(rms0), rms_behind)
-    offset = _project(head.points @ np.swapaxes(R0, -1, -2) + t0[:, None, :], cam, np) - uv
+    offset = cam.project(head.points @ np.swapaxes(R0, -1, -2) + t0[:, None, :]) - uv
     y, ok = _refine(*(jnp.asarray(a, dtype=float)  # JAX's default float width
-                      for a in (R0, t0, head.points, offset, cam)))
+                      for a in (R0, t0, head.points, offset)), camera.as_array())
     y = np.asarray(y, dtype=np.float64)
     R1, t1 = _so3_exp(y[:, :3], np) @ R0, t0 + y[:, 3:]
     rms1, front1 = _rms(R1, t1, head.points, uv, cam)

@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._candidates.tree import two_depths
 from .._model.body import BodyModel
 from .._model.body import JOINT_INDEX as J
+from .._model.geometry import two_depths
 
 _CHOICES = ((np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1).astype(bool)   # [8, 3]
 

@@ -1,11 +1,6 @@
 """Figures of a reconstruction: stick figures from the camera and from the side, and the
-sagittal knee and hip angles over time.
-
-Angles (degrees), in the torso's frame of each posture (``_knowledge.torso_frame``):
-knee flexion is the signed angle from the thigh to the shank, positive when the shank turns
-backwards (``flexion_deg(HP, KN, AK)``); hip flexion is the thigh's angle in the sagittal plane
-from the torso's downward axis, positive forwards.
-"""
+sagittal knee and hip angles over time (``_model.frames.sagittal_angles``: degrees, in the
+torso's frame of each posture)."""
 
 from __future__ import annotations
 
@@ -13,39 +8,8 @@ import io
 
 import numpy as np
 
-from .._candidates.knowledge import flexion_deg, torso_frame
-from .._model.body import JOINT_INDEX as J
 from .._model.body import SEGMENTS
-
-
-def _unit(v):
-    return v / (np.linalg.norm(v, axis=-1, keepdims=True) + 1e-12)
-
-
-def sagittal_angles(joints3d: np.ndarray) -> dict[str, np.ndarray]:
-    """Knee and hip flexion (degrees) per frame: keys ``right_knee``, ``left_knee``,
-    ``right_hip``, ``left_hip``, each ``float64[frames]``."""
-    forward, up, _ = torso_frame(joints3d)
-    out = {}
-    for side, s in (("right", "R"), ("left", "L")):
-        out[f"{side}_knee"] = flexion_deg(joints3d, f"{s}HP", f"{s}KN", f"{s}AK")
-        thigh = joints3d[..., J[f"{s}KN"], :] - joints3d[..., J[f"{s}HP"], :]
-        out[f"{side}_hip"] = np.degrees(np.arctan2(np.sum(thigh * forward, -1), -np.sum(thigh * up, -1)))
-    return out
-
-
-def side_axes(joints3d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Horizontal walking direction and up (unit, camera frame) of a sequence, for a side view.
-
-    Up is the mean torso axis; the walking direction the pelvis' travel made orthogonal to it
-    (the mean torso forward when the pelvis hardly moves).
-    """
-    forward, up, _ = torso_frame(joints3d)
-    u = _unit(up.mean(0))
-    travel = joints3d[-1, J["PEL"]] - joints3d[0, J["PEL"]]
-    travel = travel - (travel @ u) * u
-    f = travel if np.linalg.norm(travel) > 0.2 else forward.mean(0) - (forward.mean(0) @ u) * u
-    return _unit(f), u
+from .._model.frames import sagittal_angles, travel_axes
 
 
 def _plt():
@@ -78,7 +42,7 @@ def reconstruction_png(joints3d: np.ndarray, title: str, every: int | None = Non
     plt = _plt()
     n = joints3d.shape[0]
     every = every or max(1, n // 12)
-    fwd, up = side_axes(joints3d)
+    fwd, up = travel_axes(joints3d)
     cam_xy = np.stack([joints3d[..., 0], -joints3d[..., 1]], -1)
     side_xy = np.stack([joints3d @ fwd, joints3d @ up], -1)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))

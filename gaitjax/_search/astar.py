@@ -18,7 +18,8 @@ import itertools
 
 import numpy as np
 
-from .costs import segment_vectors_np, triple_row_np
+from .._model.body import segment_vectors
+from .costs import triple_row_np
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,7 +67,7 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult
     rowmin : float[N-2, M, M]       from ``stage_row_minima`` (same pair and unary)
     """
     n, m = positions.shape[:2]
-    ab = segment_vectors_np(positions)                       # [N, M, 17, 3]
+    ab = segment_vectors(positions)                       # [N, M, 17, 3]
     tables = heuristic_tables(rowmin, slack)
 
     def h(i, a, b):

@@ -16,15 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._model.body import SEGMENTS
-
-_A = np.array([s[0] for s in SEGMENTS])
-_B = np.array([s[1] for s in SEGMENTS])
-
-
-def segment_vectors_np(positions: np.ndarray) -> np.ndarray:
-    """``[..., 14, 3] -> [..., 17, 3]`` segment vectors AB = B - A (numpy, float64)."""
-    return positions[..., _B, :] - positions[..., _A, :]
+from .._model.body import segment_vectors
 
 
 def to_kernel_layout(positions: np.ndarray, dtype=None) -> jax.Array:
@@ -33,7 +25,7 @@ def to_kernel_layout(positions: np.ndarray, dtype=None) -> jax.Array:
     Differences are taken in float64 before the cast, so float32 loses nothing to the
     camera distance.
     """
-    ab = segment_vectors_np(np.asarray(positions, dtype=np.float64))
+    ab = segment_vectors(np.asarray(positions, dtype=np.float64))
     return jnp.asarray(np.moveaxis(ab, -3, -1), dtype=dtype or jnp.result_type(float))
 
 
@@ -119,20 +111,6 @@ def triple_costs(ab_i: jax.Array, ab_j: jax.Array, ab_k: jax.Array, dt) -> jax.A
     return triple_rows_plane(p, q, dt)
 
 
-def angular_displacement_np(pos_j: np.ndarray, pos_k: np.ndarray) -> np.ndarray:
-    """Summed angle (rad) between matching segments of two frames' candidates.
-
-    ``[M, 14, 3] x [M, 14, 3] -> [M, M]``: ``sum_s angle(AB_s(a), AB_s(b))`` (paper IV-A).
-    """
-    u = segment_vectors_np(pos_j)
-    v = segment_vectors_np(pos_k)
-    u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
-    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
-    cos = np.einsum("ask,bsk->abs", u, v)
-    cross = np.linalg.norm(np.cross(u[:, None], v[None, :]), axis=-1)
-    return np.arctan2(cross, cos).sum(-1)
-
-
 def triple_row_np(ab_i: np.ndarray, ab_j: np.ndarray, ab_k: np.ndarray, a: int, b: int, dt: float) -> np.ndarray:
     """One row ``F[a, b, :]`` in float64 numpy: segment vectors ``[M, 17, 3]`` per frame."""
     w0 = np.cross(ab_i[a], ab_j[b])                       # [17, 3]
@@ -144,7 +122,7 @@ def path_cost_np(positions: np.ndarray, path, dt: float, unary: np.ndarray | Non
     """Total cost (float64) of one path through ``positions [frames, M, 14, 3]``."""
     path = np.asarray(path)
     x = positions[np.arange(len(path)), path]             # [N, 14, 3]
-    ab = segment_vectors_np(x)
+    ab = segment_vectors(x)
     w = np.cross(ab[:-1], ab[1:])                          # [N-1, 17, 3]
     cost = float(np.linalg.norm(w[1:] - w[:-1], axis=-1).sum() / (dt * dt))
     if unary is not None:

@@ -38,8 +38,9 @@ from collections.abc import Callable
 import numpy as np
 
 from .._errors import InputError, NoPathError
+from .._model.body import segment_vectors
 from .astar import heuristic_tables
-from .costs import segment_vectors_np, triple_row_np
+from .costs import triple_row_np
 
 #: In delta mode (no ``n``), the most paths returned before refusing (the count can be
 #: exponential in the number of frames).
@@ -179,7 +180,7 @@ def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
     positions = np.asarray(positions, dtype=np.float64)
     pair = np.asarray(pair, dtype=np.float64)
     unary = np.asarray(unary, dtype=np.float64)
-    ab = segment_vectors_np(positions)                       # [N, M, 17, 3]
+    ab = segment_vectors(positions)                       # [N, M, 17, 3]
 
     def row(i, a, b):
         return triple_row_np(ab[i], ab[i + 1], ab[i + 2], a, b, dt) + pair[i + 1, b] + unary[i + 2]
