@@ -164,9 +164,16 @@ class BodyModel:
         return cls(norms.reshape(-1, len(SEGMENTS)).mean(0))
 
 
+_SEG_A_LIST, _SEG_B_LIST = SEG_A.tolist(), SEG_B.tolist()
+
+
 def segment_vectors(joints):
-    """Vectors AB = B - A of the 17 segments: ``[..., 14, 3] -> [..., 17, 3]`` (numpy or JAX)."""
-    return joints[..., SEG_B, :] - joints[..., SEG_A, :]
+    """Vectors AB = B - A of the 17 segments: ``[..., 14, 3] -> [..., 17, 3]`` (numpy or JAX).
+
+    The indices are Python lists, turned into an index array at each call: JAX keeps the index
+    arrays a jitted function captured, and one captured with x64 on breaks eager indexing after
+    x64 is switched off (which the tests do)."""
+    return joints[..., _SEG_B_LIST, :] - joints[..., _SEG_A_LIST, :]
 
 
 # ----------------------------------------------------------------------------------------------
