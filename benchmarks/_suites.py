@@ -16,8 +16,8 @@ from jax import lax
 
 import gaitjax_verify as verify
 from gaitjax import SEGMENTS, exact_dp, k_nearest, stage_row_minima, to_kernel_layout
-from gaitjax._search import dp as _dp
-from gaitjax._search.batch import _batch_scan, batch_exact_dp, pad_batch
+from gaitjax._search import dp
+from gaitjax._search.batch import batch_exact_dp, batch_scan, pad_batch
 from gaitjax._search.costs import pair_tensor, stage_tensors, triple_costs, triple_rows, triple_rows_plane
 
 from ._util import run_child, table, timeit, x64
@@ -40,17 +40,15 @@ def _numpy_cube(pos, dt):
 
 
 def _dp_stage_rate(ab, block_rows, dtype, repeats):
-    """Triples per second of the streamed DP (``_dp._scan``) over ``ab [N, 17, 3, M]``."""
+    """Triples per second of the streamed DP (``dp.streamed_dp``) over ``ab [N, 17, 3, M]``."""
     n, m = ab.shape[0], ab.shape[-1]
     pair = np.zeros((n - 1, m, m))
     unary = np.zeros((n, m))
-    mp = _dp.pad_to(m, block_rows)
+    mp = dp.pad_to(m, block_rows)
     if mp != m:
-        ab = np.concatenate([ab, np.zeros(ab.shape[:-1] + (mp - m,))], axis=-1)
-        pair = np.pad(pair, ((0, 0), (0, mp - m), (0, mp - m)), constant_values=np.inf)
-        unary = np.pad(unary, ((0, 0), (0, mp - m)))
+        ab, pair, unary = dp.pad_candidates(mp, pair, unary, ab)
     a, p, u = (jnp.asarray(x, dtype) for x in (ab, pair, unary))
-    t = timeit(lambda: _dp._scan(a, p, u, DT, block=block_rows), repeats=repeats)
+    t = timeit(lambda: dp.streamed_dp(a, p, u, DT, block=block_rows), repeats=repeats)
     t["triples_per_s"] = (n - 2) * m ** 3 / t["wall_s"]
     t["triples_per_cpu_s"] = (n - 2) * m ** 3 / t["cpu_s"]
     return t
@@ -76,7 +74,7 @@ def bench_kernel(quick: bool):
             err64 = float(np.max(np.abs(got64 - ref) / np.maximum(ref, 1e-30)))
             t64 = timeit(lambda: triple_costs(ab64[0], ab64[1], ab64[2], DT), repeats=reps)
         ab_seq = np.asarray(to_kernel_layout(_positions(rng, 12, m), F32), np.float64)
-        t_dp = _dp_stage_rate(ab_seq, _dp.block_size(m), F32, reps)
+        t_dp = _dp_stage_rate(ab_seq, dp.block_size(m), F32, reps)
         tri = m ** 3
         r = {"m": m, "numpy_triples_per_s": tri / t_np["wall_s"],
              "cube_f32_triples_per_s": tri / t32["wall_s"], "cube_f64_triples_per_s": tri / t64["wall_s"],
@@ -163,25 +161,20 @@ def bench_explore(quick: bool):
     budgets = (2 ** 18,) if quick else (2 ** 14, 2 ** 16, 2 ** 18, 2 ** 20, 2_000_000)
     base = None
     for budget in budgets:
-        old = _dp.BLOCK_BUDGET
-        _dp.BLOCK_BUDGET = budget
-        try:
-            b = _dp.block_size(m)
-        finally:
-            _dp.BLOCK_BUDGET = old
+        b = dp.block_size(m, budget)
         t = _dp_stage_rate(ab_seq, b, F32, reps)
         base = base or t["triples_per_s"]
         out[f"dp block budget {budget}"] = {"block": b, **t}
         rows.append([f"DP stage M={m}: budget {budget} floats -> block {b} rows"
-                     + (" (default)" if budget == _dp.BLOCK_BUDGET else ""),
+                     + (" (default)" if budget == dp.BLOCK_BUDGET else ""),
                      t["triples_per_s"], t["triples_per_s"] / base])
     # 4. float64 vs float32 in the DP stage.
     with x64():
-        t = _dp_stage_rate(ab_seq, _dp.block_size(m), jnp.float64, reps)
+        t = _dp_stage_rate(ab_seq, dp.block_size(m), jnp.float64, reps)
     out["dp float64"] = t
     rows.append([f"DP stage M={m}: float64 (default block)", t["triples_per_s"],
-                 t["triples_per_s"] / out[f"dp block budget {_dp.BLOCK_BUDGET}"]["triples_per_s"]
-                 if f"dp block budget {_dp.BLOCK_BUDGET}" in out else None])
+                 t["triples_per_s"] / out[f"dp block budget {dp.BLOCK_BUDGET}"]["triples_per_s"]
+                 if f"dp block budget {dp.BLOCK_BUDGET}" in out else None])
     # 5. the arithmetic bound: an L1-resident tile (one b at a time, 26 KB of w1) and the
     #    same with the square root removed.
     m = 128
@@ -429,10 +422,10 @@ def bench_batch(quick: bool):
     loop = [exact_dp(*s, DT, dtype=F32) for s in seqs]
     same = all(p is not None and np.array_equal(p, q) for p, (_, q) in zip(paths, loop))
     cost_diff = float(np.max(np.abs(costs - np.array([c for c, _ in loop])) / np.abs(costs)))
-    compiles0 = _batch_scan._cache_size()
+    compiles0 = batch_scan._cache_size()
     seqs2 = [(s[0] * 1.1, s[1], s[2] * 0.5) for s in seqs]
     batch_exact_dp(pad_batch(seqs2, DT * 1.2, dtype=F32))
-    recompiled = _batch_scan._cache_size() - compiles0
+    recompiled = batch_scan._cache_size() - compiles0
     reps = 3 if quick else 5
     t_map = timeit(lambda: batch_exact_dp(batch), repeats=reps)
     batch_exact_dp(batch, how="vmap")

@@ -15,10 +15,11 @@ from ._model.body import JOINTS, BodyModel, HeadModel
 from ._model.camera import Camera
 from ._perception.headpose import HeadPose, estimate_head_pose
 from ._perception.root import torso_consistent_root
-from ._search.astar import AStarResult, astar
+from ._search.astar import AStarResult, astar, heuristic_slack
 from ._search.bounded_dp import bounded_dp
 from ._search.costs import path_cost_np, to_kernel_layout
 from ._search.dp import exact_dp, stage_row_minima
+from ._search.revised_astar import revised_astar
 
 
 @dataclasses.dataclass(frozen=True)
@@ -182,33 +183,7 @@ def interpret(
     timings["candidates_s"] = time.perf_counter() - t0
 
     dt = 1.0 / obs.fps
-    ab = np.asarray(to_kernel_layout(cands.positions), dtype=np.float64)
-    exact = a_res = dp_method = None
-    if settings.solver in ("dp", "both"):
-        t0 = time.perf_counter()
-        bounded = settings.dp == "bounded" or (settings.dp == "auto" and cands.size >= BOUNDED_FROM)
-        cost, path = (bounded_dp if bounded else exact_dp)(ab, pair, cands.unary, dt)
-        dp_method = "bounded" if bounded else "full"
-        if path is None:
-            raise NoPathError("no path through the biframe graph: every path uses a forbidden transition")
-        exact = (path_cost_np(cands.positions, path, dt, cands.unary), path)
-        timings["dp_s"] = time.perf_counter() - t0
-    if settings.solver in ("astar", "both"):
-        t0 = time.perf_counter()
-        rowmin = stage_row_minima(ab, pair, cands.unary, dt)
-        slack = 1e-5 if np.finfo(to_kernel_layout(cands.positions[:1, :1]).dtype).eps > 1e-10 else 0.0
-        a_res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=slack)
-        if a_res.path is None:
-            raise NoPathError("no path through the biframe graph: every path uses a forbidden transition")
-        timings["astar_s"] = time.perf_counter() - t0
-    revised = None
-    if settings.paths is not None or settings.delta is not None:
-        from ._search.revised_astar import revised_astar
-        t0 = time.perf_counter()
-        rowmin = stage_row_minima(ab, pair, cands.unary, dt)
-        slack = 1e-5 if rowmin_is_single(cands) else 1e-9
-        revised = revised_astar(cands.positions, pair, cands.unary, dt, rowmin, settings.paths, settings.delta, slack)
-        timings["revised_astar_s"] = time.perf_counter() - t0
+    exact, a_res, revised, dp_method = _search(cands, pair, dt, settings, timings)
     cost, path = exact if exact is not None else (a_res.cost, a_res.path)
     frames = np.arange(obs.frames)
     return Interpretation(
@@ -218,6 +193,36 @@ def interpret(
     )
 
 
-def rowmin_is_single(cands: CandidateSet) -> bool:
-    """Whether the JAX kernels run in float32 here (then h needs a relative slack)."""
-    return np.finfo(to_kernel_layout(cands.positions[:1, :1]).dtype).eps > 1e-10
+def _no_path() -> NoPathError:
+    return NoPathError("no path through the biframe graph: every path uses a forbidden transition")
+
+
+def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: Settings, timings: dict):
+    """The searches ``settings`` asks for, on one biframe graph: ``(exact, astar, revised,
+    dp_method)``.  The exact DP's cost is re-evaluated in float64 on its path; the A* and the
+    revised A* share one computation of the row minima."""
+    ab = np.asarray(to_kernel_layout(cands.positions), dtype=np.float64)
+    exact = a_res = revised = dp_method = rowmin = None
+    if settings.solver in ("dp", "both"):
+        t0 = time.perf_counter()
+        bounded = settings.dp == "bounded" or (settings.dp == "auto" and cands.size >= BOUNDED_FROM)
+        dp_method = "bounded" if bounded else "full"
+        _, path = (bounded_dp if bounded else exact_dp)(ab, pair, cands.unary, dt)[:2]
+        if path is None:
+            raise _no_path()
+        exact = (path_cost_np(cands.positions, path, dt, cands.unary), path)
+        timings["dp_s"] = time.perf_counter() - t0
+    if settings.solver in ("astar", "both"):
+        t0 = time.perf_counter()
+        rowmin = stage_row_minima(ab, pair, cands.unary, dt)
+        a_res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=heuristic_slack(0.0))
+        if a_res.path is None:
+            raise _no_path()
+        timings["astar_s"] = time.perf_counter() - t0
+    if settings.paths is not None or settings.delta is not None:
+        t0 = time.perf_counter()
+        rowmin = stage_row_minima(ab, pair, cands.unary, dt) if rowmin is None else rowmin
+        revised = revised_astar(cands.positions, pair, cands.unary, dt, rowmin, settings.paths, settings.delta,
+                                heuristic_slack(1e-9))
+        timings["revised_astar_s"] = time.perf_counter() - t0
+    return exact, a_res, revised, dp_method

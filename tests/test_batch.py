@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from gaitjax import InputError, exact_dp
-from gaitjax._search.batch import _batch_scan, batch_exact_dp, pad_batch
+from gaitjax._search.batch import batch_exact_dp, pad_batch
+from gaitjax._search.batch import batch_scan as _batch_scan
 
 DT = 1.0 / 25.0
 

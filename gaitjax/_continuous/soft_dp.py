@@ -47,7 +47,7 @@ from .._model.body import TREE_EDGES, segment_vectors
 from .._model.camera import Intrinsics
 from .._model.geometry import tree_positions
 from .._search.costs import pair_tensor, triple_rows
-from .._search.dp import block_size, pad_to
+from .._search.dp import block_size, pad_candidates, pad_to
 
 #: Cost standing in for +inf (a forbidden transition) inside the soft DP.
 FORBIDDEN = 1e30
@@ -146,8 +146,7 @@ def _kernel_inputs(positions, mask, pair, unary):
     if mp != m:
         extra = mp - m
         positions = jnp.concatenate([positions, jnp.repeat(positions[:, :1], extra, axis=1)], axis=1)
-        pair = jnp.pad(pair, ((0, 0), (0, extra), (0, extra)), constant_values=jnp.inf)
-        unary = jnp.pad(unary, ((0, 0), (0, extra)))
+        pair, unary = pad_candidates(mp, pair, unary, xp=jnp)
         mask = jnp.pad(mask, ((0, 0), (0, extra)))
     pair = jnp.where(jnp.isfinite(pair), pair, FORBIDDEN)
     # Masked candidates are forbidden whatever ``pair`` says.

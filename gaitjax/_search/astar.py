@@ -16,10 +16,15 @@ import dataclasses
 import heapq
 import itertools
 
+import jax.numpy as jnp
 import numpy as np
 
 from .._model.body import segment_vectors
 from .costs import triple_row_np
+
+#: Relative shrink of h when the row minima come from the float32 kernel while g is summed in
+#: float64, so that h stays admissible under the kernel's rounding (``heuristic_slack``).
+FLOAT32_SLACK = 1e-5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,15 +50,36 @@ def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0):
     return rowmin, first, tail
 
 
-def heuristic(tables, n: int, i: int, a: int, b: int) -> float:
-    """h(i, a, b) of node (x_i = a, x_{i+1} = b) in an ``n``-frame sequence; 0 at the goal."""
+def heuristic_slack(float64_slack: float) -> float:
+    """The relative shrink ``heuristic_tables`` needs here: ``FLOAT32_SLACK`` when the JAX
+    kernels (and so ``stage_row_minima``) run in float32, JAX's default; ``float64_slack``
+    when x64 is on (the pipeline's A* passes 0, its revised A* and the paper's experiments
+    1e-9)."""
+    return FLOAT32_SLACK if np.finfo(jnp.result_type(float)).eps > 1e-10 else float64_slack
+
+
+def heuristic_row(tables, i: int, a: int) -> np.ndarray:
+    """h(i, a, b) of the nodes (x_i = a, x_{i+1} = b) for every b: float64[M]; 0 at the goal.
+
+    ``tables`` from ``heuristic_tables`` over the ``S = N - 2`` triple stages; stage ``S`` is the
+    goal.  ``h(i, a, b) = rowmin[i, a, b] + first[i + 1, b] + tail[i + 2]`` (the last two only
+    while stage i + 1 has triples)."""
     rowmin, first, tail = tables
+    s = rowmin.shape[0]
+    if i == s:
+        return np.zeros(rowmin.shape[1])
+    out = rowmin[i, a].copy()
+    if i + 1 <= s - 1:
+        out += first[i + 1] + tail[i + 2]
+    return out
+
+
+def heuristic(tables, n: int, i: int, a: int, b: int) -> float:
+    """h(i, a, b) of node (x_i = a, x_{i+1} = b) in an ``n``-frame sequence; 0 at the goal
+    (one entry of ``heuristic_row``)."""
     if i == n - 2:
         return 0.0
-    out = rowmin[i, a, b]
-    if i + 1 <= n - 3:
-        out += first[i + 1, b] + tail[i + 2]
-    return out
+    return heuristic_row(tables, i, a)[b]
 
 
 def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult:
@@ -69,10 +95,6 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult
     n, m = positions.shape[:2]
     ab = segment_vectors(positions)                       # [N, M, 17, 3]
     tables = heuristic_tables(rowmin, slack)
-
-    def h(i, a, b):
-        return heuristic(tables, n, i, a, b)
-
     best_g = np.full((n - 1, m, m), np.inf)
     parent = np.full((n - 1, m, m), -1, dtype=np.int64)
     closed = np.zeros((n - 1, m, m), dtype=bool)
@@ -85,7 +107,7 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult
     for a, b in zip(start_a, start_b):
         g = unary[0, a] + unary[1, b]
         best_g[0, a, b] = g
-        heap.append((g + h(0, a, b), 0, next(counter), 0, int(a), int(b), g))
+        heap.append((g + heuristic(tables, n, 0, a, b), 0, next(counter), 0, int(a), int(b), g))
     heapq.heapify(heap)
     generated = len(heap)
     expanded = 0
@@ -104,9 +126,10 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult
         row = triple_row_np(ab[i], ab[i + 1], ab[i + 2], a, b, dt) + pair[i + 1, b] + unary[i + 2]
         g2 = g + row
         better = (g2 < best_g[i + 1, b]) & ~closed[i + 1, b]
+        h_next = heuristic_row(tables, i + 1, b)
         for c in np.flatnonzero(better):
             best_g[i + 1, b, c] = g2[c]
             parent[i + 1, b, c] = a
-            heapq.heappush(heap, (g2[c] + h(i + 1, b, c), -(i + 1), next(counter), i + 1, b, int(c), g2[c]))
+            heapq.heappush(heap, (g2[c] + h_next[c], -(i + 1), next(counter), i + 1, b, int(c), g2[c]))
             generated += 1
     return AStarResult(np.inf, None, expanded, generated)

@@ -9,39 +9,39 @@ program whatever its values, lengths or frame interval.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
+from jaxtyping import Array, Float, Int
 
 from .._errors import InputError
 from .costs import stage_tensors
-from .dp import _stage, block_size, pad_to
+from .dp import backtrack, block_size, dp_stage, pad_to
 
 
-@dataclasses.dataclass(frozen=True)
-class Batch:
-    """A padded batch (float arrays in the kernel's dtype, ``M`` a multiple of ``block``).
+class Batch(eqx.Module):
+    """A padded batch, a pytree (float arrays in the kernel's dtype, ``M`` a multiple of ``block``).
 
     ab : [B, N, 17, 3, M]    segment vectors (kernel layout), zero where padded
     pair : [B, N-1, M, M]    0 allowed / +inf forbidden (padded candidates forbidden)
     unary : [B, N, M]        unary penalties, 0 where padded
     dt : [B]                 frame interval (s) of each sequence
     length : int32[B]        real frames of each sequence (>= 3)
-    m : int[B]               real candidates per frame of each sequence (before padding)
-    block : int              rows per block of the fused kernel (``block_size(M)``)
+    m : int32[B]             real candidates per frame of each sequence (before padding)
+    block : int              rows per block of the fused kernel (``block_size(M)``); static
     """
 
-    ab: jax.Array
-    pair: jax.Array
-    unary: jax.Array
-    dt: jax.Array
-    length: jax.Array
-    m: np.ndarray
-    block: int
+    ab: Float[Array, "B N 17 3 M"]
+    pair: Float[Array, "B N-1 M M"]
+    unary: Float[Array, "B N M"]
+    dt: Float[Array, " B"]
+    length: Int[Array, " B"]
+    m: Int[Array, " B"]
+    block: int = eqx.field(static=True)
 
 
 def pad_batch(sequences, dt, frames: int | None = None, candidates: int | None = None,
@@ -89,7 +89,7 @@ def pad_batch(sequences, dt, frames: int | None = None, candidates: int | None =
     return Batch(
         ab=jnp.asarray(ab_p, dtype), pair=jnp.asarray(pair_p, dtype), unary=jnp.asarray(unary_p, dtype),
         dt=jnp.asarray(dts, dtype), length=jnp.asarray([s[0].shape[0] for s in seqs], jnp.int32),
-        m=np.array([s[0].shape[-1] for s in seqs]), block=block,
+        m=jnp.asarray([s[0].shape[-1] for s in seqs], jnp.int32), block=block,
     )
 
 
@@ -103,7 +103,7 @@ def _scan_one(ab, pair, unary, dt, length, block: int):
         V, ab_prev, ab_mid = carry
         i, ab_next, pair_next, unary_next = xs
         w0, w1 = stage_tensors(ab_prev, ab_mid, ab_next)
-        V_new, arg, _ = _stage(V, w0, w1, pair_next, unary_next, dt, block, False)
+        V_new, arg, _ = dp_stage(V, w0, w1, pair_next, unary_next, dt, block, False)
         live = i + 3 <= length                 # stage i reaches frame i + 2 < length
         return (jnp.where(live, V_new, V), ab_mid, ab_next), jnp.where(live, arg, ident)
 
@@ -112,12 +112,15 @@ def _scan_one(ab, pair, unary, dt, length, block: int):
     return v_last, back
 
 
-@functools.partial(jax.jit, static_argnames=("block", "how"))
-def _batch_scan(ab, pair, unary, dt, length, block: int, how: str = "map"):
-    one = functools.partial(_scan_one, block=block)
+@functools.partial(jax.jit, static_argnames=("how",))
+def batch_scan(batch: Batch, how: str = "map"):
+    """The streamed DP of every sequence, one compiled program a padded shape (and ``block``,
+    ``how``): ``(V_last [B, M, M], back int32[B, N-2, M, M])``."""
+    one = functools.partial(_scan_one, block=batch.block)
+    args = (batch.ab, batch.pair, batch.unary, batch.dt, batch.length)
     if how == "vmap":
-        return jax.vmap(one)(ab, pair, unary, dt, length)
-    return lax.map(lambda x: one(*x), (ab, pair, unary, dt, length))
+        return jax.vmap(one)(*args)
+    return lax.map(lambda x: one(*x), args)
 
 
 def batch_exact_dp(batch: Batch, how: str = "map"):
@@ -136,28 +139,10 @@ def batch_exact_dp(batch: Batch, how: str = "map"):
     """
     if how not in ("map", "vmap"):
         raise InputError(f"batch_exact_dp: how must be 'map' or 'vmap', got {how!r}")
-    v_last, back = _batch_scan(batch.ab, batch.pair, batch.unary, batch.dt, batch.length,
-                               block=batch.block, how=how)
-    v_last = np.asarray(v_last)
-    back = np.asarray(back)
-    lengths = np.asarray(batch.length)
+    v_last, back = (np.asarray(x) for x in batch_scan(batch, how=how))
     costs, paths = [], []
-    for s in range(v_last.shape[0]):
-        m, n = int(batch.m[s]), int(lengths[s])
-        v = v_last[s, :m, :m]
-        flat = int(np.argmin(v))
-        cost = float(v.flat[flat])
-        if not np.isfinite(cost):
-            costs.append(np.inf)
-            paths.append(None)
-            continue
-        b, c = divmod(flat, m)
-        path = np.zeros(n, dtype=np.int64)
-        path[-2:] = b, c
-        for i in range(n - 3, -1, -1):
-            a = int(back[s, i, b, c])
-            path[i] = a
-            b, c = a, b
+    for s, (m, n) in enumerate(zip(np.asarray(batch.m).tolist(), np.asarray(batch.length).tolist())):
+        cost, path = backtrack(v_last[s, :m, :m], back[s, : n - 2])
         costs.append(cost)
         paths.append(path)
     return np.array(costs), paths

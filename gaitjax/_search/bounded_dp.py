@@ -27,7 +27,7 @@ from jax import lax
 
 from .._model.body import JOINT_INDEX, SEGMENTS
 from .costs import pair_tensor, triple_rows
-from .dp import backtrack
+from .dp import backtrack, pad_candidates, pad_to
 
 #: Segment groups of the bound: the rigid torso (9 segments: its state is fixed by the labels of
 #: RSH, LSH, PEL, RHP, LHP) and the upper/lower segments of each limb.
@@ -214,14 +214,11 @@ def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, d
     valid[:-1] |= np.isfinite(pair).any(2)
     valid[1:] |= np.isfinite(pair).any(1)
     tables, maps = stage_bounds(np.asarray(ab, np.float64), valid, dt)
-    mp = -(-m // block) * block
+    mp = pad_to(m, block)
     dtype = dtype or jnp.result_type(float)
-    pad = mp - m
-    if pad:
-        ab = np.concatenate([ab, np.zeros(ab.shape[:-1] + (pad,))], axis=-1)
-        pair = np.pad(pair, ((0, 0), (0, pad), (0, pad)), constant_values=np.inf)
-        unary = np.pad(unary, ((0, 0), (0, pad)))
-        maps = [np.pad(x, ((0, 0), (0, pad))) for x in maps]
+    if mp != m:
+        ab, pair, unary = pad_candidates(mp, pair, unary, ab)
+        maps = [np.pad(x, ((0, 0), (0, mp - m))) for x in maps]
     v_last, back, visited = _scan(
         jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype),
         tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),

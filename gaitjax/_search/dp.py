@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
+from jaxtyping import Array, Float
 
 from .costs import stage_tensors, triple_rows_plane
 
@@ -42,13 +43,29 @@ def block_size(m: int, budget: int | None = None) -> int:
 
 
 def pad_to(m: int, block: int) -> int:
+    """``m`` rounded up to a multiple of ``block``."""
     return -(-m // block) * block
 
 
-def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool):
+def pad_candidates(mp: int, pair, unary, ab=None, xp=np):
+    """Pad the candidate axis to ``mp``: padded candidates are forbidden (+inf transitions),
+    cost nothing (unary 0) and have zero segment vectors (``ab [N, 17, 3, M]``, optional).
+    Returns ``(pair, unary)`` or ``(ab, pair, unary)``; ``xp`` is numpy or jax.numpy."""
+    extra = mp - pair.shape[-1]
+    pair = xp.pad(pair, ((0, 0), (0, extra), (0, extra)), constant_values=np.inf)
+    unary = xp.pad(unary, ((0, 0), (0, extra)))
+    if ab is None:
+        return pair, unary
+    return xp.concatenate([ab, xp.zeros(ab.shape[:-1] + (extra,))], axis=-1), pair, unary
+
+
+def dp_stage(V: Float[Array, "M M"], w0: Float[Array, "17 2 M M"], w1: Float[Array, "17 2 M M"],
+             pair_next: Float[Array, "M M"], unary_next: Float[Array, " M"], dt, block: int,
+             with_rowmin: bool):
     """One DP stage: ``V [M, M]`` over (a, b) -> new V over (b, c), back-pointers, row minima.
 
-    ``w0, w1`` are the stage's ``stage_tensors`` ``[17, 2, M, M]``."""
+    ``w0, w1`` are the stage's ``stage_tensors`` ``[17, 2, M, M]``; ``M`` a multiple of
+    ``block``.  Returns ``(V' [M, M], back int32[M, M], rowmin [M, M] or [1, 1])``."""
     m = V.shape[0]
     inf = jnp.asarray(jnp.inf, V.dtype)
     succ = pair_next + unary_next[None, :]                        # [M_b, M_c]
@@ -80,15 +97,17 @@ def _stage(V, w0, w1, pair_next, unary_next, dt, block: int, with_rowmin: bool):
 
 
 @functools.partial(jax.jit, static_argnames=("block", "with_rowmin"))
-def _scan(ab, pair, unary, dt, block: int, with_rowmin: bool = False):
-    """ab [N, 17, 3, M], pair [N-1, M, M] (0 / inf), unary [N, M] -> (V_last, backptr, rowmin)."""
+def streamed_dp(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"], dt,
+                block: int, with_rowmin: bool = False):
+    """The whole streamed DP (``M`` a multiple of ``block``; see ``prepare``): pair 0 / +inf
+    -> ``(V_last [M, M], back int32[N-2, M, M], rowmin [N-2, M, M] or [N-2, 1, 1])``."""
     v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
 
     def step(carry, xs):
         V, ab_prev, ab_mid = carry
         ab_next, pair_next, unary_next = xs
         w0, w1 = stage_tensors(ab_prev, ab_mid, ab_next)
-        V, arg, rowmin = _stage(V, w0, w1, pair_next, unary_next, dt, block, with_rowmin)
+        V, arg, rowmin = dp_stage(V, w0, w1, pair_next, unary_next, dt, block, with_rowmin)
         return (V, ab_mid, ab_next), (arg, rowmin)
 
     (v_last, _, _), (back, rowmin) = lax.scan(step, (v0, ab[0], ab[1]), (ab[2:], pair[1:], unary[2:]))
@@ -97,14 +116,12 @@ def _scan(ab, pair, unary, dt, block: int, with_rowmin: bool = False):
 
 def prepare(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dtype=None):
     """Pad ``M`` to a multiple of the block size; padded candidates are forbidden."""
-    n, _, _, m = ab.shape
+    m = ab.shape[-1]
     block = block_size(m)
     mp = pad_to(m, block)
     dtype = dtype or jnp.result_type(float)
     if mp != m:
-        ab = np.concatenate([ab, np.zeros(ab.shape[:-1] + (mp - m,))], axis=-1)
-        pair = np.pad(pair, ((0, 0), (0, mp - m), (0, mp - m)), constant_values=np.inf)
-        unary = np.pad(unary, ((0, 0), (0, mp - m)))
+        ab, pair, unary = pad_candidates(mp, pair, unary, ab)
     return jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype), block
 
 
@@ -126,7 +143,7 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dty
     """
     m = ab.shape[-1]
     ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
-    v_last, back, _ = _scan(ab_j, pair_j, unary_j, dt, block=block)
+    v_last, back, _ = streamed_dp(ab_j, pair_j, unary_j, dt, block=block)
     return backtrack(np.asarray(v_last)[:m, :m], np.asarray(back))
 
 
@@ -155,7 +172,7 @@ def stage_row_minima(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: fl
     """
     m = ab.shape[-1]
     ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
-    _, _, rowmin = _scan(ab_j, pair_j, unary_j, dt, block=block, with_rowmin=True)
+    _, _, rowmin = streamed_dp(ab_j, pair_j, unary_j, dt, block=block, with_rowmin=True)
     return np.asarray(rowmin, dtype=np.float64)[:, :m, :m]
 
 

@@ -3,7 +3,7 @@
 The single-parent rule of :func:`gaitjax.astar` is dropped: every open-list entry carries the
 *whole path* that reached its biframe node, so paths that meet at a node are kept apart.  g and
 h are those of the paper's A* (IV-A), built from the same tables
-(:func:`gaitjax._astar.heuristic_tables`); h is admissible and monotone, so the keys
+(``astar.heuristic_tables`` and ``astar.heuristic_row``); h is admissible and monotone, so the keys
 ``f = g + h`` of the entries taken from the open list never decrease and goal entries (h = 0)
 come out cheapest first.  The search stops after the best ``n`` paths, or at the first entry
 whose ``f`` exceeds the optimum by more than ``delta``.
@@ -39,7 +39,7 @@ import numpy as np
 
 from .._errors import InputError, NoPathError
 from .._model.body import segment_vectors
-from .astar import heuristic_tables
+from .astar import heuristic_row, heuristic_tables
 from .costs import triple_row_np
 
 #: In delta mode (no ``n``), the most paths returned before refusing (the count can be
@@ -95,23 +95,14 @@ def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: 
     node (0, a, b) (+inf where forbidden); ``rowmin [S, M, M]`` = ``min_c row(i, a, b)[c]``.
     """
     s, m = rowmin.shape[0], rowmin.shape[1]
-    rm, first, tail = heuristic_tables(rowmin, slack)
-
-    def h_row(i, b):
-        """h(i, b, c) for every c: float[M]; stage i of S is a goal (h = 0)."""
-        if i == s:
-            return np.zeros(m)
-        out = rm[i, b].copy()
-        if i + 1 <= s - 1:
-            out += first[i + 1] + tail[i + 2]
-        return out
+    tables = heuristic_tables(rowmin, slack)          # h(i, b, c) = heuristic_row(tables, i, b)[c]
 
     times = np.zeros((s + 1, m, m), dtype=np.int64)   # expansions per node (n-best cap)
     heap = []
     a0, b0 = np.nonzero(np.isfinite(g0))
     for a, b in zip(a0.tolist(), b0.tolist()):
         g = float(g0[a, b])
-        f = g + (h_row(0, a)[b] if s > 0 else 0.0)
+        f = g + (heuristic_row(tables, 0, a)[b] if s > 0 else 0.0)
         if math.isfinite(f):
             heap.append((f, g, (a, b)))
     heapq.heapify(heap)
@@ -141,7 +132,7 @@ def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: 
         times[i, a, b] += 1
         expanded += 1
         g2 = g + row(i, a, b)
-        f2 = g2 + h_row(i + 1, b)
+        f2 = g2 + heuristic_row(tables, i + 1, b)
         ok = np.isfinite(f2)
         if n is not None:
             ok &= times[i + 1, b] < n

@@ -21,9 +21,9 @@ from .._data.walker import synthetic_walk
 from .._errors import NoPathError
 from .._metrics import joint_errors, per_joint_table
 from .._model.body import JOINTS
-from .._pipeline import Observations, Settings, interpret, rowmin_is_single, walking_direction
+from .._pipeline import Observations, Settings, interpret, walking_direction
 from .._report.sticks import panels_png, write_outputs
-from .._search.astar import astar
+from .._search.astar import astar, heuristic_slack
 from .._search.costs import path_cost_np, to_kernel_layout
 from .._search.dp import stage_row_minima
 from .._search.revised_astar import revised_astar
@@ -72,7 +72,7 @@ def experiment(name, view, frames, ks, n_paths, fr_threshold, noise_px=0.0, seed
     idx = np.arange(c.frames)
     true_path = c.truth["best"]
     ab = np.asarray(to_kernel_layout(c.positions))
-    slack = 1e-5 if rowmin_is_single(c) else 1e-9
+    slack = heuristic_slack(1e-9)
     out = {"name": name, "view": view, "frames": frames, "truth": seq.joints3d,
            "candidates_per_frame": [int(x) for x in c.counts], "true_path": true_path,
            "true_path_cost": path_cost_np(c.positions, true_path, dt, c.unary),
