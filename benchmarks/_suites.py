@@ -364,7 +364,7 @@ def bench_bounded(quick: bool):
         full_cost, full_path = exact_dp(*args, dtype=F32)
         t_full_cold = time.perf_counter() - t0
         t0 = time.perf_counter()
-        b_cost, b_path, stats = bounded_dp(*args, dtype=F32, return_stats=True)
+        b_cost, b_path, stats = bounded_dp(*args, dtype=F32)
         t_b_cold = time.perf_counter() - t0
         assert np.array_equal(full_path, b_path), (name, full_cost, b_cost)
         reps = 3 if quick else 2

@@ -207,7 +207,10 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: Settings
         t0 = time.perf_counter()
         bounded = settings.dp == "bounded" or (settings.dp == "auto" and cands.size >= BOUNDED_FROM)
         dp_method = "bounded" if bounded else "full"
-        _, path = (bounded_dp if bounded else exact_dp)(ab, pair, cands.unary, dt)[:2]
+        if bounded:
+            _, path, _ = bounded_dp(ab, pair, cands.unary, dt)
+        else:
+            _, path = exact_dp(ab, pair, cands.unary, dt)
         if path is None:
             raise _no_path()
         exact = (path_cost_np(cands.positions, path, dt, cands.unary), path)

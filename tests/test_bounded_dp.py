@@ -46,7 +46,7 @@ def _tree_instance(seed, n, m, p_forbid):
 def test_bounded_dp_equals_exact_dp_and_verify(seed, n, m, p_forbid, block):
     pos, mask, allowed, unary, pair = _tree_instance(seed, n, m, p_forbid)
     ab = np.asarray(to_kernel_layout(pos))
-    cost, path = bounded_dp(ab, pair, unary, DT, block=block)
+    cost, path, _ = bounded_dp(ab, pair, unary, DT, block=block)
     ref_cost, ref_path = exact_dp(ab, pair, unary, DT)
     C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
     v_cost, _ = verify.dp_optimum(C)
@@ -85,7 +85,7 @@ def test_groups_with_many_states_drop_out_and_stay_exact():
     ab = np.asarray(to_kernel_layout(pos), np.float64)
     tables, _ = stage_bounds(ab, np.ones((n, m), bool), DT)
     assert tables == []
-    cost, path = bounded_dp(ab, pair, unary, DT)
+    cost, path, _ = bounded_dp(ab, pair, unary, DT)
     ref_cost, ref_path = exact_dp(ab, pair, unary, DT)
     assert cost == pytest.approx(ref_cost, rel=1e-12)
     np.testing.assert_array_equal(path, ref_path)
@@ -99,7 +99,7 @@ def test_bounded_dp_on_the_walker_prunes_and_matches():
     interp = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp"))
     c = interp.candidates
     ab = np.asarray(to_kernel_layout(c.positions), np.float64)
-    cost, path, stats = bounded_dp(ab, interp.pair, c.unary, interp.dt, return_stats=True)
+    cost, path, stats = bounded_dp(ab, interp.pair, c.unary, interp.dt)
     ref_cost, ref_path = exact_dp(ab, interp.pair, c.unary, interp.dt)
     np.testing.assert_array_equal(path, ref_path)
     assert cost == pytest.approx(ref_cost, rel=1e-12)

@@ -203,11 +203,13 @@ def _scan(ab, pair, unary, tables, maps, dt, block: int):
 
 
 def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None,
-               block: int = 16, return_stats: bool = False):
-    """The exact optimum, as ``exact_dp`` (same arguments and result), by branch and bound.
+               block: int = 16) -> tuple[float, np.ndarray | None, BoundedDPStats]:
+    """The exact optimum, as ``exact_dp`` (same arguments, cost and path), by branch and bound.
 
     block : predecessors evaluated at once (M is padded to a multiple of it)
-    return_stats : also return ``BoundedDPStats``
+
+    Returns ``(cost, path, stats)``: ``exact_dp``'s ``(cost, path)`` and the ``BoundedDPStats``
+    of how much of the triple cube was evaluated.
     """
     n, _, _, m = ab.shape
     valid = np.zeros((n, m), bool)
@@ -224,6 +226,4 @@ def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, d
         tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),
         dt, block=block)
     cost, path = backtrack(np.asarray(v_last)[:m, :m], np.asarray(back))
-    if return_stats:
-        return cost, path, BoundedDPStats(np.asarray(visited, np.int64), mp * mp)
-    return cost, path
+    return cost, path, BoundedDPStats(np.asarray(visited, np.int64), mp * mp)
