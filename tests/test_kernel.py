@@ -8,7 +8,8 @@ import gaitjax_verify as verify
 from gaitjax import SEGMENTS, exact_dp, path_cost_np, stage_row_minima, to_kernel_layout
 from gaitjax._search import dp as _dp
 from gaitjax._search.costs import pair_tensor, triple_costs, triple_rows
-from gaitjax._search.dp import block_size, enable_compilation_cache, pad_to, prepare
+from gaitjax._search.dp import block_size, pad_to, prepare
+from gaitjax.cli._cache import enable_compilation_cache
 
 DT = 1.0 / 30.0
 

@@ -11,6 +11,7 @@ import importlib
 import sys
 
 from .._errors import InputError
+from ._cache import enable_compilation_cache
 
 #: Modules that define commands, in the order ``--help`` lists them.
 COMMANDS = ("gaitjax.cli.demo", "gaitjax.cli.paper", "gaitjax.cli.evaluate", "gaitjax.cli.reconstruct")
@@ -31,8 +32,6 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from .._search.dp import enable_compilation_cache
-
     enable_compilation_cache()  # per-user XLA cache: a second run skips compilation
     try:
         return int(args.func(args) or 0)
