@@ -25,15 +25,16 @@ from ._model.body import (
 from ._model.camera import Camera
 from ._model.frames import flexion_deg, swing_deg, torso_frame
 from ._model.geometry import angular_displacement_np, positions_for_labels, tree_positions, two_depths
-from ._perception.headpose import HeadPose, estimate_head_pose
-from ._pipeline import Interpretation, Observations, Settings, interpret, walking_direction
+from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
+from ._pipeline import Interpretation, Observations, interpret
 from ._search.astar import AStarResult, astar
 from ._search.batch import Batch, batch_exact_dp, pad_batch
 from ._search.bounded_dp import BoundedDPStats, bounded_dp
 from ._search.costs import path_cost_np, to_kernel_layout, triple_costs
 from ._search.dp import exact_dp, stage_row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar, revised_astar_dense
-from ._selection import RuleSettings, Selection, paths_report, rule_scores, select_path
+from ._selection import Selection, paths_report, rule_scores, select_path
+from ._settings import CandidateSettings, RefineSettings, RuleSettings, SearchSettings, Settings
 
 __version__ = "0.1.0"
 
@@ -53,5 +54,5 @@ __all__ = [
     "BvhJoints", "Keypoints", "load_bvh_joints", "mocap_sequence", "openpose_frames", "parse_bvh",
     "read_camera", "read_head_model", "read_openpose", "read_segments",
     "RefineError", "RefineResult", "SoftResult", "refine", "relax", "soft_value", "soft_value_from_points",
-    "tree_positions",
+    "tree_positions", "CandidateSettings", "SearchSettings", "RefineSettings",
 ]

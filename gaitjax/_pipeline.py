@@ -1,4 +1,9 @@
-"""The whole chain: 2-D observations -> head pose -> candidates -> transitions -> search."""
+"""The whole chain: 2-D observations -> head pose and root -> candidates -> transitions -> search.
+
+``interpret`` runs the stages in that order with one ``Settings`` (``_settings``) and returns
+an ``Interpretation``: the chosen path's postures, the candidate set and the graph it was
+chosen on, and what each search found.
+"""
 
 from __future__ import annotations
 
@@ -8,18 +13,19 @@ import time
 import numpy as np
 
 from ._candidates.candidate_set import CandidateSet, build_candidates
-from ._candidates.knowledge import Knowledge, default_knowledge
+from ._candidates.knowledge import default_knowledge
 from ._candidates.transitions import fr_rule, k_nearest
 from ._errors import InputError, NoPathError
 from ._model.body import JOINTS, BodyModel, HeadModel
 from ._model.camera import Camera
-from ._perception.headpose import HeadPose, estimate_head_pose
+from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
 from ._perception.root import torso_consistent_root
 from ._search.astar import AStarResult, astar, heuristic_slack
 from ._search.bounded_dp import bounded_dp
 from ._search.costs import path_cost_np, to_kernel_layout
 from ._search.dp import exact_dp, stage_row_minima
-from ._search.revised_astar import revised_astar
+from ._search.revised_astar import RevisedAStarResult, revised_astar
+from ._settings import BOUNDED_FROM, CandidateSettings, SearchSettings, Settings
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,62 +64,6 @@ class Observations:
         return self.joints2d.shape[0]
 
 
-#: Candidates per frame from which ``Settings(dp="auto")`` uses the branch-and-bound DP: at
-#: M = 208 (synthetic front view) the two take about as long in a fresh process; at M = 768
-#: (CMU 07_03, front view) the bounded search is about 10x faster (benchmarks/RESULTS.md).
-BOUNDED_FROM = 256
-
-
-@dataclasses.dataclass(frozen=True)
-class Settings:
-    """Settings of the interpretation.
-
-    merge_below : FR distance (m) under which two depths merge into one D candidate
-    k : transitions per candidate (paper IV-A), None for all
-    knowledge : the pruning knowledge, in order; None for ``default_knowledge()``
-    solver : "dp" (exact, the default), "astar" (the paper's), or "both" (cross-checked)
-    root : "torso" slides the head pose's neck along its ray to fit the rigid torso (see
-        ``torso_consistent_root``), "pnp" takes the head pose's neck as it is
-    strict : a frame that a hard filter would empty is an error (NoCandidateError); otherwise
-        that filter keeps the frame's least-violating postures and reports it as relaxed
-    """
-
-    merge_below: float = 0.01
-    k: int | None = None
-    knowledge: tuple[Knowledge, ...] | None = None
-    solver: str = "both"
-    chunk: int = 16
-    # Paper V-A (revised A*): transitions "k" (k_nearest) or "fr" (fr_rule with fr_threshold,
-    # metres); with paths (n) and/or delta the revised A* adds several paths in cost order.
-    transitions: str = "k"
-    fr_threshold: float = 0.1
-    paths: int | None = None
-    delta: float | None = None
-    root: str = "torso"
-    strict: bool = False
-    # How the exact DP enumerates: "full" (every triple), "bounded" (branch and bound on the
-    # limb-wise lower bound, same optimum), or "auto" (bounded from BOUNDED_FROM candidates on).
-    dp: str = "auto"
-
-    def __post_init__(self):
-        if not np.isfinite(self.merge_below) or self.merge_below < 0:
-            raise InputError(f"merge_below must be a non-negative number of metres, got {self.merge_below}")
-        if self.solver not in ("dp", "astar", "both"):
-            raise InputError(f"solver must be 'dp', 'astar' or 'both', got {self.solver!r}")
-        if self.transitions not in ("k", "fr"):
-            raise InputError(f"transitions must be 'k' or 'fr', got {self.transitions!r}")
-        thr = self.fr_threshold
-        if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not np.isfinite(thr) or thr <= 0:
-            raise InputError(f"fr_threshold must be a positive number of metres, got {thr!r}")
-        if self.paths is not None or self.delta is not None:
-            from ._search.revised_astar import check_limits
-            check_limits(self.paths, self.delta)
-        if self.dp not in ("auto", "full", "bounded"):
-            raise InputError(f"dp must be 'auto', 'full' or 'bounded', got {self.dp!r}")
-        if self.root not in ("torso", "pnp"):
-            raise InputError(f"root must be 'torso' or 'pnp', got {self.root!r}")
-
-
 @dataclasses.dataclass(frozen=True)
 class Interpretation:
     """The result.
@@ -136,14 +86,8 @@ class Interpretation:
     neck: np.ndarray
     timings: dict
     dt: float
-    revised: object = None             # RevisedAStarResult when Settings.paths / delta is set
+    revised: RevisedAStarResult | None = None   # when SearchSettings.paths / delta is set
     dp_method: str | None = None       # "full" or "bounded" when the exact DP ran
-
-
-def walking_direction(pose: HeadPose) -> np.ndarray:
-    """The mean facing direction of the head over the sequence (unit, camera frame)."""
-    f = pose.R[:, :, 0].mean(0)
-    return f / np.linalg.norm(f)
 
 
 def interpret(
@@ -164,26 +108,16 @@ def interpret(
     """
     timings = {}
     t0 = time.perf_counter()
-    if obs.head2d.shape[1] != len(head.names):
-        raise InputError(f"head2d has {obs.head2d.shape[1]} points per frame, the head model {len(head.names)}")
-    pose = estimate_head_pose(obs.head2d, head, camera)
-    rays = camera.rays(obs.joints2d)
-    if neck is None:
-        neck = pose.neck
-        if settings.root == "torso":
-            neck = torso_consistent_root(neck, rays, body)
+    pose, rays, neck = _root(obs, body, camera, head, settings.candidates, neck)
     timings["head_pose_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    knowledge = settings.knowledge if settings.knowledge is not None else default_knowledge()
-    cands = build_candidates(rays, neck, body, knowledge, settings.merge_below, truth=truth,
-                             chunk=settings.chunk, progress=progress, forward=walking_direction(pose),
-                             relax=not settings.strict)
-    pair = fr_rule(cands, settings.fr_threshold) if settings.transitions == "fr" else k_nearest(cands, settings.k)
+    cands = _candidates(rays, neck, body, settings.candidates, walking_direction(pose), truth, progress)
+    pair = _transitions(cands, settings.search)
     timings["candidates_s"] = time.perf_counter() - t0
 
     dt = 1.0 / obs.fps
-    exact, a_res, revised, dp_method = _search(cands, pair, dt, settings, timings)
+    exact, a_res, revised, dp_method = _search(cands, pair, dt, settings.search, timings)
     cost, path = exact if exact is not None else (a_res.cost, a_res.path)
     frames = np.arange(obs.frames)
     return Interpretation(
@@ -193,11 +127,43 @@ def interpret(
     )
 
 
+def _root(obs: Observations, body: BodyModel, camera: Camera, head: HeadModel, settings: CandidateSettings,
+          neck: np.ndarray | None):
+    """The head pose, the joints' rays and the root: ``neck`` if given, else the head pose's
+    neck (slid to fit the rigid torso with ``root="torso"``)."""
+    if obs.head2d.shape[1] != len(head.names):
+        raise InputError(f"head2d has {obs.head2d.shape[1]} points per frame, the head model {len(head.names)}")
+    pose = estimate_head_pose(obs.head2d, head, camera)
+    rays = camera.rays(obs.joints2d)
+    if neck is None:
+        neck = pose.neck
+        if settings.root == "torso":
+            neck = torso_consistent_root(neck, rays, body)
+    return pose, rays, neck
+
+
+def _candidates(rays, neck, body: BodyModel, settings: CandidateSettings, forward, truth, progress) -> CandidateSet:
+    """The candidate set: the tree pruned by ``settings.knowledge`` (or the default knowledge
+    for ``settings.walking_rules``)."""
+    knowledge = settings.knowledge
+    if knowledge is None:
+        knowledge = default_knowledge(rules=settings.walking_rules)
+    return build_candidates(rays, neck, body, knowledge, settings.merge_below, truth=truth, chunk=settings.chunk,
+                            progress=progress, forward=forward, relax=not settings.strict)
+
+
+def _transitions(cands: CandidateSet, settings: SearchSettings) -> np.ndarray:
+    """The allowed transitions: the FR rule or the k nearest."""
+    if settings.transitions == "fr":
+        return fr_rule(cands, settings.fr_threshold)
+    return k_nearest(cands, settings.k)
+
+
 def _no_path() -> NoPathError:
     return NoPathError("no path through the biframe graph: every path uses a forbidden transition")
 
 
-def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: Settings, timings: dict):
+def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSettings, timings: dict):
     """The searches ``settings`` asks for, on one biframe graph: ``(exact, astar, revised,
     dp_method)``.  The exact DP's cost is re-evaluated in float64 on its path; the A* and the
     revised A* share one computation of the row minima."""
@@ -222,7 +188,7 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: Settings
         if a_res.path is None:
             raise _no_path()
         timings["astar_s"] = time.perf_counter() - t0
-    if settings.paths is not None or settings.delta is not None:
+    if settings.revised:
         t0 = time.perf_counter()
         rowmin = stage_row_minima(ab, pair, cands.unary, dt) if rowmin is None else rowmin
         revised = revised_astar(cands.positions, pair, cands.unary, dt, rowmin, settings.paths, settings.delta,

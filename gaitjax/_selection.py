@@ -34,6 +34,8 @@ import numpy as np
 from ._model.body import JOINT_INDEX as J
 from ._model.frames import flexion_deg, path_walking_frame
 from ._model.geometry import unit
+from ._perception.headpose import walking_direction
+from ._settings import RuleSettings
 
 #: limb -> (root, middle, distal) joints
 LIMB_CHAINS = {
@@ -42,28 +44,6 @@ LIMB_CHAINS = {
 }
 RULES = ("rule3", "rule4", "rule5")
 UNITS = {"rule3": "deg/frame", "rule4": "mm", "rule5": "deg"}
-
-
-@dataclasses.dataclass(frozen=True)
-class RuleSettings:
-    """Tolerances of rules 3-5: a path passes a rule when its score is at most the tolerance.
-
-    rule3_tol (deg/frame), rule4_tol (mm), rule5_tol (deg): pass tolerances of the scores;
-    knee_tol: a knee flexed less than this (deg) counts as straight for rule 5;
-    clear_deg: a knee flexed more than this (deg) is "clearly flexed";
-    vertical_tol: the other leg then counts as vertical within this angle (deg);
-    still_deg: rule 3 ignores a step in which either segment swings less than this (deg/frame).
-
-    The defaults hold the synthetic walker's true gait (9-36 frames) with a margin of >= 1.5x.
-    """
-
-    rule3_tol: float = 1.0
-    rule4_tol: float = 12.0
-    rule5_tol: float = 3.0
-    knee_tol: float = 25.0
-    clear_deg: float = 40.0
-    vertical_tol: float = 20.0
-    still_deg: float = 0.25
 
 
 def _sagittal_deg(seg, forward, up):
@@ -167,8 +147,6 @@ def paths_report(interp, truth: np.ndarray | None = None, settings: RuleSettings
     ``passed`` and, with ``truth [N, 14, 3]``, ``label_accuracy`` (fraction of frames on the
     best candidate) and ``mpjpe_mm``.
     """
-    from ._pipeline import walking_direction
-
     res, c = interp.revised, interp.candidates
     frames = np.arange(c.frames)
     joints = [c.positions[frames, p] for p in res.paths]

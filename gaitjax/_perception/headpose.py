@@ -228,6 +228,13 @@ def estimate_head_pose(image_points, head: HeadModel, camera: Camera) -> HeadPos
     return HeadPose(R=R, t=t, neck=neck, rms_px=rms, converged=np.asarray(ok, dtype=bool))
 
 
+def walking_direction(pose: HeadPose) -> np.ndarray:
+    """The mean facing direction of the head over the sequence (unit, camera frame): the
+    reference direction of the knowledge and of rules 3-5."""
+    f = pose.R[:, :, 0].mean(0)
+    return f / np.linalg.norm(f)
+
+
 def _check_front(bad, rms_behind):
     """Raise for the first frame in ``bad``: no pose in front fits, or one behind fits far better."""
     if bad.any():

@@ -39,6 +39,7 @@ import numpy as np
 
 from .._errors import InputError, NoPathError
 from .._model.body import segment_vectors
+from .._settings import check_limits
 from .astar import heuristic_row, heuristic_tables
 from .costs import triple_row_np
 
@@ -66,24 +67,6 @@ class RevisedAStarResult:
 
     def __len__(self) -> int:
         return len(self.costs)
-
-
-def check_limits(n, delta):
-    """Validate ``n`` (int >= 1 or None) and ``delta`` (finite >= 0 or None); one must be given."""
-    if n is None and delta is None:
-        raise InputError("give the number of paths n, the cost margin delta, or both")
-    if n is not None:
-        if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise InputError(f"n (number of paths) must be an integer >= 1, got {n!r}")
-        n = int(n)
-    if delta is not None:
-        try:
-            delta = float(delta)
-        except (TypeError, ValueError):
-            raise InputError(f"delta (cost margin) must be a number >= 0, got {delta!r}") from None
-        if not math.isfinite(delta) or delta < 0:
-            raise InputError(f"delta (cost margin) must be a finite number >= 0, got {delta!r}")
-    return n, delta
 
 
 def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: np.ndarray,

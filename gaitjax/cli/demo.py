@@ -139,9 +139,9 @@ def run(args) -> int:
     if "exact" in result and "astar" in result:
         e, a = result["exact"]["cost"], result["astar"]["cost"]
         result["astar_exact_relative_difference"] = abs(a - e) / max(abs(e), 1e-300)
-    result["transitions"] = settings.transitions
-    if settings.transitions == "fr":
-        result["fr_threshold_mm"] = 1000.0 * settings.fr_threshold
+    result["transitions"] = settings.search.transitions
+    if settings.search.transitions == "fr":
+        result["fr_threshold_mm"] = 1000.0 * settings.search.fr_threshold
     if interp.revised is not None:
         from .._selection import paths_report
         result.update(paths_report(interp, seq.joints3d))

@@ -21,13 +21,15 @@ from .._data.walker import synthetic_walk
 from .._errors import NoPathError
 from .._metrics import joint_errors, per_joint_table
 from .._model.body import JOINTS
-from .._pipeline import Observations, Settings, interpret, walking_direction
+from .._perception.headpose import walking_direction
+from .._pipeline import Observations, interpret
 from .._report.sticks import panels_png, write_outputs
 from .._search.astar import astar, heuristic_slack
 from .._search.costs import path_cost_np, to_kernel_layout
 from .._search.dp import stage_row_minima
 from .._search.revised_astar import revised_astar
 from .._selection import RULES, UNITS, select_path
+from .._settings import Settings
 from ._common import Progress, int_at_least, log, make_dir, nonneg_float, output_dir, positive_float, print_json
 
 #: (name, view, frames, k values of Table I)

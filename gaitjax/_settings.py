@@ -1,0 +1,289 @@
+"""The settings of a run: one tree of frozen dataclasses.
+
+``Settings`` holds ``CandidateSettings`` (what the interpretation tree keeps and where the root
+is), ``SearchSettings`` (the transitions of the biframe graph and how it is searched),
+``RuleSettings`` (walking rules 3-5 choosing among the revised A*'s paths) and
+``RefineSettings`` (the continuous refinement).  ``interpret`` reads the first two, rules 3-5
+the third, ``refine`` the fourth.  ``Settings(solver="dp", k=5)`` takes the fields of the first
+two groups as flat keywords too, as before the tree.
+
+A field the command line exposes says so in its metadata (``option``): help text, flag, the
+scale from the library's unit to the flag's (metres -> mm: 1000) and the check of the flag's
+value.  ``gaitjax.cli._options`` builds the flags from it, so each default is written once,
+here.  Options that are enumerations are ``Literal`` types, checked in ``__post_init__``.
+"""
+
+import dataclasses
+import functools
+import math
+import typing
+from typing import Literal
+
+import numpy as np
+
+from ._errors import InputError
+
+Solver = Literal["dp", "astar", "both"]
+DPMethod = Literal["auto", "full", "bounded"]
+Transitions = Literal["k", "fr"]
+Root = Literal["torso", "pnp"]
+WalkingRules = Literal["both", "filter", "penalty", "off", "real"]
+
+#: Candidates per frame from which ``SearchSettings(dp="auto")`` uses the branch-and-bound DP:
+#: at M = 208 (synthetic front view) the two take about as long in a fresh process; at M = 768
+#: (CMU 07_03, front view) the bounded search is about 10x faster (benchmarks/RESULTS.md).
+BOUNDED_FROM = 256
+
+
+def option(default, help: str, *, flag: str | None = None, scale: float | None = None,
+           check: str | None = None, metavar: str | None = None, negate: bool = False):
+    """A settings field with what the command line needs to expose it.
+
+    flag : the command-line flag (None: not exposed);  scale : flag value = library value x
+    scale (e.g. 1000 for metres shown as mm);  check : the flag's value check, ``"positive"``,
+    ``"nonneg"`` or ``"int>=1"``;  negate : a boolean flag that sets the field to False (its
+    command-line default is True).
+    """
+    return dataclasses.field(default=default, metadata=dict(
+        help=help, flag=flag, scale=scale, check=check, metavar=metavar, negate=negate))
+
+
+@functools.cache
+def _hints(cls) -> dict:
+    return typing.get_type_hints(cls)
+
+
+def choices(cls, name: str) -> tuple | None:
+    """The values of a ``Literal`` field of a settings class (None for other fields)."""
+    hint = _hints(cls).get(name)
+    return typing.get_args(hint) if typing.get_origin(hint) is Literal else None
+
+
+def _either(values) -> str:
+    quoted = [repr(v) for v in values]
+    return ", ".join(quoted[:-1]) + " or " + quoted[-1]
+
+
+def _check_choices(obj) -> None:
+    for f in dataclasses.fields(obj):
+        allowed = choices(type(obj), f.name)
+        value = getattr(obj, f.name)
+        if allowed is not None and value not in allowed:
+            raise InputError(f"{f.name} must be {_either(allowed)}, got {value!r}")
+
+
+def check_number(name: str, value, *, positive: bool = False, what: str = "a {} number") -> float:
+    """``value`` as a float >= 0 (> 0 with ``positive``), else InputError naming ``name``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(v) or v < 0 or (positive and v == 0):
+        raise InputError(f"{name} must be {what.format('positive' if positive else 'non-negative')}, got {value}")
+    return v
+
+
+def check_limits(n, delta):
+    """Validate the revised A*'s ``n`` (int >= 1 or None) and ``delta`` (finite >= 0 or None);
+    one must be given.  Returns them as (int, float)."""
+    if n is None and delta is None:
+        raise InputError("give the number of paths n, the cost margin delta, or both")
+    if n is not None:
+        if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise InputError(f"n (number of paths) must be an integer >= 1, got {n!r}")
+        n = int(n)
+    if delta is not None:
+        try:
+            delta = float(delta)
+        except (TypeError, ValueError):
+            raise InputError(f"delta (cost margin) must be a number >= 0, got {delta!r}") from None
+        if not math.isfinite(delta) or delta < 0:
+            raise InputError(f"delta (cost margin) must be a finite number >= 0, got {delta!r}")
+    return n, delta
+
+
+@dataclasses.dataclass(frozen=True)
+class CandidateSettings:
+    """What the interpretation tree keeps, and where its root is.
+
+    merge_below : FR distance (m) under which two depths merge into one D candidate
+    walking_rules : how ``default_knowledge`` applies the walking rules (``rules`` there)
+    knowledge : the pruning knowledge, in order; None for ``default_knowledge(rules=walking_rules)``
+    strict : a frame that a hard filter would empty is an error (NoCandidateError); otherwise
+        that filter keeps the frame's least-violating postures and reports it as relaxed
+    chunk : frames enumerated at once (memory: 8192 postures a frame)
+    root : "torso" slides the head pose's neck along its ray to fit the rigid torso (see
+        ``torso_consistent_root``), "pnp" takes the head pose's neck as it is
+    """
+
+    merge_below: float = option(0.01, "merge the two depths of a joint closer than this into one D candidate",
+                                flag="--merge-mm", scale=1000.0, check="nonneg")
+    walking_rules: WalkingRules = option(
+        "both", "walking rules as hard filters, unary penalties, both, or off; 'real': penalties measured to "
+        "hold on real captured walking", flag="--rules")
+    knowledge: tuple | None = None
+    strict: bool = option(False, "a frame that a hard filter would empty is an error (default: keep its "
+                          "least-violating postures and report the frame under relaxed_frames)",
+                          flag="--strict-filters")
+    chunk: int = 16
+    root: Root = option("torso", "neck position: the head pose's slid along its ray to fit the rigid torso "
+                        "(torso), or the head pose's as it is (pnp)", flag="--root")
+
+    def __post_init__(self):
+        if not np.isfinite(self.merge_below) or self.merge_below < 0:
+            raise InputError(f"merge_below must be a non-negative number of metres, got {self.merge_below}")
+        _check_choices(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class SearchSettings:
+    """The biframe graph's transitions and how it is searched.
+
+    transitions : "k" (``k_nearest`` with ``k``) or "fr" (``fr_rule`` with ``fr_threshold``, m)
+    k : transitions per candidate (paper IV-A), None for all
+    solver : "dp" (exact), "astar" (the paper's), or "both" (cross-checked)
+    dp : how the exact DP enumerates: "full" (every triple), "bounded" (branch and bound on the
+        limb-wise lower bound, same optimum), or "auto" (bounded from ``BOUNDED_FROM``
+        candidates a frame on)
+    paths, delta : with either, the revised A* (paper V-A) adds the ``paths`` cheapest paths
+        and/or every path within ``delta`` of the optimum, in cost order
+    """
+
+    transitions: Transitions = option("k", "transition rule: k nearest (see --k) or the paper's FR-distance "
+                                      "rule (V-A; --k is then ignored)", flag="--transitions")
+    k: int | None = option(None, "transitions per candidate: the k with the smallest angular displacement "
+                             "(paper IV-A); default: all", flag="--k", check="int>=1")
+    fr_threshold: float = option(0.1, "FR rule: a joint whose FR distance exceeds this keeps its F/R label",
+                                 flag="--fr-threshold-mm", scale=1000.0, check="positive")
+    solver: Solver = option("both", "exact DP, the paper's A*, or both (cross-checked)", flag="--solver")
+    dp: DPMethod = option("auto", "how the exact DP runs: every triple (full), branch and bound on the "
+                          "limb-wise lower bound (bounded: same optimum, much faster with hundreds of "
+                          f"candidates a frame), or bounded from {BOUNDED_FROM} candidates a frame on (auto)",
+                          flag="--dp")
+    paths: int | None = option(None, "also run the revised A*: the N cheapest paths, scored by walking "
+                                 "rules 3-5", flag="--paths", check="int>=1", metavar="N")
+    delta: float | None = option(None, "revised A*: every path within D of the optimum (with --paths: at "
+                                   "most N)", flag="--delta", check="nonneg", metavar="D")
+
+    def __post_init__(self):
+        _check_choices(self)
+        thr = self.fr_threshold
+        if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not np.isfinite(thr) or thr <= 0:
+            raise InputError(f"fr_threshold must be a positive number of metres, got {thr!r}")
+        if self.paths is not None or self.delta is not None:
+            check_limits(self.paths, self.delta)
+
+    @property
+    def revised(self) -> bool:
+        """Whether the revised A* runs (``paths`` or ``delta`` given)."""
+        return self.paths is not None or self.delta is not None
+
+
+@dataclasses.dataclass(frozen=True)
+class RuleSettings:
+    """Tolerances of rules 3-5: a path passes a rule when its score is at most the tolerance.
+
+    rule3_tol (deg/frame), rule4_tol (mm), rule5_tol (deg): pass tolerances of the scores;
+    knee_tol: a knee flexed less than this (deg) counts as straight for rule 5;
+    clear_deg: a knee flexed more than this (deg) is "clearly flexed";
+    vertical_tol: the other leg then counts as vertical within this angle (deg);
+    still_deg: rule 3 ignores a step in which either segment swings less than this (deg/frame).
+
+    The defaults hold the synthetic walker's true gait (9-36 frames) with a margin of >= 1.5x.
+    """
+
+    rule3_tol: float = 1.0
+    rule4_tol: float = 12.0
+    rule5_tol: float = 3.0
+    knee_tol: float = 25.0
+    clear_deg: float = 40.0
+    vertical_tol: float = 20.0
+    still_deg: float = 0.25
+
+
+@dataclasses.dataclass(frozen=True)
+class RefineSettings:
+    """Settings of ``refine`` (see its docstring for the objective).
+
+    smooth_weight : weight of the squared angular acceleration ((m^2/s^2)^-2); at 0.2 an
+        angular-acceleration residual of 2.2 m^2/s^2 weighs as much as 1 sigma of length
+    length_sigma, rigid_sigma : tolerances (m) of the 13 tree edges and the pelvis RHP-LHP, and of
+        RSH-LSH, RSH-PEL, LSH-PEL (real torsos bend by 1.5-1.7 cm over CMU 07_03)
+    move_2d : also let the image points move, each by ``delta / pixel_noise`` in the objective
+    pixel_noise : the stated pixel noise (std, px) weighting the 2-D corrections
+    max_steps : Levenberg-Marquardt steps at most;  cg_steps : conjugate-gradient steps per step
+    strict : raise ``RefineError`` instead of warning when the solver does not converge
+    tol : relative and absolute tolerance of optimistix's Cauchy termination
+    root_sigma : prior (m) tying the root's depth to its start (the head-pose neck).  The
+        head-pose neck's depth is off by several cm at 5 m (synthetic walker, 1 px: 47 mm on
+        average in the front-right and side views, 128 mm in the front view; 2 px: ~100 mm), so
+        a tighter prior pins the whole skeleton at a wrong depth
+    root_accel_sigma : tolerance (m/s^2, per axis) of the root's linear acceleration, None for
+        no such term.  The angular acceleration is blind to translation; a walking neck
+        accelerates by ~2 m/s^2 (synthetic walker: rms 1.8 vertical, 0.3 horizontal; CMU 07_03
+        at 30 fps: rms 2.5-4.6 per axis), so 5 m/s^2 leaves real gait alone while averaging the
+        head-pose neck's per-frame depth noise over neighbouring frames
+    """
+
+    smooth_weight: float = option(0.2, "weight of the smoothness term ((m^2/s^2)^-2)", flag="--refine-weight",
+                                  check="nonneg", metavar="W")
+    length_sigma: float = 0.001
+    rigid_sigma: float = 0.003
+    move_2d: bool = option(False, "keep the 2-D points fixed; only the depths move", flag="--refine-depth-only",
+                           negate=True)
+    pixel_noise: float = option(1.0, "stated pixel noise weighting the 2-D corrections (default: --noise-px "
+                                "if the command has it and it is positive, else 1)", flag="--refine-noise-px",
+                                check="positive", metavar="PX")
+    max_steps: int = 500
+    strict: bool = option(False, "a refinement that does not converge is an error (exit 2) instead of a "
+                          "warning", flag="--strict")
+    tol: float = 1e-6
+    cg_steps: int = 200
+    root_sigma: float = 0.1
+    root_accel_sigma: float | None = 5.0
+
+    def __post_init__(self):
+        checked = (("smooth_weight", "refine weight (smoothness)", False), ("length_sigma", "length_sigma", True),
+                   ("rigid_sigma", "rigid_sigma", True), ("pixel_noise", "pixel_noise", True),
+                   ("root_sigma", "root_sigma", True))
+        for field, name, positive in checked:
+            object.__setattr__(self, field, check_number(name, getattr(self, field), positive=positive))
+        if self.root_accel_sigma is not None:
+            object.__setattr__(self, "root_accel_sigma",
+                               check_number("root_accel_sigma", self.root_accel_sigma, positive=True))
+        if int(self.max_steps) != self.max_steps or self.max_steps < 1:
+            raise InputError(f"refine: max_steps must be a positive integer, got {self.max_steps}")
+
+
+#: The groups whose fields ``Settings`` also takes as flat keywords.
+_FLAT = ("candidates", "search")
+
+
+@dataclasses.dataclass(frozen=True, init=False)
+class Settings:
+    """All the settings of a run (see the module docstring).
+
+    ``Settings(candidates=..., search=..., selection=..., refine=...)``; any field of
+    ``CandidateSettings`` or ``SearchSettings`` may also be given as a keyword
+    (``Settings(solver="dp", merge_below=0.0)``) and replaces that field of the group given (or of
+    the default group).
+    """
+
+    candidates: CandidateSettings
+    search: SearchSettings
+    selection: RuleSettings
+    refine: RefineSettings
+
+    def __init__(self, candidates: CandidateSettings | None = None, search: SearchSettings | None = None,
+                 selection: RuleSettings | None = None, refine: RefineSettings | None = None, **flat):
+        groups = {"candidates": candidates or CandidateSettings(), "search": search or SearchSettings(),
+                  "selection": selection or RuleSettings(), "refine": refine or RefineSettings()}
+        for group in _FLAT:
+            names = {f.name for f in dataclasses.fields(groups[group])}
+            mine = {k: flat.pop(k) for k in list(flat) if k in names}
+            if mine:
+                groups[group] = dataclasses.replace(groups[group], **mine)
+        if flat:
+            raise TypeError(f"Settings got unexpected keyword argument(s) {', '.join(sorted(flat))}")
+        for name, value in groups.items():
+            object.__setattr__(self, name, value)
