@@ -457,12 +457,12 @@ def bench_refine(quick: bool):
 
 def _bench_refine(quick: bool):
     """optimistix (gaitjax.refine) against scipy's least_squares on the very residuals refine
-    builds (captured from it), with the CLI's settings: front-right walker at 1 px, 2-D points
-    free to move by their noise, float64 for both."""
+    builds (``refine_problem.problem_for``), with the CLI's settings: front-right walker at 1 px,
+    2-D points free to move by their noise, float64 for both."""
     from jax.flatten_util import ravel_pytree
 
-    from gaitjax._continuous import refine as _refine
-    from gaitjax import Observations, Settings, interpret, synthetic_walk
+    from gaitjax import Observations, RefineSettings, Settings, interpret, refine, synthetic_walk
+    from gaitjax._continuous import refine_problem
     import scipy.optimize
 
     frames = 12 if quick else 20       # scipy's dense trust region grows as unknowns^3
@@ -472,28 +472,17 @@ def _bench_refine(quick: bool):
     x0, uv = interp.joints3d, obs.joints2d
     kw = dict(move_2d=True, pixel_noise=1.0)
     with x64():
-        captured = {}
-        solve = _refine._solve
-
-        def spy(y0, args, *rest):
-            captured.update(y0=y0, args=args)
-            return solve(y0, args, *rest)
-
-        _refine._solve = spy
-        try:
-            t0 = time.perf_counter()
-            res = _refine.refine(x0, uv, seq.body, seq.camera, seq.fps, **kw)
-            t_ox_cold = time.perf_counter() - t0
-        finally:
-            _refine._solve = solve
-        t_ox = timeit(lambda: _refine.refine(x0, uv, seq.body, seq.camera, seq.fps, **kw), repeats=1, warmup=0)
-        y0 = jax.tree_util.tree_map(jnp.zeros_like, captured["y0"])
-        args = dict(captured["args"], scale=jax.tree_util.tree_map(jnp.ones_like, captured["y0"]))
+        t0 = time.perf_counter()
+        res = refine(x0, uv, seq.body, seq.camera, seq.fps, **kw)
+        t_ox_cold = time.perf_counter() - t0
+        t_ox = timeit(lambda: refine(x0, uv, seq.body, seq.camera, seq.fps, **kw), repeats=1, warmup=0)
+        y0, problem = refine_problem.problem_for(np.asarray(x0, np.float64), np.asarray(uv, np.float64), seq.body,
+                                                 seq.camera, seq.fps, RefineSettings(**kw))
         z0, unravel = ravel_pytree(y0)
 
         @jax.jit
         def resid(z):
-            parts = _refine._residual_parts(unravel(z), args)
+            parts = refine_problem.residuals(unravel(z), problem)
             return jnp.concatenate([p.ravel() for p in jax.tree_util.tree_leaves(parts)])
 
         jac = jax.jit(jax.jacfwd(resid))

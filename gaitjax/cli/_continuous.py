@@ -24,9 +24,10 @@ import warnings
 
 import numpy as np
 
-from .._continuous.refine import DEFAULT_SMOOTH_WEIGHT, RefineError, refine
+from .._continuous.refine import RefineError, refine
 from .._errors import InputError
 from .._model.body import JOINTS, LABELLED_JOINTS
+from .._settings import RefineSettings
 from ._common import log, nonneg_float, positive_float
 
 
@@ -44,7 +45,7 @@ def add_refine_arguments(parser) -> None:
     g.add_argument("--refine", action="store_true",
                    help="refine the chosen path: joints move along their rays (and the 2-D points a "
                    "little) under the segment lengths and the angular-acceleration smoothness")
-    g.add_argument("--refine-weight", type=nonneg_float, default=DEFAULT_SMOOTH_WEIGHT, metavar="W",
+    g.add_argument("--refine-weight", type=nonneg_float, default=RefineSettings().smooth_weight, metavar="W",
                    help="weight of the smoothness term ((m^2/s^2)^-2)")
     g.add_argument("--refine-depth-only", action="store_true",
                    help="keep the 2-D points fixed; only the depths move")
