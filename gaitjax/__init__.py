@@ -14,7 +14,8 @@ from ._continuous.refine import RefineError, RefineResult, refine
 from ._continuous.soft_dp import SoftResult, relax, soft_value, soft_value_from_points
 from ._data.bvh import BvhJoints, load_bvh_joints, parse_bvh
 from ._data.mocap import mocap_sequence
-from ._data.openpose import Keypoints, openpose_frames, read_camera, read_head_model, read_openpose, read_segments
+from ._data.model_json import read_camera, read_head_model, read_segments
+from ._data.openpose import Keypoints, openpose_frames, read_openpose
 from ._data.walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
 from ._errors import InputError, NoCandidateError, NoPathError
 from ._metrics import evaluate, joint_errors

@@ -128,7 +128,8 @@ def test_bad_bvh_and_joint_map(tmp_path, capsys):
 def test_bad_reconstruct_inputs(tmp_path, capsys):
     from gaitjax._model.body import BodyModel, HeadModel
     from gaitjax._model.camera import Camera
-    from gaitjax._data.openpose import camera_json, openpose_frames, segments_json
+    from gaitjax._data.model_json import camera_json, segments_json
+    from gaitjax._data.openpose import openpose_frames
 
     kp = tmp_path / "kp"
     kp.mkdir()

@@ -8,9 +8,9 @@ import pytest
 from gaitjax._model.body import HEAD_POINTS, JOINTS, SEGMENT_NAMES, BodyModel, HeadModel
 from gaitjax._model.camera import Camera
 from gaitjax._errors import InputError
+from gaitjax._data.model_json import camera_json, head_model_json, read_camera, read_head_model, read_segments, segments_json
 from gaitjax._data.openpose import (
-    BODY25_HEAD, BODY25_JOINTS, BODY25_NAMES, camera_json, head_model_json, openpose_frames,
-    read_camera, read_head_model, read_keypoint_file, read_openpose, read_segments, segments_json,
+    BODY25_HEAD, BODY25_JOINTS, BODY25_NAMES, openpose_frames, read_keypoint_file, read_openpose,
 )
 
 FRAMES = 7

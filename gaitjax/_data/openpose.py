@@ -1,4 +1,5 @@
-"""OpenPose BODY_25 keypoints and the small JSON files ``gaitjax reconstruct`` takes.
+"""OpenPose BODY_25 keypoints in and out (the camera, segment and head-model files that go with
+them are ``model_json``).
 
 Convention
 ----------
@@ -10,9 +11,7 @@ in BODY_25 order (pixels, u right, v down).  The 14 joints map as DESIGN.md sect
 below ``min_confidence``.
 
 Frames are the folder's ``*.json`` files in natural order of their names (``*_keypoints.json``
-only, when there are such).  Side files: camera ``{"fx", "fy", "cx", "cy"}`` (pixels), segments
-``{"A-B": metres}`` for all 17 segments, head model ``{"NCK": [x, y, z], "nose": ..., ...}``
-(metres, any head-fixed frame).
+only, when there are such).
 """
 
 from __future__ import annotations
@@ -27,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import InputError
-from .._model.body import HEAD_POINTS, JOINTS, SEGMENT_NAMES, BodyModel, HeadModel
-from .._model.camera import Camera
+from .._model.body import HEAD_POINTS, JOINTS
+from .model_json import read_json
 
 BODY25_NAMES: tuple[str, ...] = (
     "Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "MidHip",
@@ -75,21 +74,9 @@ def keypoint_files(folder: str | os.PathLike) -> list[Path]:
     return sorted(files, key=lambda p: _natural_key(p.name))
 
 
-def _read_json(path: Path, what: str):
-    try:
-        with open(path, encoding="utf-8") as fh:
-            return json.load(fh)
-    except OSError as err:
-        raise InputError(f"{path}: cannot read {what}: {err.strerror}") from None
-    except json.JSONDecodeError as err:
-        raise InputError(f"{path}:{err.lineno}: invalid JSON ({what}): {err.msg}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file ({what})") from None
-
-
 def read_keypoint_file(path: Path) -> np.ndarray:
     """``float64[25, 3]`` (u, v, confidence) of the first person of one OpenPose file."""
-    data = _read_json(path, "OpenPose keypoints")
+    data = read_json(path, "OpenPose keypoints")
     people = data.get("people") if isinstance(data, dict) else None
     if not isinstance(people, list):
         raise InputError(f"{path}: not an OpenPose file (no 'people' list)")
@@ -187,64 +174,3 @@ def openpose_frames(joints2d: np.ndarray, head2d: np.ndarray, prefix: str = "fra
                                            "hand_right_keypoints_2d": []}]}
         out[f"{prefix}_{f:012d}_keypoints.json"] = json.dumps(doc) + "\n"
     return out
-
-
-def read_camera(path: str | os.PathLike) -> Camera:
-    """Camera intrinsics from JSON ``{"fx", "fy", "cx", "cy"}`` (pixels)."""
-    data = _read_json(Path(path), "camera")
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: camera file must hold a JSON object with fx, fy, cx, cy")
-    missing = [k for k in ("fx", "fy", "cx", "cy") if k not in data]
-    if missing:
-        raise InputError(f"{path}: camera file lacks {', '.join(missing)} (pixels)")
-    vals = {}
-    for k in ("fx", "fy", "cx", "cy"):
-        v = data[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise InputError(f"{path}: camera {k} must be a finite number of pixels, got {v!r}")
-        vals[k] = float(v)
-    try:
-        return Camera(**vals)
-    except InputError as err:
-        raise InputError(f"{path}: {err}") from None
-
-
-def camera_json(camera: Camera) -> str:
-    return json.dumps({k: float(v) for k, v in camera.as_dict().items()}, indent=2) + "\n"
-
-
-def read_segments(path: str | os.PathLike) -> BodyModel:
-    """Segment lengths from JSON ``{"A-B": metres}`` naming all 17 segments."""
-    data = _read_json(Path(path), "segment lengths")
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: segment file must hold a JSON object {{\"A-B\": metres}}")
-    for k, v in data.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise InputError(f"{path}: segment {k}: length {v!r} is not a number")
-    try:
-        return BodyModel.from_dict(data)
-    except InputError as err:
-        raise InputError(f"{path}: {err}") from None
-
-
-def segments_json(body: BodyModel) -> str:
-    return json.dumps(dict(zip(SEGMENT_NAMES, (float(v) for v in body.lengths))), indent=2) + "\n"
-
-
-def read_head_model(path: str | os.PathLike) -> HeadModel:
-    """Head feature points from JSON ``{"NCK": [x, y, z], "nose": ..., ...}`` (metres)."""
-    data = _read_json(Path(path), "head model")
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: head-model file must hold a JSON object {{name: [x, y, z]}}")
-    for k in HEAD_POINTS:
-        v = data.get(k)
-        if v is not None and (not isinstance(v, list) or len(v) != 3):
-            raise InputError(f"{path}: head point {k} must be [x, y, z] in metres, got {v!r}")
-    try:
-        return HeadModel.from_dict(data)
-    except InputError as err:
-        raise InputError(f"{path}: {err}") from None
-
-
-def head_model_json(head: HeadModel) -> str:
-    return json.dumps({n: [float(c) for c in p] for n, p in zip(head.names, head.points)}, indent=2) + "\n"

@@ -4,42 +4,16 @@ torso's frame of each posture)."""
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
 
-from .._model.body import SEGMENTS
 from .._model.frames import sagittal_angles, travel_axes
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    return buf.getvalue()
-
-
-def _sticks(ax, xy: np.ndarray, every: int, color="tab:red"):
-    """Stick figures of ``xy [frames, 14, 2]``, every ``every``-th frame, darker when later."""
-    frames = range(0, xy.shape[0], every)
-    for n, f in enumerate(frames):
-        alpha = 0.35 + 0.65 * n / max(len(frames) - 1, 1)
-        for a, b in SEGMENTS[:13]:
-            ax.plot(xy[f, [a, b], 0], xy[f, [a, b], 1], color=color, lw=1.0, alpha=alpha)
+from .figures import plot_sticks, png, pyplot
 
 
 def reconstruction_png(joints3d: np.ndarray, title: str, every: int | None = None) -> bytes:
     """Two panels: the recovered postures as the camera sees them (x right, y up on screen)
     and from the side (walking direction right, up up), as PNG bytes."""
-    plt = _plt()
+    plt = pyplot()
     n = joints3d.shape[0]
     every = every or max(1, n // 12)
     fwd, up = travel_axes(joints3d)
@@ -49,7 +23,7 @@ def reconstruction_png(joints3d: np.ndarray, title: str, every: int | None = Non
     try:
         for ax, xy, name, xl, yl in ((axes[0], cam_xy, "from the camera", "x (m, right)", "-y (m, up)"),
                                      (axes[1], side_xy, "from the side", "walking direction (m)", "up (m)")):
-            _sticks(ax, xy, every)
+            plot_sticks(ax, xy, "tab:red", lw=1.0, every=every, fade=True)
             ax.set_title(name)
             ax.set_xlabel(xl)
             ax.set_ylabel(yl)
@@ -57,14 +31,14 @@ def reconstruction_png(joints3d: np.ndarray, title: str, every: int | None = Non
             ax.grid(alpha=0.3)
         fig.suptitle(title)
         fig.tight_layout()
-        return _png(fig)
+        return png(fig, 110)
     finally:
         plt.close(fig)
 
 
 def angles_png(joints3d: np.ndarray, fps: float, title: str, truth: np.ndarray | None = None) -> bytes:
     """Sagittal knee and hip flexion over time (two panels), optionally with the truth."""
-    plt = _plt()
+    plt = pyplot()
     t = np.arange(joints3d.shape[0]) / fps
     ang = sagittal_angles(joints3d)
     ref = sagittal_angles(truth) if truth is not None else None
@@ -82,6 +56,6 @@ def angles_png(joints3d: np.ndarray, fps: float, title: str, truth: np.ndarray |
         axes[-1].set_xlabel("time (s)")
         fig.suptitle(title)
         fig.tight_layout()
-        return _png(fig)
+        return png(fig, 110)
     finally:
         plt.close(fig)

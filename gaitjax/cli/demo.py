@@ -13,7 +13,9 @@ from .._candidates.knowledge import default_knowledge
 from .._data.walker import VIEWS, WalkerParams, parse_view, synthetic_walk
 from .._metrics import evaluate
 from .._pipeline import Observations, Settings, interpret
-from .._report.sticks import per_joint_markdown, stick_figure_png, write_outputs
+from .._report.figures import stick_figure_png
+from .._report.output import write_outputs
+from .._report.tables import per_joint_markdown
 from ._common import (Progress, int_at_least, log, make_dir, nonneg_float, output_dir,
                       positive_float, print_json)
 from ._continuous import add_refine_arguments, refine_outputs

@@ -13,12 +13,15 @@ import numpy as np
 
 from .._data.bvh import PRESETS, UNITS, load_bvh_joints
 from .._data.mocap import mocap_sequence, segment_length_spread
-from .._data.openpose import camera_json, head_model_json, openpose_frames, segments_json
+from .._data.model_json import camera_json, head_model_json, segments_json
+from .._data.openpose import openpose_frames
 from .._data.walker import VIEWS
 from .._errors import InputError
 from .._metrics import evaluate
 from .._pipeline import Observations, interpret
-from .._report.sticks import per_joint_markdown, stick_figure_png, write_outputs
+from .._report.figures import stick_figure_png
+from .._report.output import write_outputs
+from .._report.tables import per_joint_markdown
 from ._common import (Progress, int_at_least, log, make_dir, nonneg_float, output_dir,
                       positive_float, print_json)
 from ._continuous import add_refine_arguments, refine_outputs

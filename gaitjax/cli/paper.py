@@ -23,7 +23,8 @@ from .._metrics import joint_errors, per_joint_table
 from .._model.body import JOINTS
 from .._perception.headpose import walking_direction
 from .._pipeline import Observations, interpret
-from .._report.sticks import panels_png, write_outputs
+from .._report.figures import panels_png
+from .._report.output import write_outputs
 from .._search.astar import astar, heuristic_slack
 from .._search.costs import path_cost_np, to_kernel_layout
 from .._search.dp import stage_row_minima

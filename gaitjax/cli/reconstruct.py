@@ -11,11 +11,13 @@ import time
 
 import numpy as np
 
-from .._data.openpose import read_camera, read_head_model, read_openpose, read_segments
+from .._data.model_json import read_camera, read_head_model, read_segments
+from .._data.openpose import read_openpose
 from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, BodyModel, HeadModel
+from .._model.frames import sagittal_angles
 from .._pipeline import Observations, interpret
-from .._report.reconstruction import angles_png, reconstruction_png, sagittal_angles
-from .._report.sticks import write_outputs
+from .._report.output import write_outputs
+from .._report.reconstruction import angles_png, reconstruction_png
 from ._common import (Progress, int_at_least, log, make_dir, nonneg_float, output_dir,
                       positive_float, print_json)
 from ._continuous import add_refine_arguments, refine_outputs
