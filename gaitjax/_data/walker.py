@@ -18,6 +18,7 @@ import numpy as np
 from .._errors import InputError
 from .._model.body import DEFAULT_HEIGHT_M, JOINT_INDEX, JOINTS, BodyModel, HeadModel
 from .._model.camera import Camera
+from .._settings import option
 
 #: Named camera azimuths (degrees) around the walker, measured from straight ahead towards
 #: the walker's right: ``front`` looks back along the walking direction (the walker
@@ -77,9 +78,9 @@ def _sagittal(angle, abduction=0.0):
 class WalkerParams:
     """Parameters of the synthetic walker (SI units; cadence in steps per minute)."""
 
-    height: float = DEFAULT_HEIGHT_M
-    speed: float = 1.3
-    cadence: float = 110.0
+    height: float = option(DEFAULT_HEIGHT_M, "walker's height (m)", flag="--height", check="positive")
+    speed: float = option(1.3, "walking speed (m/s)", flag="--speed", check="positive")
+    cadence: float = option(110.0, "steps per minute", flag="--cadence", check="positive")
     fps: float = 30.0
     phase0: float = 0.05
     bob: float = 0.02

@@ -1,4 +1,5 @@
-"""Pieces the commands share: options, output folders, progress, JSON on stdout."""
+"""Pieces the commands share: value checks of options, output folders, progress, JSON on
+stdout, and ``Run``, the frame of every command that interprets a sequence."""
 
 from __future__ import annotations
 
@@ -9,7 +10,11 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .._errors import InputError
+from .._pipeline import interpret
+from .._report.output import write_outputs
 
 
 def positive_float(text: str) -> float:
@@ -95,3 +100,86 @@ def log(msg: str, quiet: bool = False) -> None:
 def print_json(obj) -> None:
     sys.stdout.write(json.dumps(obj) + "\n")
     sys.stdout.flush()
+
+
+def add_output_flags(p, prefix: str) -> None:
+    """``--out``, ``--json`` and ``--quiet``, shared by every command."""
+    p.add_argument("--out", default=None, help=f"output folder (default: a fresh {prefix}-<time>)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or log on stderr")
+
+
+class Run:
+    """One command's run: its clock and output folder, ``interpret`` with a progress bar, and at
+    the end the timings, the files (written only when all exist) and the JSON or text on stdout.
+
+    ``prefix`` names the fresh output folder when ``--out`` is not given."""
+
+    def __init__(self, args, prefix: str):
+        self.args = args
+        self.t_start = time.perf_counter()
+        self.out = output_dir(args.out, prefix)
+
+    def interpret(self, obs, body, camera, head, settings, **kw):
+        """``interpret(obs, body, camera, head, settings, **kw)`` with a progress bar on stderr."""
+        bar = Progress(obs.frames, "candidates", self.args.quiet)
+        try:
+            return interpret(obs, body, camera, head, settings, progress=bar, **kw)
+        finally:
+            bar.close()
+
+    def stamp(self, result: dict, timings: dict) -> None:
+        """Add ``timings_s``, ``run_time_s`` and ``out`` to the result."""
+        result["timings_s"] = {k: round(v, 3) for k, v in timings.items()}
+        result["run_time_s"] = round(time.perf_counter() - self.t_start, 3)
+        result["out"] = str(self.out)
+
+    def finish(self, result: dict, files: dict, text: list[str]) -> int:
+        """Write ``files`` and ``result.json`` under the output folder, then print the JSON
+        (``--json``) or ``text``; returns the exit status."""
+        files["result.json"] = json.dumps(result, indent=2) + "\n"
+        write_outputs(make_dir(self.out), files)
+        if self.args.json:
+            print_json(result)
+        else:
+            print("\n".join(text))
+        log(f"done in {result['run_time_s']:.1f} s", self.args.quiet or self.args.json)
+        return 0
+
+
+def summary_lines(result: dict) -> list[str]:
+    """The human-readable summary of a run that was evaluated against the truth."""
+    out = [
+        f"frames {result['frames']}, view {result.get('view', '-')}, noise {result.get('noise_px', 0):g} px",
+        f"candidates per frame: median {int(np.median(result['candidates_per_frame']))}, "
+        f"max {max(result['candidates_per_frame'])}; candidate recall {result['candidate_recall']:.3f}",
+        f"label accuracy {result['label_accuracy']:.3f}; MPJPE {result['mpjpe_mm']:.1f} mm "
+        f"(oracle {result['oracle_mpjpe_mm']:.1f} mm); gross errors {100 * result['gross_error_rate']:.1f} %",
+    ]
+    if "exact" in result:
+        out.append(f"exact DP cost {result['exact']['cost']:.4f}")
+    if "astar" in result:
+        out.append(f"A* cost {result['astar']['cost']:.4f}, nodes expanded {result['astar']['nodes_expanded']}")
+    if "paths" in result:
+        sel = result["selected"]
+        out.append(f"revised A*: {len(result['paths'])} paths, costs {result['paths'][0]['cost']:.4f} .. "
+                   f"{result['paths'][-1]['cost']:.4f}; rules 3-5 select path {sel + 1}: {result['selection_reason']}")
+    if result.get("true_path_cost") is not None:
+        out.append(f"true path cost {result['true_path_cost']:.4f}")
+    if "refine" in result:
+        r = result["refine"]
+        out.append(f"refined: MPJPE {result.get('mpjpe_refined_mm', float('nan')):.1f} mm, objective "
+                   f"{r['objective_before']:.4g} -> {r['objective_after']:.4g} in {r['iterations']} steps, "
+                   f"max length residual {r['max_length_residual_mm']:.2f} mm")
+    if "soft_value" in result:
+        p = np.asarray(result["label_probability"])
+        out.append(f"soft value {result['soft_value']:.4f} (gamma {result['soft_gamma']:g}); chosen-label "
+                   f"probability: median {np.median(p):.3f}, min {p.min():.3f}")
+    return out
+
+
+def astar_exact_difference(result: dict) -> None:
+    """Add ``astar_exact_relative_difference`` where both the exact DP and the A* ran."""
+    if "exact" in result and "astar" in result:
+        e, a = result["exact"]["cost"], result["astar"]["cost"]
+        result["astar_exact_relative_difference"] = abs(a - e) / max(abs(e), 1e-300)

@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import io
-import json
 import os
-import time
 
 import numpy as np
 
@@ -18,14 +15,18 @@ from .._data.openpose import openpose_frames
 from .._data.walker import VIEWS
 from .._errors import InputError
 from .._metrics import evaluate
-from .._pipeline import Observations, interpret
+from .._pipeline import Observations
 from .._report.figures import stick_figure_png
 from .._report.output import write_outputs
 from .._report.tables import per_joint_markdown
-from ._common import (Progress, int_at_least, log, make_dir, nonneg_float, output_dir,
-                      positive_float, print_json)
-from ._continuous import add_refine_arguments, refine_outputs
-from .demo import add_settings_arguments, settings_from, summary_lines
+from ._common import (Run, add_output_flags, astar_exact_difference, int_at_least, make_dir, nonneg_float,
+                      output_dir, positive_float, summary_lines)
+from ._continuous import add_continuous_flags, continuous_outputs
+from ._options import INTERPRET, REFINE, ROOT, add_flags, refine_pixel_noise, settings_from
+
+#: The settings this command's flags set.
+FLAGS = INTERPRET + ROOT + REFINE
+
 
 #: Default first file frame: CMU walks ease out of the rest pose over their first frames
 #: (hands move ~25 m/s at 120 fps in frames 1-5 of 07_03).
@@ -87,16 +88,17 @@ def add_parser(sub) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     add_capture_arguments(p)
-    p.add_argument("--root", choices=("pnp", "torso", "oracle"), default="pnp",
-                   help="neck position: the head pose's (pnp), the head pose's slid along its ray "
-                   "to fit the rigid torso (torso), or the true one (oracle: separates head-pose "
-                   "error from the rest)")
+    add_flags(p, "evaluate", ROOT, extra_choices={"candidates.root": ("oracle",)},
+              help={"candidates.root": "neck position: the head pose's (pnp), the head pose's slid along its "
+                    "ray to fit the rigid torso (torso), or the true one (oracle: separates head-pose error "
+                    "from the rest)"})
     p.add_argument("--export-openpose", metavar="DIR", default=None,
                    help="also write the 2-D points as OpenPose BODY_25 JSON (DIR/keypoints/) with "
                    "camera.json, segments.json and head_model.json, the inputs of 'gaitjax reconstruct'")
-    add_settings_arguments(p)
-    add_refine_arguments(p)
-    p.set_defaults(func=run, rules="real")
+    add_flags(p, "evaluate", INTERPRET)
+    add_output_flags(p, "gaitjax-eval")
+    add_continuous_flags(p, "evaluate")
+    p.set_defaults(func=run)
 
 
 def export_files(seq, fps: float) -> dict[str, str]:
@@ -117,38 +119,28 @@ def reconstruct_command(export_dir: str, fps: float, args) -> str:
 
 
 def run(args) -> int:
-    t_start = time.perf_counter()
-    out = output_dir(args.out, "gaitjax-eval")
+    run_ = Run(args, "gaitjax-eval")
     export = None
     if args.export_openpose is not None:
         export = output_dir(args.export_openpose, "unused")
-    settings = dataclasses.replace(settings_from(args), root="torso" if args.root == "torso" else "pnp")
+    settings = settings_from(args, "evaluate", FLAGS, candidates={"root": "torso" if args.root == "torso" else "pnp"},
+                             refine={"pixel_noise": refine_pixel_noise(args, args.noise_px)})
     seq, bvh, view = load_capture(args)
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
-    bar = Progress(obs.frames, "candidates", args.quiet)
-    try:
-        neck = seq.joints3d[:, 0] if args.root == "oracle" else None
-        interp = interpret(obs, seq.body, seq.camera, seq.head, settings, neck=neck, truth=seq.joints3d, progress=bar)
-    finally:
-        bar.close()
+    neck = seq.joints3d[:, 0] if args.root == "oracle" else None
+    interp = run_.interpret(obs, seq.body, seq.camera, seq.head, settings, neck=neck, truth=seq.joints3d)
     result = {"file": os.fspath(args.bvh), "view": seq.view, "noise_px": seq.noise_px, "seed": args.seed,
               "fps": seq.fps, "start_frame": args.start_frame, "root": args.root, "k": args.k,
               "solver": args.solver, "rules": args.rules, "distance_m": args.distance,
               "camera_height_m": args.height, "focal_px": args.focal_px,
               "walking_direction_world": [float(v) for v in view.walking]}
     result.update(evaluate(interp, seq.joints3d))
-    extra = refine_outputs(args, interp, obs, seq.body, seq.camera, truth=seq.joints3d)
-    extra.pop("_arrays")
-    result.update(extra)
-    if "exact" in result and "astar" in result:
-        e, a = result["exact"]["cost"], result["astar"]["cost"]
-        result["astar_exact_relative_difference"] = abs(a - e) / max(abs(e), 1e-300)
+    result.update(continuous_outputs(args, interp, obs, seq.body, seq.camera, settings.refine, truth=seq.joints3d)[0])
+    astar_exact_difference(result)
     result["segment_lengths_m"] = seq.body.as_dict()
     result["segment_length_spread_mm"] = {k: round(1000 * v, 3) for k, v in segment_length_spread(bvh.joints).items()}
     result["head_pose_rms_px"] = float(np.mean(interp.head_pose.rms_px))
-    result["timings_s"] = {k: round(v, 3) for k, v in interp.timings.items()}
-    result["run_time_s"] = round(time.perf_counter() - t_start, 3)
-    result["out"] = str(out)
+    run_.stamp(result, interp.timings)
     if export is not None:
         result["export_openpose"] = str(export)
         result["reconstruct_command"] = reconstruct_command(str(export), seq.fps, args)
@@ -160,20 +152,13 @@ def run(args) -> int:
         "joints3d.npz": buf.getvalue(),
         "per_joint_errors.md": per_joint_markdown(result["per_joint_error_mm"], f"Per-joint position error, {title}"),
         "stick_figures.png": stick_figure_png(seq.joints3d, interp.joints3d, title),
-        "result.json": json.dumps(result, indent=2) + "\n",
     }
     if export is not None:
         make_dir(export / "keypoints")
         write_outputs(export, export_files(seq, seq.fps))
-    write_outputs(make_dir(out), files)
-    if args.json:
-        print_json(result)
-    else:
-        print("\n".join(summary_lines(result)))
-        limbs = ", ".join(f"{k} {v:.2f}" for k, v in result["limb_label_accuracy"].items())
-        print(f"limb label accuracy: {limbs}")
-        print(f"wrote {out}/result.json, per_joint_errors.md, stick_figures.png, joints3d.npz")
-        if export is not None:
-            print(f"wrote OpenPose JSON to {export}; reconstruct with:\n  {result['reconstruct_command']}")
-    log(f"done in {result['run_time_s']:.1f} s", args.quiet or args.json)
-    return 0
+    limbs = ", ".join(f"{k} {v:.2f}" for k, v in result["limb_label_accuracy"].items())
+    text = summary_lines(result) + [f"limb label accuracy: {limbs}",
+                                    f"wrote {run_.out}/result.json, per_joint_errors.md, stick_figures.png, joints3d.npz"]
+    if export is not None:
+        text.append(f"wrote OpenPose JSON to {export}; reconstruct with:\n  {result['reconstruct_command']}")
+    return run_.finish(result, files, text)

@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import io
-import json
 import os
-import time
 
 import numpy as np
 
@@ -15,13 +12,14 @@ from .._data.model_json import read_camera, read_head_model, read_segments
 from .._data.openpose import read_openpose
 from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, BodyModel, HeadModel
 from .._model.frames import sagittal_angles
-from .._pipeline import Observations, interpret
-from .._report.output import write_outputs
+from .._pipeline import Observations
 from .._report.reconstruction import angles_png, reconstruction_png
-from ._common import (Progress, int_at_least, log, make_dir, nonneg_float, output_dir,
-                      positive_float, print_json)
-from ._continuous import add_refine_arguments, refine_outputs
-from .demo import add_settings_arguments, settings_from
+from ._common import Run, add_output_flags, int_at_least, log, nonneg_float, positive_float
+from ._continuous import add_continuous_flags, continuous_outputs
+from ._options import INTERPRET, REFINE, ROOT, add_flags, refine_pixel_noise, settings_from
+
+#: The settings this command's flags set.
+FLAGS = INTERPRET + ROOT + REFINE
 
 
 def add_parser(sub) -> None:
@@ -49,12 +47,11 @@ def add_parser(sub) -> None:
                    help="keypoints below this confidence count as missing")
     p.add_argument("--max-gap", type=int_at_least(0), default=3,
                    help="longest gap (frames) of a body joint bridged by interpolation")
-    p.add_argument("--root", choices=("pnp", "torso"), default="pnp",
-                   help="neck position: the head pose's (pnp) or the head pose's slid along its ray "
-                   "to fit the rigid torso (torso)")
-    add_settings_arguments(p)
-    add_refine_arguments(p)
-    p.set_defaults(func=run, rules="real")
+    add_flags(p, "reconstruct", ROOT)
+    add_flags(p, "reconstruct", INTERPRET)
+    add_output_flags(p, "gaitjax-recon")
+    add_continuous_flags(p, "reconstruct")
+    p.set_defaults(func=run)
 
 
 def joints_csv(joints3d: np.ndarray) -> str:
@@ -73,10 +70,8 @@ def label_strings(labels: np.ndarray) -> list[str]:
     return ["".join(LABEL_CHARS[int(v)] for v in row) for row in labels]
 
 
-def run(args) -> int:
-    t_start = time.perf_counter()
-    out = output_dir(args.out, "gaitjax-recon")
-    settings = dataclasses.replace(settings_from(args), root=args.root)
+def _inputs(args):
+    """The camera, the body, the head model and the keypoints the options name."""
     camera = read_camera(args.camera)
     body = read_segments(args.segments) if args.segments is not None else BodyModel.default(args.height)
     if args.head_model is not None:
@@ -87,12 +82,11 @@ def run(args) -> int:
     for b in kp.bridged:
         log(f"bridged {b['joint']} over frames {b['first_frame']}-{b['last_frame']} ({b['frames']} frame(s))",
             args.quiet or args.json)
-    obs = Observations(kp.joints2d, kp.head2d, args.fps)
-    bar = Progress(obs.frames, "candidates", args.quiet)
-    try:
-        interp = interpret(obs, body, camera, head, settings, progress=bar)
-    finally:
-        bar.close()
+    return camera, body, head, kp
+
+
+def _result(args, obs, interp, kp, camera, body) -> dict:
+    """The reconstruction's JSON (without the refinement and the timings)."""
     c = interp.candidates
     angles = sagittal_angles(interp.joints3d)
     result = {
@@ -115,12 +109,19 @@ def run(args) -> int:
         result["exact_cost"] = float(interp.exact[0])
     if interp.astar is not None:
         result["astar"] = {"cost": float(interp.astar.cost), "nodes_expanded": int(interp.astar.nodes_expanded)}
-    extra = refine_outputs(args, interp, obs, body, camera)
-    arrays = extra.pop("_arrays")
+    return result
+
+
+def run(args) -> int:
+    run_ = Run(args, "gaitjax-recon")
+    settings = settings_from(args, "reconstruct", FLAGS, refine={"pixel_noise": refine_pixel_noise(args, None)})
+    camera, body, head, kp = _inputs(args)
+    obs = Observations(kp.joints2d, kp.head2d, args.fps)
+    interp = run_.interpret(obs, body, camera, head, settings)
+    result = _result(args, obs, interp, kp, camera, body)
+    extra, arrays = continuous_outputs(args, interp, obs, body, camera, settings.refine)
     result.update(extra)
-    result["timings_s"] = {k: round(v, 3) for k, v in interp.timings.items()}
-    result["run_time_s"] = round(time.perf_counter() - t_start, 3)
-    result["out"] = str(out)
+    run_.stamp(result, interp.timings)
 
     title = f"{os.path.basename(os.path.normpath(args.keypoints))}: {obs.frames} frames at {args.fps:g} fps"
     buf = io.BytesIO()
@@ -131,17 +132,12 @@ def run(args) -> int:
         "joints3d.npz": buf.getvalue(),
         "reconstruction.png": reconstruction_png(interp.joints3d, title),
         "angles.png": angles_png(interp.joints3d, args.fps, f"Sagittal joint angles, {title}"),
-        "result.json": json.dumps(result, indent=2) + "\n",
     }
     if "joints3d_refined" in arrays:
         files["joints3d_refined.csv"] = joints_csv(arrays["joints3d_refined"])
-    write_outputs(make_dir(out), files)
-    if args.json:
-        print_json(result)
-    else:
-        print(f"{obs.frames} frames, candidates per frame: median {int(np.median(c.counts))}, max {int(c.counts.max())}")
-        print(f"cost {interp.cost:.4f} ({args.solver}); head-pose rms {result['head_pose_rms_px']:.2f} px; "
-              f"{len(kp.bridged)} gap(s) bridged")
-        print(f"wrote {out}/joints3d.csv, joints3d.npz, result.json, reconstruction.png, angles.png")
-    log(f"done in {result['run_time_s']:.1f} s", args.quiet or args.json)
-    return 0
+    c = interp.candidates
+    text = [f"{obs.frames} frames, candidates per frame: median {int(np.median(c.counts))}, max {int(c.counts.max())}",
+            f"cost {interp.cost:.4f} ({args.solver}); head-pose rms {result['head_pose_rms_px']:.2f} px; "
+            f"{len(kp.bridged)} gap(s) bridged",
+            f"wrote {run_.out}/joints3d.csv, joints3d.npz, result.json, reconstruction.png, angles.png"]
+    return run_.finish(result, files, text)

@@ -1,0 +1,137 @@
+"""Command-line flags built from the settings' own fields, and the settings built back from them.
+
+A settings field that the command line exposes carries its help text, flag, unit scale and
+check in its metadata (``gaitjax._settings.option``); ``add_flags`` turns it into an argparse
+argument whose default is the library's default, shown in the flag's unit, and
+``settings_from`` turns the parsed value back into the library's unit.  Fields are named
+``"group.field"``: the groups of ``Settings`` (``candidates``, ``search``, ``refine``) and the
+synthetic walker's parameters (``walker``).
+
+Where a command's default differs from the library's, ``COMMAND_DEFAULTS`` says so; it is the
+only place such a default is written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from .._data.walker import WalkerParams
+from .._settings import CandidateSettings, RefineSettings, SearchSettings, Settings, choices
+from ._common import int_at_least, nonneg_float, positive_float
+
+GROUPS = {"candidates": CandidateSettings, "search": SearchSettings, "refine": RefineSettings,
+          "walker": WalkerParams}
+
+#: Flags of the commands that run ``interpret`` (in the order ``--help`` lists them).
+INTERPRET = ("search.k", "search.solver", "search.dp", "candidates.merge_below", "candidates.walking_rules",
+             "candidates.strict")
+#: The revised A* and the transition rule (paper V-A).
+PATHS = ("search.paths", "search.delta", "search.transitions", "search.fr_threshold")
+#: The continuous refinement (``--refine``).
+REFINE = ("refine.smooth_weight", "refine.move_2d", "refine.pixel_noise", "refine.strict")
+#: The neck's position (``evaluate`` adds a third choice, ``oracle``).
+ROOT = ("candidates.root",)
+#: The synthetic walker of ``demo``.
+WALKER = ("walker.height", "walker.speed", "walker.cadence")
+
+#: The refinement of every command: the 2-D points move unless ``--refine-depth-only``, and
+#: the stated pixel noise is ``--refine-noise-px``, else the command's ``--noise-px`` where it
+#: has one and it is positive, else 1 (``refine_settings`` resolves the None).
+_EVERY_COMMAND = {"refine.move_2d": True, "refine.pixel_noise": None}
+
+#: Where a command's defaults differ from the library's.  ``evaluate`` and ``reconstruct`` see
+#: real walkers: the walking-rule penalties measured on real capture, and the head pose's neck
+#: as it is.  ``paper`` runs the revised A* with the paper's 8 paths.
+COMMAND_DEFAULTS: dict[str, dict] = {
+    "demo": {},
+    "evaluate": {"candidates.walking_rules": "real", "candidates.root": "pnp"},
+    "reconstruct": {"candidates.walking_rules": "real", "candidates.root": "pnp"},
+    "paper": {"search.paths": 8},
+}
+
+_TYPES = {"positive": positive_float, "nonneg": nonneg_float, "int>=1": int_at_least(1)}
+
+
+def _field(name: str) -> tuple[type, dataclasses.Field]:
+    group, field = name.split(".")
+    cls = GROUPS[group]
+    return cls, next(f for f in dataclasses.fields(cls) if f.name == field)
+
+
+def default(command: str, name: str):
+    """The command's default of ``name`` in the library's unit."""
+    for table in (COMMAND_DEFAULTS[command], _EVERY_COMMAND):
+        if name in table:
+            return table[name]
+    return _field(name)[1].default
+
+
+def dest(name: str) -> str:
+    """The argparse destination of a field's flag (``--merge-mm`` -> ``merge_mm``)."""
+    return _field(name)[1].metadata["flag"].lstrip("-").replace("-", "_")
+
+
+def add_flags(parser, command: str, names, extra_choices: dict | None = None, help: dict | None = None) -> None:
+    """Add the flags of the fields ``names`` with ``command``'s defaults; ``extra_choices`` adds
+    values to a ``Literal`` field's choices, ``help`` replaces a help text (both by name)."""
+    for name in names:
+        cls, f = _field(name)
+        meta = f.metadata
+        value = default(command, name)
+        kw = {"help": (help or {}).get(name, meta["help"])}
+        if f.type in (bool, "bool"):
+            if value is not bool(meta["negate"]):
+                raise ValueError(f"{name}: a switch's command-line default must be {bool(meta['negate'])}")
+            parser.add_argument(meta["flag"], action="store_true", **kw)
+            continue
+        allowed = choices(cls, f.name)
+        if allowed is not None:
+            kw["choices"] = tuple(allowed) + tuple((extra_choices or {}).get(name, ()))
+        elif meta["check"] is not None:
+            kw["type"] = _TYPES[meta["check"]]
+        if meta["metavar"] is not None:
+            kw["metavar"] = meta["metavar"]
+        scale = meta["scale"]
+        parser.add_argument(meta["flag"], default=value * scale if scale and value is not None else value, **kw)
+
+
+def values_from(args, names) -> dict[str, dict]:
+    """``{group: {field: value}}`` of the parsed flags of ``names``, in the library's units."""
+    out: dict[str, dict] = {}
+    for name in names:
+        group, field = name.split(".")
+        meta = _field(name)[1].metadata
+        value = getattr(args, dest(name))
+        if meta["negate"]:
+            value = not value
+        elif meta["scale"] and value is not None:
+            value = value / meta["scale"]
+        out.setdefault(group, {})[field] = value
+    return out
+
+
+def settings_from(args, command: str, names, **fixed) -> Settings:
+    """The ``Settings`` of a command: its flags ``names``, its ``COMMAND_DEFAULTS`` for the
+    fields it has no flag for, the library's defaults for the rest.  ``fixed``: ``group`` ->
+    ``{field: value}`` decided by the command itself (e.g. the refinement's pixel noise)."""
+    values = values_from(args, names)
+    for name, value in COMMAND_DEFAULTS[command].items():
+        group, field = name.split(".")
+        values.setdefault(group, {}).setdefault(field, value)
+    for group, fields in fixed.items():
+        values.setdefault(group, {}).update(fields)
+    values.pop("walker", None)
+    return Settings(**{group: GROUPS[group](**fields) for group, fields in values.items()})
+
+
+def refine_pixel_noise(args, noise_px: float | None) -> float:
+    """The refinement's stated pixel noise: ``--refine-noise-px``, else the command's positive
+    ``--noise-px`` (``noise_px``), else 1."""
+    if args.refine_noise_px is not None:
+        return args.refine_noise_px
+    return noise_px if noise_px else 1.0
+
+
+def walker_from(args) -> WalkerParams:
+    """The synthetic walker's parameters of ``demo``'s flags."""
+    return WalkerParams(**values_from(args, WALKER)["walker"])
