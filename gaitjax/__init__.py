@@ -1,15 +1,31 @@
 """gaitjax: knowledge-guided 3-D gait from one camera (Chen & Lee 1992) in JAX.
 
-The data flow, one stage a module: observations -> head pose (``estimate_head_pose``) ->
-candidates (``enumerate_tree``, ``build_candidates``) with knowledge (``default_knowledge``) ->
-transitions (``k_nearest``) -> costs (``triple_costs``) -> search (``exact_dp``, ``bounded_dp``, ``astar``) ->
-``interpret`` ties them together; ``evaluate`` measures a result against the truth.
+One public namespace over private stage subpackages, in the order the data flows:
+
+- ``_model``: the body (joints, segments, labels, head model), the camera, the shared geometry
+  (``two_depths``, ``positions_for_labels``, ``tree_positions``) and body frames (``torso_frame``);
+- ``_perception``: the head pose (``estimate_head_pose``) and the root;
+- ``_candidates``: the interpretation tree (``enumerate_tree``), the knowledge
+  (``default_knowledge``), the candidate set (``build_candidates``), the transitions
+  (``k_nearest``, ``fr_rule``);
+- ``_search``: the triple-cost kernel (``triple_costs``) and the searches (``exact_dp``,
+  ``bounded_dp``, ``batch_exact_dp``, ``astar``, ``revised_astar``);
+- ``_selection``: walking rules 3-5 (``rule_scores``, ``select_path``);
+- ``_continuous``: the soft DP (``relax``), refinement (``refine``), calibration
+  (``calibrate_lengths``);
+- ``_data``: the synthetic walker, BVH motion capture, OpenPose keypoints and the side files;
+- ``_report``: figures (``plot_sticks``), tables, atomic output.
+
+``interpret`` (``_pipeline``) ties the stages together under one ``Settings`` (``_settings``);
+``evaluate`` (``_metrics``) measures a result against the truth; ``gaitjax.cli`` is the command
+line.  docs/design.md describes the method and the conventions.
 """
 
 from ._candidates.candidate_set import CandidateSet, build_candidates
 from ._candidates.knowledge import Knowledge, default_knowledge
 from ._candidates.transitions import all_pairs, fr_rule, k_nearest
 from ._candidates.tree import Tree, enumerate_tree
+from ._continuous.calibrate import Calibration, calibrate_lengths, length_errors_mm
 from ._continuous.refine import RefineError, RefineResult, refine
 from ._continuous.soft_dp import SoftResult, relax, soft_value, soft_value_from_points
 from ._data.bvh import BvhJoints, load_bvh_joints, parse_bvh
@@ -23,11 +39,12 @@ from ._model.body import (
     D, F, HEAD_POINTS, JOINTS, LABELLED_JOINTS, LIMBS, R, SEGMENT_NAMES, SEGMENTS, TREE_EDGES,
     BodyModel, HeadModel, segment_vectors,
 )
-from ._model.camera import Camera
-from ._model.frames import flexion_deg, swing_deg, torso_frame
+from ._model.camera import Camera, Intrinsics
+from ._model.frames import flexion_deg, sagittal_angles, swing_deg, torso_frame
 from ._model.geometry import angular_displacement_np, positions_for_labels, tree_positions, two_depths
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
 from ._pipeline import Interpretation, Observations, interpret
+from ._report.figures import plot_sticks
 from ._search.astar import AStarResult, astar
 from ._search.batch import Batch, batch_exact_dp, pad_batch
 from ._search.bounded_dp import BoundedDPStats, bounded_dp
@@ -40,20 +57,34 @@ from ._settings import CandidateSettings, RefineSettings, RuleSettings, SearchSe
 __version__ = "0.1.0"
 
 __all__ = [
-    "RevisedAStarResult", "RuleSettings", "Selection", "fr_rule", "paths_report", "revised_astar",
-    "revised_astar_dense", "rule_scores", "select_path",
-    "AStarResult", "BodyModel", "Camera", "CandidateSet", "D", "F", "HEAD_POINTS", "HeadModel",
-    "HeadPose", "InputError", "Interpretation", "JOINTS", "Knowledge", "LABELLED_JOINTS", "LIMBS",
-    "NoCandidateError", "NoPathError", "Observations", "R", "SEGMENTS", "SEGMENT_NAMES", "Settings",
-    "SyntheticSequence", "TREE_EDGES", "Tree", "VIEWS", "WalkerParams", "all_pairs",
-    "angular_displacement_np", "astar", "build_candidates", "default_knowledge", "enumerate_tree",
-    "estimate_head_pose", "evaluate", "exact_dp", "flexion_deg", "interpret", "joint_errors",
-    "k_nearest", "path_cost_np", "positions_for_labels", "segment_vectors", "stage_row_minima",
-    "swing_deg", "synthetic_walk", "to_kernel_layout", "torso_frame", "triple_costs", "two_depths",
-    "walking_direction",
-    "Batch", "batch_exact_dp", "pad_batch", "BoundedDPStats", "bounded_dp",
-    "BvhJoints", "Keypoints", "load_bvh_joints", "mocap_sequence", "openpose_frames", "parse_bvh",
-    "read_camera", "read_head_model", "read_openpose", "read_segments",
-    "RefineError", "RefineResult", "SoftResult", "refine", "relax", "soft_value", "soft_value_from_points",
-    "tree_positions", "CandidateSettings", "SearchSettings", "RefineSettings",
+    # the body, the camera, the geometry
+    "D", "F", "R", "HEAD_POINTS", "JOINTS", "LABELLED_JOINTS", "LIMBS", "SEGMENTS", "SEGMENT_NAMES",
+    "TREE_EDGES", "BodyModel", "HeadModel", "Camera", "Intrinsics", "segment_vectors", "two_depths",
+    "positions_for_labels", "tree_positions", "angular_displacement_np", "torso_frame", "swing_deg",
+    "flexion_deg", "sagittal_angles",
+    # perception
+    "HeadPose", "estimate_head_pose", "walking_direction",
+    # candidates and transitions
+    "Tree", "enumerate_tree", "Knowledge", "default_knowledge", "CandidateSet", "build_candidates",
+    "all_pairs", "k_nearest", "fr_rule",
+    # search
+    "to_kernel_layout", "triple_costs", "path_cost_np", "exact_dp", "stage_row_minima", "BoundedDPStats",
+    "bounded_dp", "Batch", "pad_batch", "batch_exact_dp", "AStarResult", "astar", "RevisedAStarResult",
+    "revised_astar", "revised_astar_dense",
+    # selection
+    "Selection", "rule_scores", "select_path", "paths_report",
+    # continuous
+    "SoftResult", "relax", "soft_value", "soft_value_from_points", "RefineError", "RefineResult", "refine",
+    "Calibration", "calibrate_lengths", "length_errors_mm",
+    # the pipeline, its settings, evaluation
+    "Settings", "CandidateSettings", "SearchSettings", "RuleSettings", "RefineSettings", "Observations",
+    "Interpretation", "interpret", "evaluate", "joint_errors",
+    # data
+    "VIEWS", "WalkerParams", "SyntheticSequence", "synthetic_walk", "BvhJoints", "parse_bvh",
+    "load_bvh_joints", "mocap_sequence", "Keypoints", "read_openpose", "openpose_frames", "read_camera",
+    "read_segments", "read_head_model",
+    # report
+    "plot_sticks",
+    # errors
+    "InputError", "NoCandidateError", "NoPathError",
 ]
