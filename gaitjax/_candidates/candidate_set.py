@@ -14,7 +14,7 @@ from jaxtyping import Float
 from .._errors import NoCandidateError
 from .._model.body import BodyModel
 from .knowledge import Knowledge
-from .tree import enumerate_tree
+from .tree import Tree, enumerate_tree
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,69 +97,87 @@ def build_candidates(
         the last ones.
     """
     n = rays.shape[0]
-    kept_idx, unaries = [], []
     report = {k.name: np.zeros(n, dtype=np.int64) for k in knowledge}
     relaxed = {k.name: np.zeros(n, dtype=bool) for k in knowledge if k.mode == "filter"}
     tree_counts = np.zeros(n, dtype=np.int64)
-    per_frame = []
+    kept = []                                   # per frame: (positions, labels, fr, index, unary)
     truth_out = {"tree_best_error": np.zeros(n), "tree_best_survives": np.zeros(n, bool)} if truth is not None else None
     for start in range(0, n, chunk):
         stop = min(n, start + chunk)
         tree = enumerate_tree(rays[start:stop], neck[start:stop], body.tree_lengths, merge_below)
-        alive = tree.valid.copy()
-        tree_counts[start:stop] = alive.sum(1)
-        unary = np.zeros(alive.shape)
+        tree_counts[start:stop] = tree.valid.sum(1)
         ctx = {}
         if forward is not None:
-            fwd = np.broadcast_to(forward, (n, 3))[start:stop]
-            ctx["forward"] = fwd[:, None, :]
-        for k in knowledge:
-            v = k.violation(tree.positions, tree.residual, body, ctx)
-            if k.mode == "filter":
-                bad = alive & (v > 0)
-                empty = np.flatnonzero(~(alive & ~bad).any(1))
-                if empty.size and not relax:
-                    f = start + int(empty[0])
-                    raise NoCandidateError(
-                        f"frame {f}: no candidate posture survives the knowledge filter '{k.name}' "
-                        f"(tolerance {k.tolerance:g} {k.unit}); loosen it or check the input")
-                for i in empty:
-                    # Keep the least-violating postures of this frame (within one tolerance
-                    # of the best), and say so in the report.
-                    vi = np.where(alive[i], v[i], np.inf)
-                    bad[i] = alive[i] & (vi > vi.min() + max(k.tolerance, 1e-12))
-                    relaxed[k.name][start + i] = True
-                report[k.name][start:stop] = bad.sum(1)
-                alive &= ~bad
-            else:
-                unary += k.weight * v
+            ctx["forward"] = np.broadcast_to(forward, (n, 3))[start:stop][:, None, :]
+        alive, unary = _prune(tree, knowledge, body, ctx, relax, start, report, relaxed)
         if truth is not None:
-            err = _mean_error(tree.positions, truth[start:stop])
-            err_valid = np.where(tree.valid, err, np.inf)
-            best = err_valid.argmin(1)
-            truth_out["tree_best_error"][start:stop] = err_valid[np.arange(stop - start), best]
-            truth_out["tree_best_survives"][start:stop] = alive[np.arange(stop - start), best]
+            _tree_truth(tree, alive, truth[start:stop], truth_out, start)
         for i in range(stop - start):
             idx = np.flatnonzero(alive[i])
-            per_frame.append((tree.positions[i, idx], tree.labels[i, idx], tree.fr_distance[i, idx]))
-            kept_idx.append(idx)
-            unaries.append(unary[i, idx])
+            kept.append((tree.positions[i, idx], tree.labels[i, idx], tree.fr_distance[i, idx], idx, unary[i, idx]))
         if progress is not None:
             progress(stop - start)
-    counts = np.array([len(i) for i in kept_idx])
-    m = int(counts.max())
-    positions = np.zeros((n, m, rays.shape[1], 3))
-    labels = np.full((n, m, body.tree_lengths.size), -1, dtype=np.int8)
-    fr = np.zeros((n, m, body.tree_lengths.size))
-    mask = np.zeros((n, m), dtype=bool)
-    unary_pad = np.zeros((n, m))
-    tree_index = np.full((n, m), -1, dtype=np.int32)
-    for f, ((p, lab, d), idx, u) in enumerate(zip(per_frame, kept_idx, unaries)):
-        c = len(idx)
-        positions[f, :c], labels[f, :c], fr[f, :c] = p, lab, d
-        mask[f, :c], unary_pad[f, :c], tree_index[f, :c] = True, u, idx
+    positions, labels, mask, unary, fr, tree_index, counts = _padded(kept, rays.shape[1], body.tree_lengths.size)
     if truth is not None:
         err = np.where(mask, _mean_error(positions, truth), np.inf)
         truth_out["best"] = err.argmin(1)
         truth_out["best_error"] = err.min(1)
-    return CandidateSet(positions, labels, mask, unary_pad, fr, tree_index, counts, report, tree_counts, relaxed, truth_out)
+    return CandidateSet(positions, labels, mask, unary, fr, tree_index, counts, report, tree_counts, relaxed, truth_out)
+
+
+def _prune(tree: Tree, knowledge, body: BodyModel, ctx: dict, relax: bool, start: int, report: dict,
+           relaxed: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Apply the knowledge, in order, to a chunk's tree (frames ``start ..``): the postures
+    that survive the filters ``alive [F, 8192]`` and the summed penalties ``unary [F, 8192]``.
+    Fills ``report`` (postures each filter removed) and ``relaxed`` (frames relaxed)."""
+    alive = tree.valid.copy()
+    unary = np.zeros(alive.shape)
+    for k in knowledge:
+        v = k.violation(tree.positions, tree.residual, body, ctx)
+        if k.mode != "filter":
+            unary += k.weight * v
+            continue
+        bad = alive & (v > 0)
+        empty = np.flatnonzero(~(alive & ~bad).any(1))
+        if empty.size and not relax:
+            f = start + int(empty[0])
+            raise NoCandidateError(
+                f"frame {f}: no candidate posture survives the knowledge filter '{k.name}' "
+                f"(tolerance {k.tolerance:g} {k.unit}); loosen it or check the input")
+        for i in empty:
+            # Keep the least-violating postures of this frame (within one tolerance of the
+            # best), and say so in the report.
+            vi = np.where(alive[i], v[i], np.inf)
+            bad[i] = alive[i] & (vi > vi.min() + max(k.tolerance, 1e-12))
+            relaxed[k.name][start + i] = True
+        report[k.name][start:start + len(bad)] = bad.sum(1)
+        alive &= ~bad
+    return alive, unary
+
+
+def _tree_truth(tree: Tree, alive: np.ndarray, truth: np.ndarray, out: dict, start: int) -> None:
+    """The best posture of a chunk's whole tree: its error and whether it survived."""
+    frames = np.arange(truth.shape[0])
+    err = np.where(tree.valid, _mean_error(tree.positions, truth), np.inf)
+    best = err.argmin(1)
+    out["tree_best_error"][start:start + len(frames)] = err[frames, best]
+    out["tree_best_survives"][start:start + len(frames)] = alive[frames, best]
+
+
+def _padded(kept: list, n_joints: int, n_labels: int):
+    """The kept candidates of every frame padded to the largest count ``M``: positions,
+    labels (-1 padded), mask, unary, FR distances, tree index (-1 padded) and counts."""
+    n = len(kept)
+    counts = np.array([len(k[3]) for k in kept])
+    m = int(counts.max())
+    positions = np.zeros((n, m, n_joints, 3))
+    labels = np.full((n, m, n_labels), -1, dtype=np.int8)
+    fr = np.zeros((n, m, n_labels))
+    mask = np.zeros((n, m), dtype=bool)
+    unary = np.zeros((n, m))
+    tree_index = np.full((n, m), -1, dtype=np.int32)
+    for f, (p, lab, d, idx, u) in enumerate(kept):
+        c = len(idx)
+        positions[f, :c], labels[f, :c], fr[f, :c] = p, lab, d
+        mask[f, :c], unary[f, :c], tree_index[f, :c] = True, u, idx
+    return positions, labels, mask, unary, fr, tree_index, counts
