@@ -28,7 +28,8 @@ from ._candidates.tree import Tree, enumerate_tree
 from ._continuous.calibrate import Calibration, calibrate_lengths, length_errors_mm
 from ._continuous.refine import RefineError, RefineResult, refine
 from ._continuous.soft_dp import SoftResult, relax, soft_value, soft_value_from_points
-from ._data.bvh import BvhJoints, load_bvh_joints, parse_bvh
+from ._data.bvh import parse_bvh
+from ._data.bvh_joints import BvhJoints, load_bvh_joints
 from ._data.mocap import mocap_sequence
 from ._data.model_json import read_camera, read_head_model, read_segments
 from ._data.openpose import Keypoints, openpose_frames, read_openpose

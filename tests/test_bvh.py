@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 from gaitjax._model.body import JOINTS, TREE_EDGES
-from gaitjax._data.bvh import (
-    CMU_DAZ, PRESETS, _slerp, forward_kinematics, load_bvh_joints, load_joint_map, parse_bvh,
-)
+from gaitjax._data.bvh import forward_kinematics, parse_bvh
+from gaitjax._data.bvh_joints import CMU_DAZ, PRESETS, _slerp, load_bvh_joints, load_joint_map
 from gaitjax._errors import InputError
 
 DATA = pathlib.Path(__file__).parent / "data"

@@ -120,7 +120,7 @@ def test_bad_bvh_and_joint_map(tmp_path, capsys):
     bad.write_text("\n".join(rows) + "\n")              # a short row in the motion
     _expect_error(["evaluate", str(bad), *FAST], capsys, "bad.bvh", "line")
     jm = tmp_path / "map.json"
-    from gaitjax._data.bvh import CMU_DAZ
+    from gaitjax._data.bvh_joints import CMU_DAZ
     jm.write_text(json.dumps({**CMU_DAZ, "LWR": "lPinky"}))
     _expect_error(["evaluate", str(CMU), *FAST, "--joint-map", str(jm)], capsys, "LWR", "lPinky")
 

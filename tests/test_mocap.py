@@ -8,7 +8,7 @@ import pytest
 
 from gaitjax._model.body import JOINT_INDEX as J
 from gaitjax._model.body import SEGMENT_NAMES, segment_vectors
-from gaitjax._data.bvh import load_bvh_joints
+from gaitjax._data.bvh_joints import load_bvh_joints
 from gaitjax._errors import InputError
 from gaitjax._data.mocap import head_attachment, mocap_sequence, segment_length_spread
 from gaitjax._model.frames import world_to_walker as walking_frame

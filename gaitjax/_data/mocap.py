@@ -27,7 +27,7 @@ from .._model.body import SEGMENT_NAMES, BodyModel, HeadModel, segment_vectors
 from .._model.camera import Camera
 from .._model.frames import horizontal_torso_axes, world_to_walker
 from .._model.geometry import unit
-from .bvh import BvhJoints
+from .bvh_joints import BvhJoints
 from .walker import SyntheticSequence, camera_pose, parse_view
 
 def _project_so3(M: np.ndarray) -> np.ndarray:

@@ -8,7 +8,7 @@ import os
 
 import numpy as np
 
-from .._data.bvh import PRESETS, UNITS, load_bvh_joints
+from .._data.bvh_joints import PRESETS, UNITS, load_bvh_joints
 from .._data.mocap import mocap_sequence, segment_length_spread
 from .._data.model_json import camera_json, head_model_json, segments_json
 from .._data.openpose import openpose_frames
