@@ -28,7 +28,8 @@ from .._model.camera import Camera
 from .._model.frames import horizontal_torso_axes, world_to_walker
 from .._model.geometry import unit
 from .bvh_joints import BvhJoints
-from .walker import SyntheticSequence, camera_pose, parse_view
+from .walker import SyntheticSequence, camera_pose, observe, parse_view
+
 
 def _project_so3(M: np.ndarray) -> np.ndarray:
     """Nearest rotation to a 3x3 matrix (polar decomposition)."""
@@ -127,12 +128,8 @@ def mocap_sequence(
     camera = Camera(focal_px, focal_px, image_size[0] / 2.0, image_size[1] / 2.0)
     joints_c = (jw - centre_w) @ Rc.T
     head_c = (hw - centre_w) @ Rc.T
-    j2 = camera.project(joints_c, "capture joint")
-    h2 = camera.project(head_c, "head point")
+    j2, h2 = observe(camera, joints_c, head_c, noise_px, seed, "capture joint", "head point")
     if noise_px > 0:
-        rng = np.random.default_rng(seed)
-        j2 = j2 + rng.normal(0.0, noise_px, j2.shape)
-        h2 = h2 + rng.normal(0.0, noise_px, h2.shape)
         h2[:, 0] = j2[:, 0]          # one neck detection: the head's NCK is the body's
     seq = SyntheticSequence(joints_c, head_c, j2, h2, camera, measured_body(joints_w), head,
                             float(bvh.fps), name, float(noise_px))

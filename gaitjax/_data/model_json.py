@@ -30,11 +30,25 @@ def read_json(path: Path, what: str):
         raise InputError(f"{path}: not a text file ({what})") from None
 
 
+def _read_object(path, what: str, expected: str) -> dict:
+    """The JSON object in ``path``, or InputError saying it must hold ``expected``."""
+    data = read_json(Path(path), what)
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: {expected}")
+    return data
+
+
+def _named(path, build, data):
+    """``build(data)`` with ``path`` in front of its InputError."""
+    try:
+        return build(data)
+    except InputError as err:
+        raise InputError(f"{path}: {err}") from None
+
+
 def read_camera(path: str | os.PathLike) -> Camera:
     """Camera intrinsics from JSON ``{"fx", "fy", "cx", "cy"}`` (pixels)."""
-    data = read_json(Path(path), "camera")
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: camera file must hold a JSON object with fx, fy, cx, cy")
+    data = _read_object(path, "camera", "camera file must hold a JSON object with fx, fy, cx, cy")
     missing = [k for k in ("fx", "fy", "cx", "cy") if k not in data]
     if missing:
         raise InputError(f"{path}: camera file lacks {', '.join(missing)} (pixels)")
@@ -44,10 +58,7 @@ def read_camera(path: str | os.PathLike) -> Camera:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise InputError(f"{path}: camera {k} must be a finite number of pixels, got {v!r}")
         vals[k] = float(v)
-    try:
-        return Camera(**vals)
-    except InputError as err:
-        raise InputError(f"{path}: {err}") from None
+    return _named(path, lambda v: Camera(**v), vals)
 
 
 def camera_json(camera: Camera) -> str:
@@ -56,16 +67,11 @@ def camera_json(camera: Camera) -> str:
 
 def read_segments(path: str | os.PathLike) -> BodyModel:
     """Segment lengths from JSON ``{"A-B": metres}`` naming all 17 segments."""
-    data = read_json(Path(path), "segment lengths")
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: segment file must hold a JSON object {{\"A-B\": metres}}")
+    data = _read_object(path, "segment lengths", 'segment file must hold a JSON object {"A-B": metres}')
     for k, v in data.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise InputError(f"{path}: segment {k}: length {v!r} is not a number")
-    try:
-        return BodyModel.from_dict(data)
-    except InputError as err:
-        raise InputError(f"{path}: {err}") from None
+    return _named(path, BodyModel.from_dict, data)
 
 
 def segments_json(body: BodyModel) -> str:
@@ -74,17 +80,12 @@ def segments_json(body: BodyModel) -> str:
 
 def read_head_model(path: str | os.PathLike) -> HeadModel:
     """Head feature points from JSON ``{"NCK": [x, y, z], "nose": ..., ...}`` (metres)."""
-    data = read_json(Path(path), "head model")
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: head-model file must hold a JSON object {{name: [x, y, z]}}")
+    data = _read_object(path, "head model", "head-model file must hold a JSON object {name: [x, y, z]}")
     for k in HEAD_POINTS:
         v = data.get(k)
         if v is not None and (not isinstance(v, list) or len(v) != 3):
             raise InputError(f"{path}: head point {k} must be [x, y, z] in metres, got {v!r}")
-    try:
-        return HeadModel.from_dict(data)
-    except InputError as err:
-        raise InputError(f"{path}: {err}") from None
+    return _named(path, HeadModel.from_dict, data)
 
 
 def head_model_json(head: HeadModel) -> str:

@@ -202,6 +202,19 @@ def camera_pose(azimuth_deg: float, target: np.ndarray, distance: float, height:
     return np.stack([x, y, z]), centre
 
 
+def observe(camera: Camera, joints: np.ndarray, head: np.ndarray, noise_px: float, seed: int,
+            what_joint: str = "joint", what_head: str = "head point") -> tuple[np.ndarray, np.ndarray]:
+    """What the camera sees of camera-frame joints ``[F, 14, 3]`` and head points ``[F, P, 3]``:
+    their pixels, plus Gaussian noise of std ``noise_px`` (seeded; the joints' draws first)."""
+    j2 = camera.project(joints, what_joint)
+    h2 = camera.project(head, what_head)
+    if noise_px > 0:
+        rng = np.random.default_rng(seed)
+        j2 = j2 + rng.normal(0.0, noise_px, j2.shape)
+        h2 = h2 + rng.normal(0.0, noise_px, h2.shape)
+    return j2, h2
+
+
 def synthetic_walk(
     view: str | float = "front",
     frames: int = 30,
@@ -235,10 +248,5 @@ def synthetic_walk(
     Rc, centre = camera_pose(yaw, mid, distance, camera_height)
     joints_c = (joints_w - centre) @ Rc.T
     head_c = (head_w - centre) @ Rc.T
-    j2 = camera.project(joints_c, "walker joint")
-    h2 = camera.project(head_c, "walker head point")
-    if noise_px > 0:
-        rng = np.random.default_rng(seed)
-        j2 = j2 + rng.normal(0.0, noise_px, j2.shape)
-        h2 = h2 + rng.normal(0.0, noise_px, h2.shape)
+    j2, h2 = observe(camera, joints_c, head_c, noise_px, seed, "walker joint", "walker head point")
     return SyntheticSequence(joints_c, head_c, j2, h2, camera, body, head, float(fps), name, float(noise_px))
