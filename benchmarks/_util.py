@@ -13,7 +13,12 @@ import sys
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
+
+#: Frame interval (s) and the kernel's float type of the benchmarks.
+DT = 1.0 / 30.0
+F32 = jnp.float32
 
 
 def block(x):

@@ -1,0 +1,108 @@
+"""Benchmarks of the applications: the refinement against scipy, the CLI's compilation cache."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._util import table, timeit, x64
+
+
+# ----------------------------------------------------------------------------- refinement
+def bench_refine(quick: bool):
+    try:
+        return _bench_refine(quick)
+    except Exception as exc:  # the refinement is young: report, do not stop the suite
+        md = table("Refinement", ["solver", "note"], [["-", f"TODO: benchmark failed: {exc!r}"[:200]]])
+        return md, {"todo": repr(exc)}
+
+
+def _bench_refine(quick: bool):
+    """optimistix (gaitjax.refine) against scipy's least_squares on the very residuals refine
+    builds (``refine_problem.problem_for``), with the CLI's settings: front-right walker at 1 px,
+    2-D points free to move by their noise, float64 for both."""
+    from jax.flatten_util import ravel_pytree
+
+    from gaitjax import Observations, RefineSettings, Settings, interpret, refine, synthetic_walk
+    from gaitjax._continuous import refine_problem
+    import scipy.optimize
+
+    frames = 12 if quick else 20       # scipy's dense trust region grows as unknowns^3
+    seq = synthetic_walk(frames=frames, view="front-right", noise_px=1.0, seed=0)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    interp = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp"))
+    x0, uv = interp.joints3d, obs.joints2d
+    kw = dict(move_2d=True, pixel_noise=1.0)
+    with x64():
+        t0 = time.perf_counter()
+        res = refine(x0, uv, seq.body, seq.camera, seq.fps, **kw)
+        t_ox_cold = time.perf_counter() - t0
+        t_ox = timeit(lambda: refine(x0, uv, seq.body, seq.camera, seq.fps, **kw), repeats=1, warmup=0)
+        y0, problem = refine_problem.problem_for(np.asarray(x0, np.float64), np.asarray(uv, np.float64), seq.body,
+                                                 seq.camera, seq.fps, RefineSettings(**kw))
+        z0, unravel = ravel_pytree(y0)
+
+        @jax.jit
+        def resid(z):
+            parts = refine_problem.residuals(unravel(z), problem)
+            return jnp.concatenate([p.ravel() for p in jax.tree_util.tree_leaves(parts)])
+
+        jac = jax.jit(jax.jacfwd(resid))
+        f = lambda z: np.asarray(resid(jnp.asarray(z)))  # noqa: E731
+        J = lambda z: np.asarray(jac(jnp.asarray(z)))  # noqa: E731
+        z0 = np.asarray(z0)
+        f(z0), J(z0)
+
+        def run_scipy():
+            return scipy.optimize.least_squares(f, z0, jac=J, method="trf", x_scale="jac",
+                                                xtol=1e-8, ftol=1e-8, gtol=1e-8, max_nfev=500)
+
+        sp = run_scipy()
+        t_sp = timeit(run_scipy, repeats=1, warmup=0)
+    obj_sp = float(np.sum(sp.fun ** 2))
+    r = {"frames": frames, "unknowns": int(z0.size), "optimistix": t_ox, "optimistix_cold_s": t_ox_cold,
+         "scipy": t_sp, "objective_before": res.objective_before, "objective_optimistix": res.objective_after,
+         "objective_scipy": obj_sp, "optimistix_steps": res.iterations, "optimistix_converged": res.converged,
+         "scipy_nfev": int(sp.nfev), "scipy_status": int(sp.status),
+         "ratio_scipy_over_optimistix": t_sp["wall_s"] / t_ox["wall_s"]}
+    md = table(f"Refinement: optimistix LM (matrix-free CG) vs scipy least_squares (trf, dense Jacobian by "
+               f"jax), same residuals, front-right 1 px, 2-D points free, {frames} frames, "
+               f"{int(z0.size)} unknowns (s, warm, float64)",
+               ["solver", "time s", "objective after", "steps / evaluations"],
+               [["start", None, res.objective_before, None],
+                ["gaitjax.refine (optimistix)", t_ox["wall_s"], res.objective_after, res.iterations],
+                ["scipy.optimize.least_squares", t_sp["wall_s"], obj_sp, int(sp.nfev)],
+                ["scipy / optimistix time", r["ratio_scipy_over_optimistix"], None, None]])
+    return md, r
+
+
+# ----------------------------------------------------------------------------- CLI cache
+def bench_cli_cache(quick: bool):
+    exe = os.path.join(os.path.dirname(sys.executable), "gaitjax")
+    cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "gaitjax.cli"]
+    frames = "9"
+    times = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, GAITJAX_CACHE_DIR=os.path.join(tmp, "cache"))
+        env.pop("GAITJAX_NO_CACHE", None)
+        for label in ("first (empty cache)", "second (warm cache)", "third (warm cache)"):
+            t0 = time.perf_counter()
+            subprocess.run(cmd + ["demo", "--quiet", "--frames", frames, "--out", os.path.join(tmp, "o")],
+                           env=env, check=True, capture_output=True)
+            times[label] = time.perf_counter() - t0
+        env_off = dict(os.environ, GAITJAX_NO_CACHE="1")
+        t0 = time.perf_counter()
+        subprocess.run(cmd + ["demo", "--quiet", "--frames", frames, "--out", os.path.join(tmp, "o2")],
+                       env=env_off, check=True, capture_output=True)
+        times["cache disabled"] = time.perf_counter() - t0
+    rows = [[k, v, times["first (empty cache)"] / v] for k, v in times.items()]
+    md = table(f"CLI compilation cache: `gaitjax demo --quiet --frames {frames}` wall (s), fresh processes",
+               ["run", "wall s", "first / this"], rows)
+    return md, times

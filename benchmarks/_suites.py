@@ -1,0 +1,10 @@
+"""The benchmark sections, by name: ``bench_<section>(quick)`` returns ``(markdown table,
+json-able dict)`` (``bench_scale`` also takes the triple budget)."""
+
+from ._apps import bench_cli_cache, bench_refine
+from ._kernel import bench_explore, bench_kernel
+from ._scale import bench_batch, bench_scale
+from ._search import bench_astar, bench_bounded, bench_exact
+
+__all__ = ["bench_astar", "bench_batch", "bench_bounded", "bench_cli_cache", "bench_exact", "bench_explore",
+           "bench_kernel", "bench_refine", "bench_scale"]
