@@ -1,4 +1,4 @@
-"""Evaluation against true postures (DESIGN.md section 5)."""
+"""Evaluation against true postures (docs/design.md, "Evaluation protocol")."""
 
 from __future__ import annotations
 

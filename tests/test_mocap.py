@@ -111,7 +111,7 @@ def test_projection_noise_and_lengths(capture):
     np.testing.assert_allclose(seq.body.lengths, L.mean(0), rtol=1e-12)
     spread = segment_length_spread(capture.joints)
     assert set(spread) == set(SEGMENT_NAMES)
-    assert spread["RSH-PEL"] > 0.005              # the CMU torso is not rigid (DESIGN.md 5) ...
+    assert spread["RSH-PEL"] > 0.005              # the CMU torso is not rigid (docs/design.md) ...
     assert max(spread.values()) < 0.03            # ... but nearly so
     assert spread["RHP-RKN"] < 1e-9 and spread["NCK-RSH"] < 1e-9   # bones and the shoulder girdle
 

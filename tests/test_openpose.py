@@ -38,7 +38,7 @@ def edit(path, fn):
 
 
 def test_mapping_is_designs_table():
-    # DESIGN.md 3: 1 Neck, 2/5 shoulders, 3/6 elbows, 4/7 wrists, 8 MidHip, 9/12 hips, 10/13 knees,
+    # docs/design.md, "Conventions": 1 Neck, 2/5 shoulders, 3/6 elbows, 4/7 wrists, 8 MidHip, 9/12 hips, 10/13 knees,
     # 11/14 ankles; head 0 nose, 15/16 eyes, 17/18 ears (+ neck).
     want = {"NCK": "Neck", "RSH": "RShoulder", "LSH": "LShoulder", "REB": "RElbow", "LEB": "LElbow",
             "RWR": "RWrist", "LWR": "LWrist", "PEL": "MidHip", "RHP": "RHip", "LHP": "LHip",

@@ -1,4 +1,4 @@
-"""The whole chain on the noise-free synthetic walker (DESIGN.md section 5 metrics)."""
+"""The whole chain on the noise-free synthetic walker (docs/design.md, "Evaluation protocol")."""
 
 import numpy as np
 import pytest

@@ -10,7 +10,8 @@ Torso frame of a posture: ``up = NCK - PEL``, ``left = LSH - RSH`` (made orthogo
 the signed angle (degrees) of its upper segment (upper arm, thigh) out of the torso's frontal
 plane, positive forwards.  It is "in front" beyond ``+dead_band`` and "behind" below
 ``-dead_band``; in between it is neither.  Swing is defined by the upper segment on purpose:
-in walking the forearm stays flexed forward while the upper arm swings back (DESIGN.md 4a).
+in walking the forearm stays flexed forward while the upper arm swings back (docs/design.md,
+"Tractability on real walking").
 """
 
 from __future__ import annotations
@@ -156,7 +157,7 @@ def _counter_swing(pos, residual, body, band, ctx):
 
     ``dl`` = right thigh's swing - left thigh's, ``da`` = right upper arm's - left's (degrees).
     Real walkers lean their torso, so both thighs may swing "forward" of the torso's frontal
-    plane at once (DESIGN.md 4b); the *difference* of the two sides cancels that bias.
+    plane at once (docs/design.md, "What smoothness can and cannot decide"); the *difference* of the two sides cancels that bias.
     Violation where ``dl`` and ``da`` have the same sign: the smaller magnitude beyond ``band``.
     """
     dl = swing_deg(pos, "RHP", "RKN") - swing_deg(pos, "LHP", "LKN")
@@ -178,7 +179,8 @@ def _thigh_plane(pos, residual, body, band, ctx):
     return out
 
 
-#: Knowledge measured to hold on real walking (CMU 07_03, 08_08, 16_15; DESIGN.md 4a/4b), for
+#: Knowledge measured to hold on real walking (CMU 07_03, 08_08, 16_15; docs/design.md, "What
+#: smoothness can and cannot decide"), for
 #: ``default_knowledge(rules="real")``: (name, function, tolerance in degrees, weight per degree),
 #: all penalties.
 REAL_WALKING_PENALTIES = (
@@ -206,7 +208,8 @@ def default_knowledge(
     ``"real"`` replaces them by ``REAL_WALKING_PENALTIES`` (rules 1-2 in differential form and
     the thighs' plane of motion, rule 4), penalties that hold on real captured walking, where
     the torso leans and rules 1-2 relative to the torso's frontal plane fail.
-    Penalties are the default because real walkers bend the rules (DESIGN.md 4b): a hard
+    Penalties are the default because real walkers bend the rules (docs/design.md, "What
+    smoothness can and cannot decide"): a hard
     filter tight enough to see a small swing removes the true posture of a slow walk.
     """
     if rules not in ("filter", "penalty", "both", "off", "real"):

@@ -1,4 +1,4 @@
-"""The soft relaxation of the biframe DP (DESIGN.md section 4, "The relaxation").
+"""The soft relaxation of the biframe DP (docs/design.md, "The relaxation").
 
 Replace every ``min`` of the exact DP (``_dp.py``) by the soft-min at temperature ``gamma``,
 ``softmin_gamma(x) = -gamma log sum exp(-x / gamma)``:

@@ -1,4 +1,4 @@
-"""Real motion capture seen by a virtual pinhole camera (DESIGN.md section 5).
+"""Real motion capture seen by a virtual pinhole camera (docs/design.md, "Evaluation protocol").
 
 Convention
 ----------

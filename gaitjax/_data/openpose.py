@@ -4,7 +4,7 @@ them are ``model_json``).
 Convention
 ----------
 One OpenPose JSON file per frame, ``people[0].pose_keypoints_2d`` = 25 x (u, v, confidence)
-in BODY_25 order (pixels, u right, v down).  The 14 joints map as DESIGN.md section 3 says:
+in BODY_25 order (pixels, u right, v down).  The 14 joints map as docs/design.md, "Conventions", says:
 1 Neck = NCK, 2/5 shoulders, 3/6 elbows, 4/7 wrists, 8 MidHip = PEL, 9/12 hips, 10/13 knees,
 11/14 ankles; the head features are 1 Neck, 0 Nose, 15/16 eyes, 17/18 ears, in the order of
 ``HEAD_POINTS``.  A keypoint is *missing* where OpenPose wrote (0, 0, 0) or its confidence is
