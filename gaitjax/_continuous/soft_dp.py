@@ -41,6 +41,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
+from jaxtyping import Array, ArrayLike, Bool, Float
 
 from .._errors import InputError
 from .._model.body import TREE_EDGES, segment_vectors
@@ -64,7 +65,7 @@ def check_gamma(gamma) -> float:
     return g
 
 
-def _norm_safe(sq):
+def _norm_safe(sq: Float[Array, "*shape"]) -> Float[Array, "*shape"]:
     """``sqrt(sq)`` for ``sq >= 0`` with a finite derivative everywhere.
 
     ``d sqrt(sq) / d sq`` is infinite at 0, and reverse mode multiplies it by ``d sq / d w = 2 w
@@ -77,7 +78,7 @@ def _norm_safe(sq):
     return jnp.where(ok, jnp.sqrt(jnp.where(ok, sq, 1.0)), 0.0)
 
 
-def _triple_rows_safe(w0_rows, w1, dt):
+def _triple_rows_safe(w0_rows: Float[Array, "17 3 A M"], w1: Float[Array, "17 3 M M"], dt) -> Float[Array, "A M M"]:
     """``_costs.triple_rows`` with the safe norm ``_norm_safe``: ``[17, 3, A, M] x [17, 3, M, M] -> [A, M, M]``."""
     return triple_rows(w0_rows, w1, dt, norm=_norm_safe)
 
@@ -86,7 +87,8 @@ def _softmin(x, gamma, axis):
     return -gamma * jax.nn.logsumexp(-x / gamma, axis=axis)
 
 
-def _stage(V, w0, w1, succ, dt, gamma, block: int):
+def _stage(V: Float[Array, "M M"], w0: Float[Array, "17 3 M M"], w1: Float[Array, "17 3 M M"],
+           succ: Float[Array, "M M"], dt, gamma, block: int) -> Float[Array, "M M"]:
     """One soft stage: ``V [M, M]`` over (a, b) -> soft-min over a of V + f, over (b, c)."""
     nblk = V.shape[0] // block
 
@@ -108,7 +110,8 @@ def _stage(V, w0, w1, succ, dt, gamma, block: int):
 
 
 @functools.partial(jax.jit, static_argnames=("block",))
-def _soft_scan(ab, pair, unary, dt, gamma, block: int):
+def _soft_scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"], dt,
+               gamma, block: int) -> Float[Array, ""]:
     """ab [N, 17, 3, M], pair [N-1, M, M] (0 / FORBIDDEN), unary [N, M] -> soft value."""
     v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
 
@@ -125,7 +128,7 @@ def _soft_scan(ab, pair, unary, dt, gamma, block: int):
     return _softmin(v_last.reshape(-1), gamma, axis=0)
 
 
-def _fill_masked(x, mask):
+def _fill_masked(x: Float[Array, "N M *rest"], mask: Bool[Array, "N M"]) -> Float[Array, "N M *rest"]:
     """Give masked candidates ``x [N, M, ...]`` the value of the first real candidate of their
     frame (keeps the kernel away from zero-length segments)."""
     first = jnp.argmax(mask, axis=1)                                     # [N]
@@ -157,7 +160,8 @@ def _kernel_inputs(positions, mask, pair, unary):
     return ab, pair, unary, block
 
 
-def soft_value(positions, mask, pair, unary, dt, gamma) -> jax.Array:
+def soft_value(positions: Float[ArrayLike, "N M 14 3"], mask: Bool[ArrayLike, "N M"],
+               pair: Float[ArrayLike, "N-1 M M"], unary: Float[ArrayLike, "N M"], dt, gamma) -> Float[Array, ""]:
     """The soft-min value of the biframe DP (differentiable in positions and unary).
 
     Parameters

@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
+from jaxtyping import Array, Float, Int
 
 from .._model.body import JOINT_INDEX, SEGMENTS
 from .costs import pair_tensor, triple_rows
@@ -100,7 +101,7 @@ def group_states(ab: np.ndarray, valid: np.ndarray, group) -> tuple[np.ndarray, 
 
 
 @jax.jit
-def _group_min_tables(states: jax.Array, state_ok: jax.Array, dt) -> jax.Array:
+def _group_min_tables(states: Float[Array, "N U G 3"], state_ok: Array, dt) -> Float[Array, "N-2 U U"]:
     """``T[i, u, w] = min_{a ok} sum_s |S_{i+1}(u) x (S_i(a) + S_{i+2}(w))| / dt^2``: [N-2, U, U].
 
     One stage at a time (``lax.map``), so memory is ``O(U^3 |G|)``."""
@@ -136,7 +137,9 @@ def bounds_matrix(tables, maps, stage: int) -> np.ndarray:
     return out
 
 
-def _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block: int):
+def _stage(V: Float[Array, "M M"], ab_prev: Float[Array, "17 3 M"], ab_mid: Float[Array, "17 3 M"],
+           ab_next: Float[Array, "17 3 M"], bound: Float[Array, "M M"], pair_next: Float[Array, "M M"],
+           unary_next: Float[Array, " M"], dt, block: int):
     """``V [M_a, M_b]`` -> (V' [M_b, M_c], back-pointers, rows visited)."""
     m = V.shape[0]
     nblk = m // block
@@ -184,7 +187,8 @@ def _stage_bound(tables, maps_mid, maps_next):
 
 
 @functools.partial(jax.jit, static_argnames=("block",))
-def _scan(ab, pair, unary, tables, maps, dt, block: int):
+def _scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"],
+          tables: tuple, maps: tuple, dt, block: int) -> tuple[Float[Array, "M M"], Int[Array, "N-2 M M"], Array]:
     """ab [N, 17, 3, M], pair [N-1, M, M], unary [N, M], group tables [N-2, U, U] and maps
     [N, M] (tuples, one per group) -> (V_last, back, rows visited per stage)."""
     v0 = unary[0][:, None] + unary[1][None, :] + pair[0]

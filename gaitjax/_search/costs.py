@@ -15,11 +15,12 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, Float
 
 from .._model.body import segment_vectors
 
 
-def to_kernel_layout(positions: np.ndarray, dtype=None) -> jax.Array:
+def to_kernel_layout(positions: Float[np.ndarray, "*N M 14 3"], dtype=None) -> Float[Array, "*N 17 3 M"]:
     """Candidate positions ``[frames, M, 14, 3]`` -> segment vectors ``[frames, 17, 3, M]``.
 
     Differences are taken in float64 before the cast, so float32 loses nothing to the
@@ -29,14 +30,15 @@ def to_kernel_layout(positions: np.ndarray, dtype=None) -> jax.Array:
     return jnp.asarray(np.moveaxis(ab, -3, -1), dtype=dtype or jnp.result_type(float))
 
 
-def pair_tensor(ab_i: jax.Array, ab_j: jax.Array) -> jax.Array:
+def pair_tensor(ab_i: Float[Array, "17 3 A"], ab_j: Float[Array, "17 3 M"]) -> Float[Array, "17 3 A M"]:
     """``W[s, k, a, b] = (AB_s(a) x AB_s(b))_k``: ``[17, 3, M] x [17, 3, M] -> [17, 3, M, M]``."""
     x1, y1, z1 = ab_i[:, 0, :, None], ab_i[:, 1, :, None], ab_i[:, 2, :, None]
     x2, y2, z2 = ab_j[:, 0, None, :], ab_j[:, 1, None, :], ab_j[:, 2, None, :]
     return jnp.stack([y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2], axis=1)
 
 
-def triple_rows(w0_rows: jax.Array, w1: jax.Array, dt, norm=jnp.sqrt) -> jax.Array:
+def triple_rows(w0_rows: Float[Array, "17 3 A M"], w1: Float[Array, "17 3 M M"], dt,
+                norm=jnp.sqrt) -> Float[Array, "A M M"]:
     """Costs ``F[a, b, c]`` for a block of rows a.
 
     w0_rows : [17, 3, A, M]   pair tensor W_i restricted to rows a
@@ -58,13 +60,13 @@ def triple_rows(w0_rows: jax.Array, w1: jax.Array, dt, norm=jnp.sqrt) -> jax.Arr
     return acc / (dt * dt)
 
 
-def _cross3(a: jax.Array, b: jax.Array) -> jax.Array:
+def _cross3(a: Float[Array, "17 3 *rest"], b: Float[Array, "17 3 *rest"]) -> Float[Array, "17 3 *rest"]:
     """Cross product along axis 1 of ``[17, 3, ...]`` arrays."""
     return jnp.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
                       a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
 
 
-def plane_basis(ab_mid: jax.Array) -> jax.Array:
+def plane_basis(ab_mid: Float[Array, "17 3 M"]) -> Float[Array, "17 2 3 M"]:
     """``E [17, 2, 3, M]``: ``|u|`` times an orthonormal basis of the plane normal to each
     ``u = AB_s(b)``, so that ``|u x w| = |E[s, :, :, b] @ w|`` (zero for a zero ``u``)."""
     u = ab_mid                                                        # [17, 3, M]
@@ -77,7 +79,8 @@ def plane_basis(ab_mid: jax.Array) -> jax.Array:
     return jnp.stack([e1 * lu, _cross3(u, e1)], axis=1)               # u x e1 has length |u|
 
 
-def stage_tensors(ab_prev: jax.Array, ab_mid: jax.Array, ab_next: jax.Array):
+def stage_tensors(ab_prev: Float[Array, "17 3 M"], ab_mid: Float[Array, "17 3 M"], ab_next: Float[Array, "17 3 M"]
+                  ) -> tuple[Float[Array, "17 2 M M"], Float[Array, "17 2 M M"]]:
     """The two ``[17, 2, M, M]`` tensors of one stage's triple costs (kernel layout in).
 
     ``AB(b) x AB(c) - AB(a) x AB(b) = AB(b) x (AB(a) + AB(c))``, and the length of ``u x w`` is
@@ -92,7 +95,7 @@ def stage_tensors(ab_prev: jax.Array, ab_mid: jax.Array, ab_next: jax.Array):
     return p, q
 
 
-def triple_rows_plane(p_rows: jax.Array, q: jax.Array, dt) -> jax.Array:
+def triple_rows_plane(p_rows: Float[Array, "17 2 A M"], q: Float[Array, "17 2 M M"], dt) -> Float[Array, "A M M"]:
     """Costs ``F[a, b, c]`` for a block of rows a from ``stage_tensors``: p_rows [17, 2, A, M],
     q [17, 2, M, M] -> [A, M, M]; fused like ``triple_rows``."""
     acc = None
@@ -105,7 +108,8 @@ def triple_rows_plane(p_rows: jax.Array, q: jax.Array, dt) -> jax.Array:
 
 
 @jax.jit
-def triple_costs(ab_i: jax.Array, ab_j: jax.Array, ab_k: jax.Array, dt) -> jax.Array:
+def triple_costs(ab_i: Float[Array, "17 3 M"], ab_j: Float[Array, "17 3 M"], ab_k: Float[Array, "17 3 M"],
+                 dt) -> Float[Array, "M M M"]:
     """All triple costs of three frames: segment vectors ``[17, 3, M]`` each -> ``[M, M, M]``."""
     p, q = stage_tensors(ab_i, ab_j, ab_k)
     return triple_rows_plane(p, q, dt)
