@@ -1,7 +1,7 @@
 """Self-calibration example: recover segment lengths given wrong, by descending the soft value.
 
 The soft value of the biframe DP is differentiable in the segment lengths for fixed label
-vectors (``_relax.soft_value_from_points``).  Alone it is a poor criterion for lengths: the
+vectors (``soft_dp.soft_value_from_points``).  Alone it is a poor criterion for lengths: the
 angular-acceleration cost scales with |AB|^2, so shorter segments are always "smoother", and
 once a length is too short to reach its ray every root collapses onto the ray's closest point.
 Two priors make the problem posed:

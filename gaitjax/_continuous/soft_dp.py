@@ -1,6 +1,6 @@
 """The soft relaxation of the biframe DP (docs/design.md, "The relaxation").
 
-Replace every ``min`` of the exact DP (``_dp.py``) by the soft-min at temperature ``gamma``,
+Replace every ``min`` of the exact DP (``_search/dp.py``) by the soft-min at temperature ``gamma``,
 ``softmin_gamma(x) = -gamma log sum exp(-x / gamma)``:
 
     V_0(a, b)     = u_0(a) + u_1(b) + P_0(a, b)
@@ -26,7 +26,7 @@ without rotating (noise-free data: the trunk), where ``sqrt`` has no derivative;
 uses ``_triple_rows_safe``, ``triple_rows`` with a norm whose derivative is 0 there (and
 ``jnp.sqrt``'s elsewhere), so gradients stay finite in float32 and float64 alike.
 
-Differentiable geometry: ``tree_positions`` rebuilds the candidate postures in JAX from the
+Differentiable geometry: ``_model.geometry.tree_positions`` rebuilds the candidate postures in JAX from the
 2-D points, the root, the segment lengths and the intrinsics for fixed label vectors
 (``t = r.A -/+ sqrt(disc)`` for F / R, ``t = r.A`` for D), so ``soft_value_from_points`` has
 gradients with respect to all of those.
@@ -79,7 +79,7 @@ def _norm_safe(sq: Float[Array, "*shape"]) -> Float[Array, "*shape"]:
 
 
 def _triple_rows_safe(w0_rows: Float[Array, "17 3 A M"], w1: Float[Array, "17 3 M M"], dt) -> Float[Array, "A M M"]:
-    """``_costs.triple_rows`` with the safe norm ``_norm_safe``: ``[17, 3, A, M] x [17, 3, M, M] -> [A, M, M]``."""
+    """``costs.triple_rows`` with the safe norm ``_norm_safe``: ``[17, 3, A, M] x [17, 3, M, M] -> [A, M, M]``."""
     return triple_rows(w0_rows, w1, dt, norm=_norm_safe)
 
 

@@ -1,6 +1,6 @@
 """Exact DP that skips predecessors by a limb-wise lower bound (branch and bound in each stage).
 
-The stage of ``_dp`` is ``V'(b, c) = min_a V(a, b) + f(a, b, c)``.  Since
+The stage of ``dp`` is ``V'(b, c) = min_a V(a, b) + f(a, b, c)``.  Since
 ``f(a, b, c) = sum_s |AB_s(b) x (AB_s(a) + AB_s(c))|`` is a sum over segments, it splits over
 groups of segments (the torso and the four distal limbs): each group's term depends only on the
 group's segment vectors, which take a handful of distinct values per frame (``U <= 32``: a
@@ -11,7 +11,7 @@ group's state is fixed by the labels of its few joints).  So
 computed on ``U^3`` group states instead of ``M^3`` triples.  For each b the predecessors a are
 visited in increasing ``V(a, b)``, a block at a time; once ``V(a, b) + L(b, c)`` exceeds the best
 found for every c, no later a can win and the stage moves on.  Values and back-pointers are
-those of ``_dp.exact_dp`` (to float rounding; ties to the smallest index), but
+those of ``dp.exact_dp`` (to float rounding; ties to the smallest index), but
 real walks with hundreds of candidates per frame cost ``O(M^2 x visited)`` instead of ``O(M^3)``.
 """
 
