@@ -14,12 +14,7 @@ from gaitjax import SEGMENTS, to_kernel_layout
 from gaitjax._search import dp
 from gaitjax._search.costs import pair_tensor, stage_tensors, triple_costs, triple_rows, triple_rows_plane
 
-from ._util import DT, F32, table, timeit, x64
-
-
-def _positions(rng, n, m):
-    """Random candidate postures ``[n, m, 14, 3]`` about 3 m in front of the camera (m)."""
-    return rng.normal(0.0, 0.3, (n, m, 14, 3)) + np.array([0.0, 0.0, 3.0])
+from ._util import DT, F32, random_positions, table, timeit, x64
 
 
 def _numpy_cube(pos, dt):
@@ -51,7 +46,7 @@ def bench_kernel(quick: bool):
     reps = 3 if quick else 7
     rows, out = [], []
     for m in (32, 64, 128):
-        pos = _positions(rng, 3, m)
+        pos = random_positions(rng, 3, m)
         ref = _numpy_cube(pos, DT)
         t_np = timeit(lambda: _numpy_cube(pos, DT), repeats=(2 if quick else 3) if m == 128 else reps,
                       warmup=0)
@@ -64,7 +59,7 @@ def bench_kernel(quick: bool):
             got64 = np.asarray(triple_costs(ab64[0], ab64[1], ab64[2], DT))
             err64 = float(np.max(np.abs(got64 - ref) / np.maximum(ref, 1e-30)))
             t64 = timeit(lambda: triple_costs(ab64[0], ab64[1], ab64[2], DT), repeats=reps)
-        ab_seq = np.asarray(to_kernel_layout(_positions(rng, 12, m), F32), np.float64)
+        ab_seq = np.asarray(to_kernel_layout(random_positions(rng, 12, m), F32), np.float64)
         t_dp = _dp_stage_rate(ab_seq, dp.block_size(m), F32, reps)
         tri = m ** 3
         r = {"m": m, "numpy_triples_per_s": tri / t_np["wall_s"],
@@ -101,7 +96,7 @@ def _rows_segments_outer_reduce(w0, w1, dt):
 def _explore_layout(rng, reps, out, rows):
     """1. Layout, on one block of 16 rows (the materialised variants need [16, M, M, 17, 3])."""
     m, a_rows = (64, 16)
-    pos = _positions(rng, 3, m)
+    pos = random_positions(rng, 3, m)
     ab = to_kernel_layout(pos, F32)
     w0 = pair_tensor(ab[0], ab[1])[:, :, :a_rows]                   # [17, 3, A, M]
     w1 = pair_tensor(ab[1], ab[2])                                  # [17, 3, M, M]
@@ -153,7 +148,7 @@ def _explore_lax_map(ab, reps, out, rows):
 def _explore_blocks(rng, quick, reps, out, rows):
     """3. Block size of the streamed DP (M = 128, float32), and 4. float64 against float32."""
     m = 128
-    ab_seq = np.asarray(to_kernel_layout(_positions(rng, 6 if quick else 10, m), F32), np.float64)
+    ab_seq = np.asarray(to_kernel_layout(random_positions(rng, 6 if quick else 10, m), F32), np.float64)
     budgets = (2 ** 18,) if quick else (2 ** 14, 2 ** 16, 2 ** 18, 2 ** 20, 2_000_000)
     base = None
     for budget in budgets:
@@ -191,7 +186,7 @@ def _explore_bound(rng, reps, out, rows):
     """5. The arithmetic bound: an L1-resident tile (one b at a time, 26 KB of w1) and the same
     with the square root removed."""
     m = 128
-    pos = _positions(rng, 3, m)
+    pos = random_positions(rng, 3, m)
     ab = to_kernel_layout(pos, F32)
     W0, W1 = pair_tensor(ab[0], ab[1]), pair_tensor(ab[1], ab[2])
     for name, (w0b, w1b), op in (

@@ -7,8 +7,7 @@ import numpy as np
 from gaitjax import exact_dp, to_kernel_layout
 from gaitjax._search.batch import batch_exact_dp, batch_scan, pad_batch
 
-from ._search import _random_instance
-from ._util import DT, F32, run_child, table, timeit
+from ._util import DT, F32, random_instance, run_child, table, timeit
 
 
 # ----------------------------------------------------------------------------- scale
@@ -42,7 +41,7 @@ def bench_batch(quick: bool):
     b, n, m = (32, 16, 24) if quick else (32, 40, 48)
     seqs = []
     for _ in range(b):
-        pos, allowed, unary = _random_instance(rng, n, m)
+        pos, allowed, unary = random_instance(rng, n, m)
         seqs.append((np.asarray(to_kernel_layout(pos, F32), np.float64), np.where(allowed, 0.0, np.inf), unary))
     batch = pad_batch(seqs, DT, dtype=F32)
     costs, paths = batch_exact_dp(batch)

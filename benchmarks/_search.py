@@ -11,19 +11,10 @@ import numpy as np
 import gaitjax_verify as verify
 from gaitjax import SEGMENTS, exact_dp, k_nearest, stage_row_minima, to_kernel_layout
 
-from ._kernel import _positions
-from ._util import DT, F32, table, timeit, x64
+from ._util import DT, F32, random_instance, table, timeit, x64
 
 
 # ----------------------------------------------------------------------------- exact optimum
-def _random_instance(rng, n, m, forbid=0.3):
-    pos = _positions(rng, n, m)
-    allowed = rng.random((n - 1, m, m)) >= forbid
-    allowed[:, 0, 0] = True                                         # keep one path feasible
-    unary = rng.random((n, m)) * 5.0
-    return pos, allowed, unary
-
-
 def _networkx_optimum(C):
     """Dijkstra from a source to a sink on the biframe graph built from dense ``C``."""
     import networkx as nx
@@ -55,7 +46,7 @@ def bench_exact(quick: bool):
     rng = np.random.default_rng(2)
     out, rows = [], []
     for n, m in ((8, 10),) if quick else ((8, 10), (12, 20), (16, 32), (20, 40)):
-        pos, allowed, unary = _random_instance(rng, n, m)
+        pos, allowed, unary = random_instance(rng, n, m)
         pair = np.where(allowed, 0.0, np.inf)
         t0 = time.perf_counter()
         C = verify.dense_triple_costs(pos, np.ones((n, m), bool), SEGMENTS, DT, allowed, unary)

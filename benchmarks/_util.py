@@ -129,3 +129,16 @@ def table(title: str, header: list[str], rows: list[list]) -> str:
     out = [f"### {title}", "", line(header), "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
     out += [line(r) for r in cells]
     return "\n".join(out) + "\n"
+
+
+def random_positions(rng, n, m):
+    """Random candidate postures ``[n, m, 14, 3]`` about 3 m in front of the camera (m)."""
+    return rng.normal(0.0, 0.3, (n, m, 14, 3)) + np.array([0.0, 0.0, 3.0])
+
+
+def random_instance(rng, n, m, forbid=0.3):
+    pos = random_positions(rng, n, m)
+    allowed = rng.random((n - 1, m, m)) >= forbid
+    allowed[:, 0, 0] = True                                         # keep one path feasible
+    unary = rng.random((n, m)) * 5.0
+    return pos, allowed, unary
