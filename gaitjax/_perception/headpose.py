@@ -21,6 +21,7 @@ import optimistix as optx
 from .._errors import InputError
 from .._model.body import HeadModel
 from .._model.camera import Camera, Intrinsics
+from .._model.geometry import so3_exp as _so3_exp
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,25 +47,6 @@ class HeadPose:
     neck: np.ndarray
     rms_px: np.ndarray
     converged: np.ndarray
-
-
-def _sinc_sq(s2, xp):
-    """sin(s)/s as a function of s**2, with a Taylor branch near 0 (finite gradients there)."""
-    small = s2 < 1e-6
-    s = xp.sqrt(xp.where(small, 1.0, s2))
-    return xp.where(small, 1.0 - s2 / 6.0 + s2 * s2 / 120.0, xp.sin(s) / s)
-
-
-def _so3_exp(w, xp=jnp):
-    """Rodrigues, rotation vectors ``[..., 3]`` (rad) -> ``[..., 3, 3]``, with ``xp`` jnp or np:
-    ``Exp(w) = I + sinc(θ) [w]x + ½ sinc(θ/2)² [w]x²``, exact and differentiable at ``w = 0``."""
-    theta2 = xp.sum(w * w, axis=-1)[..., None, None]
-    a = _sinc_sq(theta2, xp)
-    b = 0.5 * _sinc_sq(theta2 / 4.0, xp) ** 2
-    x, y, z = w[..., 0], w[..., 1], w[..., 2]
-    o = xp.zeros_like(x)
-    k = xp.stack([xp.stack([o, -z, y], -1), xp.stack([z, o, -x], -1), xp.stack([-y, x, o], -1)], -2)
-    return xp.broadcast_to(xp.eye(3, dtype=k.dtype), k.shape) + a * k + b * (k @ k)
 
 
 def _dlt(x, points):

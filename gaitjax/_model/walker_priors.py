@@ -1,0 +1,76 @@
+"""Knowledge in the walker's own frame, one formula for the discrete and the continuous stage.
+
+``up`` (unit) and ``forward`` (unit, horizontal) come from the sequence (``walker_frame``);
+``lateral = forward x up`` is the walker's right.  Each residual is an angle (radians, as the
+sine of it) in units of its tolerance; the discrete stage adds ``weight x 0.5 x sum r^2`` to a
+candidate's unary cost, the continuous refinement takes the residuals themselves.
+
+=====================  ======================================================  ==================
+residuals              what holds on real walking (CMU 07_03, 08_08, 16_15)      default tolerance
+=====================  ======================================================  ==================
+legs (4)               thigh and shank out of the sagittal plane: -7..0 deg      5.7 deg
+                       mean, 2-6 deg spread
+arms (2)               upper arm outwards of the sagittal plane: 2-10 deg        8 +- 4.6 deg
+torso (2)              NCK-PEL from up, sideways and forwards: lean 0-1 deg      3.4 deg (1.15 fwd)
+girdles (6)            RSH->LSH and RHP->LHP along -lateral: yaw 4 +- 3 deg;     5.7 deg
+                       a flipped girdle (the far shoulder taken for the near
+                       one) is off by 2 (radians), not by an angle
+=====================  ======================================================  ==================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .body import JOINT_INDEX as J
+from .geometry import unit
+
+LEGS = ((J["RHP"], J["RKN"], 1.0), (J["RKN"], J["RAK"], 1.0), (J["LHP"], J["LKN"], -1.0), (J["LKN"], J["LAK"], -1.0))
+ARMS = ((J["RSH"], J["REB"], 1.0), (J["LSH"], J["LEB"], -1.0))
+GIRDLES = ((J["RSH"], J["LSH"]), (J["RHP"], J["LHP"]))
+N_RESIDUALS = len(LEGS) + len(ARMS) + 2 + 3 * len(GIRDLES)
+
+
+@dataclasses.dataclass(frozen=True)
+class WalkerPriors:
+    """Tolerances (degrees) of the walker-frame knowledge; see the module docstring."""
+
+    plane_deg: float = 5.7
+    arm_out_deg: float = 8.0
+    arm_deg: float = 4.6
+    lean_deg: float = 3.4
+    lean_forward_deg: float = 1.15
+    girdle_deg: float = 5.7
+
+    def as_array(self) -> np.ndarray:
+        """The six numbers in field order (``WalkerPriors(*array)`` rebuilds it, also from JAX values)."""
+        return np.array([getattr(self, f.name) for f in dataclasses.fields(self)], dtype=np.float64)
+
+    def widened(self, factor: float) -> "WalkerPriors":
+        """Every tolerance times ``factor`` (the means stay)."""
+        return dataclasses.replace(self, plane_deg=self.plane_deg * factor, arm_deg=self.arm_deg * factor,
+                                   lean_deg=self.lean_deg * factor, girdle_deg=self.girdle_deg * factor)
+
+
+def walker_residuals(pos, up, forward, priors: WalkerPriors = WalkerPriors(), xp=np):
+    """Residuals ``[..., 14]`` of postures ``pos [..., 14, 3]``; ``up [3]``, ``forward [..., 3]``
+    broadcasting against the postures' leading axes; ``xp`` numpy or jax.numpy."""
+    rad = np.pi / 180.0                     # priors' fields may be JAX values: only xp functions below
+    up = xp.broadcast_to(xp.asarray(up), forward.shape)
+    lat = xp.cross(forward, up)
+    out = []
+    for a, b, sign in LEGS:
+        out.append(sign * xp.sum(unit(pos[..., b, :] - pos[..., a, :], xp) * lat, -1) / (priors.plane_deg * rad))
+    for a, b, sign in ARMS:
+        s = sign * xp.sum(unit(pos[..., b, :] - pos[..., a, :], xp) * lat, -1)
+        out.append((s - xp.sin(priors.arm_out_deg * rad)) / (priors.arm_deg * rad))
+    t = unit(pos[..., J["NCK"], :] - pos[..., J["PEL"], :], xp)
+    out.append(xp.sum(t * lat, -1) / (priors.lean_deg * rad))
+    out.append((xp.sum(t * forward, -1) - xp.sin(priors.lean_forward_deg * rad)) / (priors.lean_deg * rad))
+    for a, b in GIRDLES:
+        g = unit(pos[..., b, :] - pos[..., a, :], xp) + lat
+        for k in range(3):
+            out.append(g[..., k] / (priors.girdle_deg * rad))
+    return xp.stack(out, axis=-1)
