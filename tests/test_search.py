@@ -98,3 +98,33 @@ def test_heuristic_is_admissible_and_monotone():
                         for c in range(m):
                             if np.isfinite(C_edge[i, a, b, c]):
                                 assert h(i, a, b) - h(i + 1, b, c) <= C_edge[i, a, b, c] + 1e-9
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(3, 5), m=st.integers(1, 4), p_forbid=st.sampled_from([0.0, 0.4]))
+def test_transition_costs_are_added_by_every_search(seed, n, m, p_forbid):
+    """Finite transition costs (the stance foot's, ``stance_cost``) on top of the triple costs:
+    exact DP = bounded DP = A* = revised A*'s first path = verify's DP and brute force, with the
+    pair costs added to verify's dense array by hand."""
+    from gaitjax import bounded_dp, revised_astar
+    from gaitjax._search.astar import heuristic_slack
+
+    pos, mask, allowed, unary, _ = _instance(seed, n, m, 0.2, p_forbid, ties=False)
+    rng = np.random.default_rng(seed + 1)
+    pair = np.where(allowed, rng.uniform(0, 2.0, allowed.shape), np.inf)
+    C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
+    C = C + np.where(allowed[1:], pair[1:], 0.0)[:, None]                  # pair[i+1, b, c]
+    C[0] += np.where(allowed[0], pair[0], 0.0)[:, :, None]                 # pair[0, a, b], once
+    ref_cost, _ = verify.dp_optimum(C)
+    assert verify.brute_force(C, k=1)[0][0] == pytest.approx(ref_cost, rel=1e-12)
+
+    ab = np.asarray(to_kernel_layout(pos))
+    for cost, path in (exact_dp(ab, pair, unary, DT), bounded_dp(ab, pair, unary, DT)[:2]):
+        assert cost == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
+        assert path_cost_np(pos, path, DT, unary, pair) == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
+    rowmin = stage_row_minima(ab, pair, unary, DT)
+    res = astar(pos, pair, unary, DT, rowmin)
+    assert res.cost == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
+    assert path_cost_np(pos, res.path, DT, unary, pair) == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
+    rev = revised_astar(pos, pair, unary, DT, rowmin, 2, None, heuristic_slack(1e-9))
+    assert rev.costs[0] == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)

@@ -73,6 +73,7 @@ def build_candidates(
     progress=None,
     forward: np.ndarray | None = None,
     relax: bool = False,
+    walker_frame: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> CandidateSet:
     """Enumerate, prune and pad the candidates of every frame.
 
@@ -86,6 +87,8 @@ def build_candidates(
     progress : callable(n_frames_done), optional
     forward : float[frames, 3] or float[3], optional
         Reference walking direction (unit, camera frame) for the knowledge that needs one.
+    walker_frame : (up float[3], forward float[frames, 3]), optional
+        The walker's own frame (``walker_frame``), for the knowledge in it (``walker_frame`` knowledge).
     relax : bool
         Where a filter would remove every remaining posture of a frame, keep the ones that
         violate it least (within one tolerance) instead of raising; ``relaxed`` says where.
@@ -109,6 +112,9 @@ def build_candidates(
         ctx = {}
         if forward is not None:
             ctx["forward"] = np.broadcast_to(forward, (n, 3))[start:stop][:, None, :]
+        if walker_frame is not None:
+            ctx["up"] = np.asarray(walker_frame[0], dtype=np.float64)
+            ctx["walker_forward"] = np.broadcast_to(walker_frame[1], (n, 3))[start:stop][:, None, :]
         alive, unary = _prune(tree, knowledge, body, ctx, relax, start, report, relaxed)
         if truth is not None:
             _tree_truth(tree, alive, truth[start:stop], truth_out, start)

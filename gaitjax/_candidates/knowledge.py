@@ -21,9 +21,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .._errors import InputError
 from .._model.body import BodyModel
 from .._model.body import JOINT_INDEX as J
 from .._model.frames import flexion_deg, swing_deg, torso_frame, torso_unit
+from .._model.walker_priors import WalkerPriors, walker_residuals
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,6 +191,24 @@ REAL_WALKING_PENALTIES = (
 )
 
 
+def _walker_frame(pos, residual, body, tol, ctx):
+    """The knowledge in the walker's own frame (``walker_priors``): half the summed squares of its
+    residuals (in units of their tolerances), in the frame ``ctx["up"]``, ``ctx["walker_forward"]``;
+    0 without one.  The same formula the continuous refinement fits."""
+    up, forward = ctx.get("up"), ctx.get("walker_forward")
+    if up is None or forward is None:
+        return np.zeros(pos.shape[:-2])
+    r = walker_residuals(pos, up, np.broadcast_to(forward, pos.shape[:-2] + (3,)), WalkerPriors())
+    return 0.5 * np.sum(r * r, axis=-1)
+
+
+#: Unary cost per unit of the walker-frame knowledge (``_walker_frame``) with ``rules="walker"``.
+#: At 10 a girdle taken the wrong way round (the far shoulder for the near one) costs ~400, a
+#: thigh 10 degrees out of the sagittal plane ~15: noise-free CMU 07_03 from the side went from
+#: 55 mm to 9 mm, from the front from 64 to 18 mm, front-right unchanged (4.4 mm).
+WALKER_WEIGHT = 10.0
+
+
 def default_knowledge(
     rigid_tol: float = 0.025,
     length_tol: float = 0.05,
@@ -207,18 +227,20 @@ def default_knowledge(
     both, so grossly wrong postures go and borderline ones pay; ``"off"`` ignores them;
     ``"real"`` replaces them by ``REAL_WALKING_PENALTIES`` (rules 1-2 in differential form and
     the thighs' plane of motion, rule 4), penalties that hold on real captured walking, where
-    the torso leans and rules 1-2 relative to the torso's frontal plane fail.
+    the torso leans and rules 1-2 relative to the torso's frontal plane fail; ``"walker"`` adds
+    to those the knowledge in the walker's own frame (``_walker_frame``, weight
+    ``WALKER_WEIGHT``), which needs the frame (``build_candidates(walker_frame=...)``).
     Penalties are the default because real walkers bend the rules (docs/design.md, "What
     smoothness can and cannot decide"): a hard
     filter tight enough to see a small swing removes the true posture of a slow walk.
     """
-    if rules not in ("filter", "penalty", "both", "off", "real"):
-        raise ValueError(f"rules must be 'filter', 'penalty', 'both', 'off' or 'real', got {rules!r}")
+    if rules not in ("filter", "penalty", "both", "off", "real", "walker"):
+        raise InputError(f"rules must be 'filter', 'penalty', 'both', 'off', 'real' or 'walker', got {rules!r}")
     for name, v in (("rigid_tol", rigid_tol), ("length_tol", length_tol),
                     ("hyperextension_deg", hyperextension_deg), ("dead_band_deg", dead_band_deg),
                     ("penalty_band_deg", penalty_band_deg), ("rule_weight", rule_weight)):
         if not np.isfinite(v) or v < 0:
-            raise ValueError(f"{name} must be a non-negative number, got {v}")
+            raise InputError(f"{name} must be a non-negative number, got {v}")
     out = [
         Knowledge("segment_length", _segment_length, length_tol, "m"),
         Knowledge("rigid_torso", _rigid([("RSH", "LSH"), ("RSH", "PEL"), ("LSH", "PEL")]), rigid_tol, "m"),
@@ -235,7 +257,9 @@ def default_knowledge(
     if rules in ("penalty", "both"):
         out += [Knowledge(f"{name}_penalty", fn, penalty_band_deg, "deg", "penalty", rule_weight)
                 for name, fn in walking]
-    if rules == "real":
+    if rules in ("real", "walker"):
         out += [Knowledge(name, fn, tol, "deg", "penalty", weight * rule_weight)
                 for name, fn, tol, weight in REAL_WALKING_PENALTIES]
+    if rules == "walker":
+        out.append(Knowledge("walker_frame", _walker_frame, 0.0, "sigma^2", "penalty", WALKER_WEIGHT * rule_weight))
     return tuple(out)

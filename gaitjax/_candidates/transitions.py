@@ -6,6 +6,10 @@ The biframe graph's nodes at stage j are the allowed pairs of frames (j, j+1).
 
 ``k_nearest`` is the paper's limit (IV-A): each candidate keeps the k successors with the
 smallest summed angular displacement (ties by index); ``k=None`` allows every pair.
+
+A transition may also carry a finite, non-negative cost, which every search adds to the triple
+costs unchanged (the exact DP, the bounded DP, A* and the revised A* take ``pair`` as it is):
+``stance_cost`` is the knowledge that one foot stays on the floor.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._errors import InputError, NoPathError
+from .._model.body import JOINT_INDEX
 from .._model.geometry import angular_displacement_np
 from .candidate_set import CandidateSet
 
@@ -126,3 +131,33 @@ def _blocked_message(j, joint_ok, reach, mask_next, thr, frames) -> str:
     return (f"FR rule (threshold {1000 * thr:g} mm, frames={frames}) allows no transition from frame "
             f"{j} to frame {j + 1}: joint {JOINTS[LABELLED_JOINTS[worst]]} blocks it (its F/R label would "
             "have to switch where its FR distance is above the threshold); raise the threshold")
+
+
+#: The ankles whose slower one is the stance foot.
+_ANKLES = (JOINT_INDEX["RAK"], JOINT_INDEX["LAK"])
+
+
+def stance_cost(cands: CandidateSet, weight: float, chunk: int = 8) -> np.ndarray:
+    """``weight x`` the distance (m) moved between frames j and j+1 by the ankle that moves less:
+    ``[N-1, M, M]``, 0 where masked (``with_cost`` keeps the masked pairs forbidden).
+
+    On level ground one foot is on the floor at any time, so the slower ankle of a true pair of
+    postures moves little (CMU walks: 0.8-2 cm a frame at 30 fps, the capture's foot sliding),
+    whereas a leg mirrored in depth in a front view swings its stance ankle at twice the walking
+    speed (5-12 cm a frame).  The paper's angular acceleration cannot see it: it is blind to
+    translation.  Noise-free CMU 07_03 from the front went from 18 to 4.9 mm (oracle 4.6) at
+    ``weight = 1000`` (per metre).
+    """
+    pos = cands.positions
+    out = np.zeros((cands.frames - 1, cands.size, cands.size))
+    for start in range(0, cands.frames - 1, chunk):
+        stop = min(cands.frames - 1, start + chunk)
+        moved = [np.linalg.norm(pos[start + 1:stop + 1, None, :, a] - pos[start:stop, :, None, a], axis=-1)
+                 for a in _ANKLES]
+        out[start:stop] = weight * np.minimum(*moved)
+    return out
+
+
+def with_cost(pair: np.ndarray, cost: np.ndarray) -> np.ndarray:
+    """``pair`` (0 / +inf) with the finite ``cost [N-1, M, M]`` added where a transition is allowed."""
+    return np.where(np.isfinite(pair), pair + cost, np.inf)

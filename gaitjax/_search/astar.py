@@ -88,7 +88,7 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult
     Parameters
     ----------
     positions : float[N, M, 14, 3]  candidate postures (m)
-    pair : float[N-1, M, M]         transition set (0 / +inf)
+    pair : float[N-1, M, M]         transitions: +inf forbidden, else the transition's cost (>= 0)
     unary : float[N, M]             unary penalties
     rowmin : float[N-2, M, M]       from ``stage_row_minima`` (same pair and unary)
     """
@@ -105,7 +105,7 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult
     heap = []
     start_a, start_b = np.nonzero(np.isfinite(pair[0]))
     for a, b in zip(start_a, start_b):
-        g = unary[0, a] + unary[1, b]
+        g = unary[0, a] + unary[1, b] + pair[0, a, b]
         best_g[0, a, b] = g
         heap.append((g + heuristic(tables, n, 0, a, b), 0, next(counter), 0, int(a), int(b), g))
     heapq.heapify(heap)

@@ -122,8 +122,11 @@ def triple_row_np(ab_i: np.ndarray, ab_j: np.ndarray, ab_k: np.ndarray, a: int, 
     return np.linalg.norm(w1 - w0[None], axis=-1).sum(-1) / (dt * dt)
 
 
-def path_cost_np(positions: np.ndarray, path, dt: float, unary: np.ndarray | None = None) -> float:
-    """Total cost (float64) of one path through ``positions [frames, M, 14, 3]``."""
+def path_cost_np(positions: np.ndarray, path, dt: float, unary: np.ndarray | None = None,
+                 pair: np.ndarray | None = None) -> float:
+    """Total cost (float64) of one path through ``positions [frames, M, 14, 3]``: the triple
+    costs, the unary costs ``unary [frames, M]`` and the transitions' costs ``pair [frames-1, M, M]``
+    (0 where free; +inf where forbidden makes the path's cost +inf)."""
     path = np.asarray(path)
     x = positions[np.arange(len(path)), path]             # [N, 14, 3]
     ab = segment_vectors(x)
@@ -131,4 +134,6 @@ def path_cost_np(positions: np.ndarray, path, dt: float, unary: np.ndarray | Non
     cost = float(np.linalg.norm(w[1:] - w[:-1], axis=-1).sum() / (dt * dt))
     if unary is not None:
         cost += float(unary[np.arange(len(path)), path].sum())
+    if pair is not None:
+        cost += float(np.asarray(pair, np.float64)[np.arange(len(path) - 1), path[:-1], path[1:]].sum())
     return cost

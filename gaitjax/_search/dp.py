@@ -99,7 +99,7 @@ def dp_stage(V: Float[Array, "M M"], w0: Float[Array, "17 2 M M"], w1: Float[Arr
 @functools.partial(jax.jit, static_argnames=("block", "with_rowmin"))
 def streamed_dp(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"], dt,
                 block: int, with_rowmin: bool = False):
-    """The whole streamed DP (``M`` a multiple of ``block``; see ``prepare``): pair 0 / +inf
+    """The whole streamed DP (``M`` a multiple of ``block``; see ``prepare``): pair costs (+inf: forbidden)
     -> ``(V_last [M, M], back int32[N-2, M, M], rowmin [N-2, M, M] or [N-2, 1, 1])``."""
     v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
 
@@ -131,7 +131,7 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dty
     Parameters
     ----------
     ab : float[N, 17, 3, M]   segment vectors of every frame's candidates (kernel layout)
-    pair : float[N-1, M, M]   0 where transition (x_j = a, x_{j+1} = b) is allowed, +inf otherwise
+    pair : float[N-1, M, M]   the cost (>= 0, usually 0) of transition (x_j = a, x_{j+1} = b), +inf where forbidden
     unary : float[N, M]       per-candidate penalties (finite)
     dt : float                seconds between frames
     dtype : the kernel's float type; default jax's default float (float32 unless x64 is on)

@@ -135,7 +135,7 @@ def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
     Parameters
     ----------
     positions : float[N, M, 14, 3]   candidate postures (m)
-    pair : float[N-1, M, M]          transition set (0 / +inf)
+    pair : float[N-1, M, M]          transitions: +inf forbidden, else their cost (>= 0)
     unary : float[N, M]              unary penalties
     dt : float                       seconds between frames
     rowmin : float[N-2, M, M]        from :func:`gaitjax.stage_row_minima` (same pair, unary)
