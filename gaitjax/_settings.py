@@ -22,12 +22,13 @@ from typing import Literal
 import numpy as np
 
 from ._errors import InputError
+from ._model.walker_priors import WalkerPriors
 
 Solver = Literal["dp", "astar", "both"]
 DPMethod = Literal["auto", "full", "bounded"]
 Transitions = Literal["k", "fr"]
 Root = Literal["torso", "pnp"]
-WalkingRules = Literal["both", "filter", "penalty", "off", "real"]
+WalkingRules = Literal["both", "filter", "penalty", "off", "real", "walker"]
 
 #: Candidates per frame from which ``SearchSettings(dp="auto")`` uses the branch-and-bound DP:
 #: at M = 208 (synthetic front view) the two take about as long in a fresh process; at M = 768
@@ -120,7 +121,8 @@ class CandidateSettings:
                                 flag="--merge-mm", scale=1000.0, check="nonneg")
     walking_rules: WalkingRules = option(
         "both", "walking rules as hard filters, unary penalties, both, or off; 'real': penalties measured to "
-        "hold on real captured walking", flag="--rules")
+        "hold on real captured walking; 'walker': 'real' plus the knowledge in the walker's own frame (limbs in "
+        "the sagittal plane, upright torso, square girdles), the same from every camera angle", flag="--rules")
     knowledge: tuple | None = None
     strict: bool = option(False, "a frame that a hard filter would empty is an error (default: keep its "
                           "least-violating postures and report the frame under relaxed_frames)",
@@ -147,6 +149,9 @@ class SearchSettings:
         candidates a frame on)
     paths, delta : with either, the revised A* (paper V-A) adds the ``paths`` cheapest paths
         and/or every path within ``delta`` of the optimum, in cost order
+    stance_weight : a transition's cost per metre moved by the ankle that moves less (the stance
+        foot's): on level ground one foot stays put, so a leg mirrored in depth, whose ankle would
+        slide at twice the walking speed, pays (``stance_cost``)
     """
 
     transitions: Transitions = option("k", "transition rule: k nearest (see --k) or the paper's FR-distance "
@@ -164,6 +169,9 @@ class SearchSettings:
                                  "rules 3-5", flag="--paths", check="int>=1", metavar="N")
     delta: float | None = option(None, "revised A*: every path within D of the optimum (with --paths: at "
                                    "most N)", flag="--delta", check="nonneg", metavar="D")
+    stance_weight: float = option(0.0, "cost per metre that the slower ankle moves between frames (the stance "
+                                  "foot stays on the floor; 0: off)", flag="--stance-weight", check="nonneg",
+                                  metavar="W")
 
     def __post_init__(self):
         _check_choices(self)
@@ -203,56 +211,59 @@ class RuleSettings:
 
 @dataclasses.dataclass(frozen=True)
 class RefineSettings:
-    """Settings of ``refine`` (see its docstring for the objective).
+    """Settings of the continuous refinement, a MAP estimate over the sequence (``refine``).
 
-    smooth_weight : weight of the squared angular acceleration ((m^2/s^2)^-2); at 0.2 an
-        angular-acceleration residual of 2.2 m^2/s^2 weighs as much as 1 sigma of length
-    length_sigma, rigid_sigma : tolerances (m) of the 13 tree edges and the pelvis RHP-LHP, and of
-        RSH-LSH, RSH-PEL, LSH-PEL (real torsos bend by 1.5-1.7 cm over CMU 07_03)
-    move_2d : also let the image points move, each by ``delta / pixel_noise`` in the objective
-    pixel_noise : the stated pixel noise (std, px) weighting the 2-D corrections
-    max_steps : Levenberg-Marquardt steps at most;  cg_steps : conjugate-gradient steps per step
-    strict : raise ``RefineError`` instead of warning when the solver does not converge
-    tol : relative and absolute tolerance of optimistix's Cauchy termination
-    root_sigma : prior (m) tying the root's depth to its start (the head-pose neck).  The
-        head-pose neck's depth is off by several cm at 5 m (synthetic walker, 1 px: 47 mm on
-        average in the front-right and side views, 128 mm in the front view; 2 px: ~100 mm), so
-        a tighter prior pins the whole skeleton at a wrong depth
-    root_accel_sigma : tolerance (m/s^2, per axis) of the root's linear acceleration, None for
-        no such term.  The angular acceleration is blind to translation; a walking neck
-        accelerates by ~2 m/s^2 (synthetic walker: rms 1.8 vertical, 0.3 horizontal; CMU 07_03
-        at 30 fps: rms 2.5-4.6 per axis), so 5 m/s^2 leaves real gait alone while averaging the
-        head-pose neck's per-frame depth noise over neighbouring frames
+    enabled : run it (``interpret`` does, after the search)
+    pixel_sigma : the 2-D points' noise (px); None estimates it from the tracks (``pixel_noise``)
+    huber : residuals beyond this many sigmas count linearly (robust to outliers)
+    bone_sigma, neck_pelvis_sigma, shoulder_sigma : length tolerances (m) of the 13 bones and the
+        pelvis width, of NCK-PEL (real spines change it by 2-3 mm) and of RSH-LSH (a girdle)
+    accel_scale : multiplies the per-joint acceleration tolerances (``refine.ACCEL_SIGMA``);
+        speed_scaled : and so does the walking speed over 1.1 m/s (clipped to 0.8-2)
+    knowledge : the walker-frame knowledge (``walker_priors``) in the fit; priors : its tolerances
+    temper_px : the knowledge's tolerances are widened by max(1, temper_px / sigma), so that on
+        precise 2-D points the points win
+    head : fit the head's feature points too (their pose turns with the fit)
+    rounds : walker-frame re-estimations;  max_steps : Levenberg-Marquardt steps per round and
+        window;  window, overlap : frames per window of long sequences and frames shared
+    strict : a solve that stops without converging is an error (``RefineError``)
+    tol : optimistix's relative and absolute tolerance
     """
 
-    smooth_weight: float = option(0.2, "weight of the smoothness term ((m^2/s^2)^-2)", flag="--refine-weight",
-                                  check="nonneg", metavar="W")
-    length_sigma: float = 0.001
-    rigid_sigma: float = 0.003
-    move_2d: bool = option(False, "keep the 2-D points fixed; only the depths move", flag="--refine-depth-only",
+    enabled: bool = option(True, "skip the continuous refinement; output the discrete path", flag="--no-refine",
                            negate=True)
-    pixel_noise: float = option(1.0, "stated pixel noise weighting the 2-D corrections (default: --noise-px "
-                                "if the command has it and it is positive, else 1)", flag="--refine-noise-px",
-                                check="positive", metavar="PX")
-    max_steps: int = 500
-    strict: bool = option(False, "a refinement that does not converge is an error (exit 2) instead of a "
-                          "warning", flag="--strict")
-    tol: float = 1e-6
-    cg_steps: int = 200
-    root_sigma: float = 0.1
-    root_accel_sigma: float | None = 5.0
+    pixel_sigma: float | None = option(None, "noise of the 2-D points (px) weighting the refinement's "
+                                       "reprojection; default: estimated from the tracks", flag="--pixel-sigma",
+                                       check="positive", metavar="PX")
+    huber: float = 2.0
+    bone_sigma: float = 0.001
+    neck_pelvis_sigma: float = 0.002
+    shoulder_sigma: float = 0.005
+    accel_scale: float = 1.0
+    speed_scaled: bool = True
+    knowledge: bool = True
+    priors: WalkerPriors = WalkerPriors()
+    temper_px: float = 1.0
+    head: bool = True
+    rounds: int = 3
+    max_steps: int = 100
+    window: int = 256
+    overlap: int = 32
+    strict: bool = option(False, "a refinement that stops without converging is an error (exit 2) instead "
+                          "of a warning", flag="--strict")
+    tol: float = 1e-5
 
     def __post_init__(self):
-        checked = (("smooth_weight", "refine weight (smoothness)", False), ("length_sigma", "length_sigma", True),
-                   ("rigid_sigma", "rigid_sigma", True), ("pixel_noise", "pixel_noise", True),
-                   ("root_sigma", "root_sigma", True))
-        for field, name, positive in checked:
-            object.__setattr__(self, field, check_number(name, getattr(self, field), positive=positive))
-        if self.root_accel_sigma is not None:
-            object.__setattr__(self, "root_accel_sigma",
-                               check_number("root_accel_sigma", self.root_accel_sigma, positive=True))
-        if int(self.max_steps) != self.max_steps or self.max_steps < 1:
-            raise InputError(f"refine: max_steps must be a positive integer, got {self.max_steps}")
+        if self.pixel_sigma is not None:
+            object.__setattr__(self, "pixel_sigma", check_number("pixel_sigma (px)", self.pixel_sigma, positive=True))
+        for name in ("huber", "bone_sigma", "neck_pelvis_sigma", "shoulder_sigma", "accel_scale", "temper_px", "tol"):
+            object.__setattr__(self, name, check_number(name, getattr(self, name), positive=True))
+        for name, lo in (("rounds", 1), ("max_steps", 1), ("window", 8), ("overlap", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or int(v) != v or v < lo:
+                raise InputError(f"refine: {name} must be an integer >= {lo}, got {v!r}")
+        if self.overlap >= self.window // 2:
+            raise InputError(f"refine: overlap ({self.overlap}) must be under half the window ({self.window})")
 
 
 #: The groups whose fields ``Settings`` also takes as flat keywords.

@@ -1,158 +1,229 @@
-"""Continuous refinement: fixed points, monotonicity, long sequences, bad input, CLI."""
+"""The MAP refinement: its objective against an independent one, its exact banded solver, fixed
+points, recovery from noise, outliers and gaps, long sequences, bad input, the CLI."""
 
 import json
 import warnings
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from gaitjax import Camera, InputError, synthetic_walk
-from gaitjax._model.body import JOINTS, SEGMENTS
+from gaitjax import InputError, synthetic_walk
+from gaitjax._continuous.banded import banded_cholesky, banded_solve, frame_jacobians, gradient, normal_blocks
+from gaitjax._continuous.refine import RefineError, blend, refine, windows
+from gaitjax._continuous.refine_problem import HELD, residuals
+from gaitjax._continuous import refine as refine_module
+from gaitjax._model.body import JOINT_INDEX, SEG_A, SEG_B, SEGMENT_NAMES
+from gaitjax._settings import RefineSettings
 from gaitjax.cli import main
-from gaitjax._continuous.refine import RefineError, refine
 
-A = np.array([s[0] for s in SEGMENTS])
-B = np.array([s[1] for s in SEGMENTS])
+#: The objective's pieces without the walker knowledge and the head (checked on their own below).
+PLAIN = dict(knowledge=False, head=False, rounds=1)
 
 
 @pytest.fixture(scope="module")
 def walk():
-    return synthetic_walk("front-right", frames=12, noise_px=0.0)
+    return synthetic_walk("front-right", frames=24, noise_px=0.0)
 
 
-NAMES = [f"{JOINTS[a]}-{JOINTS[b]}" for a, b in SEGMENTS]
+def mpjpe_mm(x, t):
+    return 1000 * np.linalg.norm(x - t, axis=-1).mean()
 
 
-def objective_np(x, body, fps, w, sigma=0.001, rigid=0.003, root_z=None, root_sigma=0.1, root_accel=5.0):
-    """Independent float64 numpy objective (depth-only refinement)."""
-    sig = np.full(17, sigma)
-    sig[[NAMES.index("RSH-PEL"), NAMES.index("LSH-PEL"), NAMES.index("RSH-LSH")]] = rigid   # soft torso
-    ab = x[:, B] - x[:, A]
-    length = ((np.linalg.norm(ab, axis=-1) - body.lengths) / sig) ** 2
-    cr = np.cross(ab[:-1], ab[1:])
-    smooth = w * ((cr[1:] - cr[:-1]) * fps * fps) ** 2
-    root = 0.0 if root_z is None else (((x[:, 0, 2] - root_z) / root_sigma) ** 2).sum()
-    acc = x[2:, 0] - 2 * x[1:-1, 0] + x[:-2, 0]
-    root_smooth = 0.0 if root_accel is None else ((acc * fps * fps / root_accel) ** 2).sum()
-    # Default body: PEL midway between the hips.
-    J = {n: i for i, n in enumerate(JOINTS)}
-    line = (((x[:, J["PEL"]] - 0.5 * (x[:, J["RHP"]] + x[:, J["LHP"]])) / sigma) ** 2).sum()
-    return length.sum() + smooth.sum() + root + root_smooth + line
+def objective_np(x, uv, conf, body, camera, fps, sigma, s: RefineSettings, accel_sigma):
+    """Independent float64 numpy objective of the plain problem (reprojection with Huber, held
+    lengths, accelerations): half the sum of squared residuals."""
+    fx, fy, cx, cy = camera.as_array()
+    proj = np.stack([fx * x[..., 0] / x[..., 2] + cx, fy * x[..., 1] / x[..., 2] + cy], -1)
+    a = np.abs((proj - uv) / sigma)
+    k = s.huber
+    rho = np.where(a <= k, a * a, 2 * k * a - k * k)                 # twice the Huber loss
+    total = (conf[..., None] * rho).sum()
+    sig = np.full(len(HELD), s.bone_sigma)
+    names = [SEGMENT_NAMES[i] for i in HELD]
+    sig[names.index("NCK-PEL")] = s.neck_pelvis_sigma
+    sig[names.index("RSH-LSH")] = s.shoulder_sigma
+    ab = x[:, SEG_B[HELD]] - x[:, SEG_A[HELD]]
+    total += (((np.linalg.norm(ab, axis=-1) - np.asarray(body.lengths)[HELD]) / sig) ** 2).sum()
+    acc = (x[2:] - 2 * x[1:-1] + x[:-2]) * fps * fps / accel_sigma[None, :, None]
+    total += (acc ** 2).sum()
+    return 0.5 * total
+
+
+def test_objective_matches_an_independent_computation(walk):
+    """The optimised objective (JAX, banded residual layout) equals a numpy one, at a start
+    with pixel errors inside and beyond the Huber threshold."""
+    rng = np.random.default_rng(1)
+    x0 = walk.joints3d * (1.0 + rng.normal(0, 0.004, walk.joints3d.shape[:2]))[..., None]
+    conf = rng.uniform(0.5, 1.0, walk.joints2d.shape[:2])
+    s = RefineSettings(pixel_sigma=1.5, speed_scaled=False, max_steps=1, **PLAIN)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = refine(x0, walk.joints2d, walk.body, walk.camera, walk.fps, s, confidence=conf)
+    want = objective_np(x0, walk.joints2d, conf, walk.body, walk.camera, walk.fps, 1.5, s, refine_module.ACCEL_SIGMA)
+    assert res.objective_before == pytest.approx(want, rel=1e-9)
+
+
+def test_banded_solver_equals_a_dense_solve():
+    """TimeBandedNormal's pieces: Jacobian probing, normal blocks, block Cholesky and solve give
+    (J^T J + lam I)^{-1} J^T r to round-off, against the dense Jacobian of jax.jacfwd."""
+    rng = np.random.default_rng(0)
+    n, p, ru, rt = 9, 4, 5, 3
+    A = jnp.asarray(rng.normal(size=(ru, p)))
+    C = jnp.asarray(rng.normal(size=(rt, 3 * p)))
+
+    def res(y):
+        per_frame = jnp.tanh(y @ A.T) + 0.1 * y[:, :1] ** 2
+        per_triple = jnp.sin(jnp.concatenate([y[:-2], y[1:-1], y[2:]], -1) @ C.T)
+        return per_frame, per_triple
+
+    y = jnp.asarray(rng.normal(size=(n, p)))
+    lam = 0.3
+
+    def mv(v):
+        return jax.jvp(res, (y,), (v,))[1], jnp.sqrt(lam) * v
+
+    ju, jt, _ = frame_jacobians(mv, n, p, y.dtype)
+    r = res(y)
+    x = banded_solve(*banded_cholesky(*normal_blocks(ju, jt, lam)), gradient(ju, jt, *r))
+    J = jnp.concatenate([jax.jacfwd(lambda v: res(v)[0])(y).reshape(n * ru, n * p),
+                         jax.jacfwd(lambda v: res(v)[1])(y).reshape((n - 2) * rt, n * p)], 0)
+    rv = jnp.concatenate([r[0].ravel(), r[1].ravel()])
+    dense = jnp.linalg.solve(J.T @ J + lam * jnp.eye(n * p), J.T @ rv)
+    np.testing.assert_allclose(np.asarray(x).ravel(), np.asarray(dense), rtol=1e-9, atol=1e-11)
 
 
 def test_noise_free_truth_is_a_fixed_point(walk):
-    # Without the two smoothness priors (angular and root acceleration) the truth is exact.
-    res = refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps, smooth_weight=0.0,
-                 root_accel_sigma=None)
-    assert res.objective_before < 1e-12
-    assert np.abs(res.joints3d - walk.joints3d).max() < 1e-9
-    assert res.max_length_residual_mm < 1e-6
-    # The root-acceleration prior alone (default tolerance) barely moves the true walk, whose
-    # neck accelerates by up to 2.7 m/s^2.
-    res = refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps, smooth_weight=0.0, move_2d=True)
-    assert res.objective_before > 0 and res.objective_after <= res.objective_before
-    assert np.linalg.norm(res.joints3d - walk.joints3d, axis=-1).mean() < 2e-3
-    assert res.max_length_residual_mm < 0.5
+    """Exact 2-D points, exact lengths, accelerations weighted off: the truth has objective ~0
+    and the fit stays on it."""
+    res = refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps,
+                 RefineSettings(pixel_sigma=1.0, accel_scale=1e6, **PLAIN))
+    assert res.objective_before < 1e-9
+    assert np.abs(res.joints3d - walk.joints3d).max() < 1e-7
+    assert res.max_length_residual_mm < 1e-5 and res.reprojection_rms_px < 1e-6
 
 
-def test_objective_before_matches_independent_computation(walk):
-    rng = np.random.default_rng(1)
-    x0 = walk.joints3d * (1.0 + rng.normal(0, 0.002, walk.joints3d.shape[:2]))[..., None]
-    res = refine(x0, walk.joints2d, walk.body, walk.camera, walk.fps, smooth_weight=0.2)
-    ref = objective_np(x0, walk.body, walk.fps, 0.2, root_z=x0[:, 0, 2])
-    assert res.objective_before == pytest.approx(ref, rel=1e-9)
+def test_noise_free_default_refinement_stays_within_millimetres(walk):
+    """With every prior on (the defaults, sigma estimated), noise-free input stays a few mm from
+    the truth: the priors are tempered on precise points."""
+    res = refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps,
+                 head=walk.head, head2d=walk.head2d, head_R=_true_head_R(walk))
+    assert mpjpe_mm(res.joints3d, walk.joints3d) < 5.0
+    assert res.converged and res.unreliable_frames == []
 
 
-@pytest.mark.parametrize("seed, move_2d", [(0, False), (1, True), (2, True)])
-def test_refinement_never_increases_its_objective(walk, seed, move_2d):
+def _true_head_R(walk):
+    from gaitjax._perception.headpose import estimate_head_pose
+    return estimate_head_pose(walk.head2d, walk.head, walk.camera).R
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    return synthetic_walk("front-right", frames=24, noise_px=3.0, seed=2)
+
+
+def _depth_jitter(x, seed, scale=0.03):
+    """Postures pushed along the camera rays (the discrete stage's error is mostly depth)."""
     rng = np.random.default_rng(seed)
-    # Joints slid along their rays by up to a few cm: lengths broken, the truth nearby.
-    x0 = walk.joints3d * (1.0 + rng.normal(0, 0.004, walk.joints3d.shape[:2]))[..., None]
+    return x * (1.0 + rng.normal(0, scale / 5.0, x.shape[:2]))[..., None]
+
+
+def test_refinement_recovers_from_noise_and_never_increases_its_objective(noisy):
+    x0 = _depth_jitter(noisy.joints3d, 3, scale=0.1)
+    res = refine(x0, noisy.joints2d, noisy.body, noisy.camera, noisy.fps)
+    assert res.objective_after <= res.objective_before
+    assert 2.0 < res.sigma_px < 4.0                      # estimated from the tracks
+    before, after = mpjpe_mm(x0, noisy.joints3d), mpjpe_mm(res.joints3d, noisy.joints3d)
+    assert after < 0.5 * before and after < 35.0
+    assert res.max_length_residual_mm < 10.0
+
+
+def test_outliers_cannot_pull_and_gaps_are_filled(noisy):
+    """3 points thrown 60 px off at low confidence and a joint missing for 4 frames: the answer
+    stays within 8 mm of the clean answer (Huber; confidence 0 = missing)."""
+    x0 = _depth_jitter(noisy.joints3d, 4)
+    clean = refine(x0, noisy.joints2d, noisy.body, noisy.camera, noisy.fps, pixel_sigma=3.0).joints3d
+    uv = noisy.joints2d.copy()
+    conf = np.ones(uv.shape[:2])
+    for f, j in ((3, 5), (10, 12), (17, 6)):
+        uv[f, j] += 60.0
+        conf[f, j] = 0.3
+    uv[8:12, JOINT_INDEX["LKN"]] = np.nan
+    conf[8:12, JOINT_INDEX["LKN"]] = 0.0
+    res = refine(x0, uv, noisy.body, noisy.camera, noisy.fps, pixel_sigma=3.0, confidence=conf)
+    assert np.isfinite(res.joints3d).all()
+    assert mpjpe_mm(res.joints3d, noisy.joints3d) < mpjpe_mm(clean, noisy.joints3d) + 8.0
+    # Without the robust loss the same outliers pull harder.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)       # a least-squares fit to outliers is slow too
+        naive = refine(x0, uv, noisy.body, noisy.camera, noisy.fps, pixel_sigma=3.0,
+                       confidence=np.where(conf > 0, 1.0, 0.0), huber=1e6)
+    assert mpjpe_mm(naive.joints3d, noisy.joints3d) > mpjpe_mm(res.joints3d, noisy.joints3d)
+
+
+def test_a_frame_the_fit_rejects_is_named(noisy):
+    uv = noisy.joints2d.copy()
+    uv[7] += np.random.default_rng(0).normal(0, 80.0, uv[7].shape)
+    res = refine(_depth_jitter(noisy.joints3d, 5), uv, noisy.body, noisy.camera, noisy.fps, pixel_sigma=3.0)
+    assert 7 in res.unreliable_frames
+    assert "unreliable_frames" in res.summary()
+
+
+@pytest.mark.parametrize("n, window, overlap", [(5, 256, 32), (256, 256, 32), (257, 256, 32), (1000, 256, 32),
+                                                (700, 100, 10)])
+def test_windows_cover_the_sequence_with_their_overlap(n, window, overlap):
+    ws = windows(n, window, overlap)
+    assert ws[0][0] == 0 and ws[-1][1] == n
+    assert all(b - a == min(window, n) for a, b in ws)
+    assert all(a2 <= b1 - overlap for (_, b1), (a2, _) in zip(ws, ws[1:]))
+    # blending a sequence cut into its windows gives it back
+    x = np.random.default_rng(0).normal(size=(n, 3))
+    np.testing.assert_allclose(blend([(a, b, x[a:b]) for a, b in ws], n, overlap), x, atol=1e-12)
+
+
+def test_long_sequences_are_refined_in_windows():
+    seq = synthetic_walk("front-right", frames=300, noise_px=1.0, seed=1)
+    x0 = _depth_jitter(seq.joints3d, 6, scale=0.1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        res = refine(x0, walk.joints2d, walk.body, walk.camera, walk.fps, move_2d=move_2d, pixel_noise=1.0)
-    assert res.objective_after <= res.objective_before
-    if res.accepted:
-        assert res.objective_after < 0.5 * res.objective_before
-        # Closer to the truth than the start.
-        err0 = np.linalg.norm(x0 - walk.joints3d, axis=-1).mean()
-        err1 = np.linalg.norm(res.joints3d - walk.joints3d, axis=-1).mean()
-        assert err1 < err0
-    else:
-        np.testing.assert_array_equal(res.joints3d, x0)
+        res = refine(x0, seq.joints2d, seq.body, seq.camera, seq.fps, max_steps=20, rounds=1, window=128, overlap=16)
+    assert res.joints3d.shape == (300, 14, 3) and np.isfinite(res.joints3d).all()
+    assert mpjpe_mm(res.joints3d, seq.joints3d) < mpjpe_mm(x0, seq.joints3d)
 
 
-def test_lengths_hold_under_noise_from_the_true_depths():
-    """Noisy rays (1 px), starting at the true depths: every segment, the pelvis RHP-LHP included
-    (a degenerate triangle with PEL-RHP and PEL-LHP, whose length alone barely resists folding
-    the pelvis), ends within 5 mm of its length, and within 3 cm of the truth on average."""
-    seq = synthetic_walk("front-right", frames=12, noise_px=1.0, seed=0)
-    res = refine(seq.joints3d, seq.joints2d, seq.body, seq.camera, seq.fps, move_2d=True, pixel_noise=1.0)
-    assert res.accepted
-    assert res.max_length_residual_mm < 5.0
-    assert res.residuals_after["collinear_mm"]["max"] < 5.0
-    assert np.linalg.norm(res.joints3d - seq.joints3d, axis=-1).mean() < 0.03
+def test_not_converging_warns_and_strict_raises(walk):
+    x0 = _depth_jitter(walk.joints3d, 7)
+    with pytest.warns(RuntimeWarning, match="without converging"):
+        res = refine(x0, walk.joints2d, walk.body, walk.camera, walk.fps, max_steps=1, rounds=1)
+    assert not res.converged and res.objective_after <= res.objective_before
+    with pytest.raises(RefineError, match="without converging"):
+        refine(x0, walk.joints2d, walk.body, walk.camera, walk.fps, max_steps=1, rounds=1, strict=True)
 
 
-def test_root_smoothness_averages_a_noisy_root_depth():
-    """The root's start (the head-pose neck) jitters in depth by 5 cm: the root-acceleration term
-    pulls it back towards the smooth true track; without the term it stays put."""
-    seq = synthetic_walk("front-right", frames=12, noise_px=0.0)
-    rng = np.random.default_rng(5)
-    x0 = seq.joints3d * (1.0 + 0.05 * rng.standard_normal(12) / seq.joints3d[:, 0, 2])[:, None, None]
-    err0 = np.abs(x0[:, 0, 2] - seq.joints3d[:, 0, 2]).mean()
-    errs = {}
-    for accel in (None, 5.0):
-        res = refine(x0, seq.joints2d, seq.body, seq.camera, seq.fps, move_2d=True, root_accel_sigma=accel)
-        assert res.accepted
-        errs[accel] = np.abs(res.joints3d[:, 0, 2] - seq.joints3d[:, 0, 2]).mean()
-    assert errs[5.0] < 0.5 * err0
-    assert errs[5.0] < 0.7 * errs[None]
-
-
-def test_non_convergence_keeps_the_start_and_warns_or_raises(walk):
-    rng = np.random.default_rng(3)
-    x0 = walk.joints3d * (1.0 + rng.normal(0, 0.01, walk.joints3d.shape[:2]))[..., None]
-    with pytest.warns(RuntimeWarning, match="did not converge"):
-        res = refine(x0, walk.joints2d, walk.body, walk.camera, walk.fps, max_steps=1)
-    assert not res.converged and not res.accepted and res.result
-    np.testing.assert_array_equal(res.joints3d, x0)
-    assert res.objective_after == res.objective_before
-    with pytest.raises(RefineError, match="did not converge"):
-        refine(x0, walk.joints2d, walk.body, walk.camera, walk.fps, max_steps=1, strict=True)
-
-
-def test_thousand_frames_fit_in_memory():
-    seq = synthetic_walk("front", frames=1000, noise_px=0.0)
-    rng = np.random.default_rng(0)
-    x0 = seq.joints3d * (1.0 + rng.normal(0, 0.002, seq.joints3d.shape[:2]))[..., None]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        res = refine(x0, seq.joints2d, seq.body, seq.camera, seq.fps, move_2d=True, max_steps=3, cg_steps=10)
-    assert res.joints3d.shape == (1000, 14, 3)
-    assert res.objective_after <= res.objective_before
-    assert 1 <= res.iterations <= 3
-
-
-@pytest.mark.parametrize("kw", [{"smooth_weight": -1.0}, {"length_sigma": 0.0}, {"pixel_noise": -2.0},
-                                {"smooth_weight": float("nan")}, {"max_steps": 0}, {"root_accel_sigma": 0.0},
-                                {"root_sigma": -1.0}])
-def test_bad_weights_are_input_errors(walk, kw):
+@pytest.mark.parametrize("kw", [{"pixel_sigma": 0.0}, {"pixel_sigma": -2.0}, {"pixel_sigma": float("nan")},
+                                {"huber": 0.0}, {"bone_sigma": -1.0}, {"max_steps": 0}, {"rounds": 0},
+                                {"window": 64, "overlap": 40}])
+def test_bad_settings_are_input_errors(walk, kw):
     with pytest.raises(InputError):
         refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps, **kw)
 
 
-def test_bad_shapes_are_input_errors(walk):
+def test_bad_inputs_are_input_errors(walk):
     with pytest.raises(InputError, match="joints2d"):
         refine(walk.joints3d, walk.joints2d[:, :5], walk.body, walk.camera, walk.fps)
     behind = walk.joints3d.copy()
     behind[3, 4, 2] = -1.0
     with pytest.raises(InputError, match="frame 3, joint LEB"):
         refine(behind, walk.joints2d, walk.body, walk.camera, walk.fps)
+    conf = np.ones(walk.joints2d.shape[:2])
+    conf[2, 3] = 1.5
+    with pytest.raises(InputError, match=r"\[0, 1\]"):
+        refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps, confidence=conf)
 
 
-@pytest.mark.parametrize("argv", [["--refine", "--refine-weight", "-1"], ["--soft", "0"], ["--soft", "-0.5"],
-                                  ["--soft", "nan"]])
+@pytest.mark.parametrize("argv", [["--pixel-sigma", "0"], ["--pixel-sigma", "-1"], ["--soft", "0"],
+                                  ["--soft", "-0.5"], ["--soft", "nan"]])
 def test_cli_bad_options_exit_2(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["demo", "--frames", "5", "--quiet", *argv])
@@ -160,17 +231,45 @@ def test_cli_bad_options_exit_2(argv, capsys):
     assert "Traceback" not in capsys.readouterr().err
 
 
-def test_cli_demo_refine_and_soft_json(tmp_path, capsys):
-    rc = main(["demo", "--frames", "6", "--view", "front-right", "--solver", "dp", "--refine", "--soft", "1.0",
+def test_cli_demo_refines_by_default_and_soft_json(tmp_path, capsys):
+    rc = main(["demo", "--frames", "8", "--view", "front-right", "--solver", "dp", "--soft", "1.0",
                "--json", "--quiet", "--out", str(tmp_path / "out")])
     assert rc == 0
     result = json.loads(capsys.readouterr().out)
-    assert set(result["refine"]) >= {"objective_before", "objective_after", "iterations", "max_length_residual_mm"}
+    assert set(result["refine"]) >= {"sigma_px", "objective_before", "objective_after", "iterations",
+                                     "unreliable_frames", "max_length_residual_mm", "reprojection_rms_px"}
     assert result["refine"]["objective_after"] <= result["refine"]["objective_before"]
-    assert "mpjpe_refined_mm" in result and "soft_value" in result
+    for name in ("discrete", "refined"):
+        assert set(result[name]) >= {"mpjpe_mm", "rootrel_mpjpe_mm", "pa_mpjpe_mm", "root_error_mm", "budget"}
+    assert result["refined"]["mpjpe_mm"] < 5.0                      # noise-free synthetic walker
     p = np.asarray(result["label_probability"])
-    assert p.shape == (6, 13) and np.all(p >= -1e-12) and np.all(p <= 1 + 1e-9)
+    assert p.shape == (8, 13) and np.all(p >= -1e-12) and np.all(p <= 1 + 1e-9)
     # Noise-free: the soft value at a small temperature is at most the exact optimum.
     assert result["soft_value"] <= result["exact"]["cost"] + 1e-9
     saved = np.load(tmp_path / "out" / "joints3d.npz")
-    assert saved["joints3d_refined"].shape == (6, 14, 3)
+    assert saved["joints3d_discrete"].shape == (8, 14, 3)
+    rc = main(["demo", "--frames", "8", "--view", "front-right", "--solver", "dp", "--no-refine", "--json",
+               "--quiet", "--out", str(tmp_path / "plain")])
+    result = json.loads(capsys.readouterr().out)
+    assert "refine" not in result and "refined" not in result
+
+
+def test_residual_function_is_what_the_solver_sees(walk):
+    """The residual function's two blocks have the banded layout TimeBandedNormal assumes: a
+    change of frame n moves per-frame rows of frame n only, and per-triple rows n-2..n only."""
+    from gaitjax._continuous.refine import _data, _problem
+    s = RefineSettings(pixel_sigma=1.0)
+    n = walk.joints2d.shape[0]
+    d = _data(walk.joints2d, np.ones((n, 14)), None, None, None, None, False)
+    up, fwd = np.array([0.0, -1.0, 0.0]), np.tile([0.0, 0.0, -1.0], (n, 1))
+    y0 = walk.joints3d.reshape(n, -1)
+    p = _problem(0, n, n, d, walk.body, walk.camera, walk.fps, 1.0, up, fwd, 1.0, y0, s)
+    jf = jax.jacfwd(lambda y: residuals(y, p)[0])(jnp.asarray(y0))       # [N, Ru, N, P]
+    jt = jax.jacfwd(lambda y: residuals(y, p)[1])(jnp.asarray(y0))       # [N-2, Rt, N, P]
+    touched_f = np.abs(np.asarray(jf)).sum((1, 3)) > 0                   # [row frame, unknown frame]
+    touched_t = np.abs(np.asarray(jt)).sum((1, 3)) > 0
+    assert not (touched_f & ~np.eye(n, dtype=bool)).any()
+    band = np.zeros((n - 2, n), bool)
+    for t in range(n - 2):
+        band[t, t:t + 3] = True
+    assert not (touched_t & ~band).any()

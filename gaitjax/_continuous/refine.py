@@ -1,39 +1,36 @@
-"""Continuous refinement of a discrete interpretation (docs/design.md, "Refinement").
+"""Continuous refinement as MAP estimation over the whole sequence (docs/design.md, "Refinement").
 
-The discrete search picks, per frame, one posture among candidates that sit exactly on the
-noisy rays with exactly the stated segment lengths.  Refinement relaxes that: starting from
-the chosen path, it moves every joint along its viewing ray (and, optionally, moves the image
-points a little) to minimise
+The discrete search picks, per frame, one posture among candidates that lie exactly on the
+noisy rays with exactly the stated segment lengths.  Refinement starts from that path and moves
+every joint in 3-D (and turns each frame's head pose a little) to minimise a sum of squared
+residuals, each in units of its tolerance (``refine_problem``):
 
-    sum_{n,s} ((|AB_s(x_n)| - L_s) / sigma_s)^2                         segment lengths
-  + smooth_weight * sum_{n,s} |AB_s(x_{n+1}) x AB_s(x_{n+2}) - AB_s(x_n) x AB_s(x_{n+1})|^2 / dt^4
-  + sum_{n,j} |delta_uv(n, j) / pixel_noise|^2                          (only with move_2d)
-  + sum_n ((z_NCK(n) - z_head(n)) / root_sigma)^2                        root depth prior
-  + sum_n |x_NCK(n+2) - 2 x_NCK(n+1) + x_NCK(n)|^2 / (dt^2 root_accel_sigma)^2   root smoothness
-  + sum_{n,t} |x_P - ((1 - t) x_A + t x_B)|^2 / sigma_AB^2      apex on a degenerate triangle
+- **reprojection** of the 14 joints and of the head's feature points, in units of the pixel noise
+  ``sigma`` (given, or estimated from the tracks: ``pixel_noise``), each weighted by its
+  confidence (0 = missing: the fit fills the gap) and robustified: beyond ``huber`` sigmas a
+  residual counts linearly, so an outlier cannot pull;
+- the **segment lengths**: the 13 bones and the pelvis width (``bone_sigma``), NCK-PEL and
+  RSH-LSH; not the torso's diagonals, which real torsos bend;
+- each joint's **acceleration** ``(x[n+2] - 2 x[n+1] + x[n]) / dt^2`` against ``ACCEL_SIGMA``, the
+  tolerances measured on real walking, scaled with the walking speed.  At 30 fps, 25 mm of
+  position noise is ~55 m/s^2 of acceleration noise, more than a limb's true acceleration; this
+  is what averages it out;
+- the **knowledge in the walker's own frame** (``walker_priors``: limbs in the sagittal plane,
+  upright torso, square girdles), in a frame estimated from the sequence (``walker_frame``) and
+  re-estimated from the refined pelvis track after each of ``rounds`` rounds.  Its tolerances are
+  widened by ``max(1, temper_px / sigma)``: on precise 2-D points the points win.
 
-a nonlinear least-squares problem: the squared form of the paper's angular acceleration
-(m^2/s^2) as the smoothness term, lengths in units of their tolerance ``sigma`` (metres).
-The last term exists only for a pelvis RHP-LHP equal to |PEL-RHP| + |PEL-LHP| (the default
-body: PEL midway on the hip line), whose length residual alone is flat (second order) in the
-fold of the apex PEL: without it the pelvis folded by 26 degrees and RHP-LHP came
-out 11 mm short on the front-right walker at 1 px.
-
-Convention
-----------
-Unknowns: the depth ``z`` (camera z, metres) of each of the 14 joints in every frame, the point
-being ``z * ((u - cx) / fx, (v - cy) / fy, 1)``; the root (NCK) is on its ray too, so the
-refinement can move the whole skeleton in depth (the head-pose neck is only a start).  With
-``move_2d`` also ``delta_uv [frames, 14, 2]`` pixels.
+Noise-free this is a fixed point of the truth to a few mm; at sigma = 5 px on the CMU walks it
+takes the discrete path's 400-500 mm to 35-50 mm (docs/design.md, "Accuracy").
 
 Solver
 ------
-optimistix Levenberg-Marquardt with a matrix-free linear solver (lineax ``Normal(CG)``): the
-Jacobian is never materialised, each CG step costs one forward and one reverse pass of the
-residuals, and the residuals couple only three consecutive frames, so memory and time per step
-are O(frames) -- a thousand frames take a few MB.  The result is kept only if its objective is
-not above the start's.  The problem's pytrees and the solver are in ``refine_problem``; the
-settings (weights, tolerances, steps) are a ``RefineSettings``.
+optimistix Levenberg-Marquardt whose damped steps are solved exactly by ``TimeBandedNormal``:
+the residuals couple at most three consecutive frames, so the normal equations are
+block-pentadiagonal (``O(N P^3)`` per step).  Long sequences are refined in overlapping windows
+of ``window`` frames, blended over their ``overlap``; windows are padded to a multiple of 64
+frames so that they share compilations.  The answer is kept if its objective is not above the
+start's (it never is, except on a failed solve, which ``strict`` makes an error).
 """
 
 from __future__ import annotations
@@ -41,14 +38,29 @@ from __future__ import annotations
 import dataclasses
 import warnings
 
+import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
 from .._errors import InputError
-from .._model.body import JOINTS, BodyModel, segment_vectors
+from .._model.body import JOINT_INDEX, JOINTS, SEG_A, SEG_B, SEGMENT_NAMES, BodyModel, HeadModel
 from .._model.camera import Camera
+from .._perception.tracks import pixel_noise
+from .._perception.walker_frame import frame_from_posture
 from .._settings import RefineSettings, check_number
-from .refine_problem import Problem, Residuals, objective, points, problem_for, solve
+from .refine_problem import HELD, N_JOINTS, Problem, joints_of, solve
+
+#: Acceleration tolerance per joint (m/s^2, per axis), ``JOINTS`` order.  On the three CMU walks
+#: at 30 fps the joints' RMS acceleration is 3-15 m/s^2 (norm) at 1.0-1.1 m/s and about twice that
+#: at 1.8 m/s; these are about the per-axis RMS at 1.1 m/s, rounded up.
+ACCEL_SIGMA = np.array([4, 4, 4, 4, 4, 6, 6, 3, 3, 3, 8, 8, 12, 12], dtype=np.float64)
+#: The walking speed (m/s) ``ACCEL_SIGMA`` holds at; with ``speed_scaled`` they scale with
+#: speed / this, clipped to [0.8, 2].
+ACCEL_REFERENCE_SPEED = 1.1
+#: Windows are padded to a multiple of this many frames (one compilation per multiple).
+PAD_TO = 64
+#: A frame is unreliable when more than this share of its observed points lie beyond 3 sigma.
+UNRELIABLE_SHARE = 0.5
 
 
 class RefineError(RuntimeError):
@@ -59,128 +71,191 @@ class RefineError(RuntimeError):
 class RefineResult:
     """Outcome of ``refine``.
 
-    Attributes
-    ----------
-    joints3d : float64[frames, 14, 3]   refined joints (camera frame, m); the input joints if
-                                        the refinement was not accepted
-    joints2d : float64[frames, 14, 2]   image points used (corrected ones with ``move_2d``)
-    objective_before, objective_after : float  the least-squares objective at the start (the
-                                        discrete path, each joint projected onto its ray) and at
-                                        the returned answer (``after <= before`` always)
-    iterations : int                    Levenberg-Marquardt steps taken
-    converged : bool                    optimistix reported success
-    accepted : bool                     the solver's answer was converged and not worse
-    result : str                        optimistix's result message ("" on success)
-    residuals_before, residuals_after : dict kind -> {"rms", "max", "sum_sq"}; kinds
-                                        ``length_mm`` (|AB| - L in mm), ``smooth`` (angular
-                                        acceleration, m^2/s^2), ``pixel`` (2-D correction, px)
-    max_length_residual_mm : float      worst |AB| - L of the returned joints, mm
+    joints3d : float64[N, 14, 3]      refined joints (camera frame, m)
+    sigma_px : float                  the pixel noise the fit used (given or estimated)
+    up : float64[3]; forward : float64[N, 3]   the walker frame after the last round
+    objective_before, objective_after : float  half the sum of squared residuals at the start
+                                      and at the answer, in the last round's problem
+    iterations : int                  Levenberg-Marquardt steps, all rounds and windows
+    converged : bool                  every solve of the last round reported success
+    unreliable_frames : list[int]     frames where most observed points lie beyond 3 sigma
+    max_length_residual_mm : float    worst |AB| - L of the held segments
+    reprojection_rms_px : float       RMS reprojection error of the observed joints
     """
 
     joints3d: np.ndarray
-    joints2d: np.ndarray
+    sigma_px: float
+    up: np.ndarray
+    forward: np.ndarray
     objective_before: float
     objective_after: float
     iterations: int
     converged: bool
-    accepted: bool
-    result: str
-    residuals_before: dict
-    residuals_after: dict
+    unreliable_frames: list
     max_length_residual_mm: float
+    reprojection_rms_px: float
 
     def summary(self) -> dict:
         """The JSON ``refine`` block."""
-        return {
-            "objective_before": self.objective_before, "objective_after": self.objective_after,
-            "iterations": self.iterations, "max_length_residual_mm": self.max_length_residual_mm,
-            "converged": self.converged, "accepted": self.accepted, "result": self.result,
-            "residuals_before": self.residuals_before, "residuals_after": self.residuals_after,
-        }
+        return {"sigma_px": self.sigma_px, "up": [float(v) for v in self.up],
+                "objective_before": self.objective_before, "objective_after": self.objective_after,
+                "iterations": self.iterations, "converged": self.converged,
+                "unreliable_frames": list(self.unreliable_frames),
+                "max_length_residual_mm": self.max_length_residual_mm,
+                "reprojection_rms_px": self.reprojection_rms_px}
 
 
-def _stats(values: np.ndarray, sum_sq) -> dict:
-    """rms and max of residual magnitudes in physical units, and their weighted sum of squares."""
-    return {"rms": float(np.sqrt(np.mean(values ** 2))), "max": float(values.max()), "sum_sq": float(sum_sq)}
+def windows(n: int, window: int, overlap: int) -> list[tuple[int, int]]:
+    """Windows ``[(start, stop)]`` of ``window`` frames covering ``range(n)``, consecutive ones
+    sharing at least ``overlap``; one window when ``n <= window``."""
+    if n <= window:
+        return [(0, n)]
+    step = window - overlap
+    starts = list(range(0, n - window, step)) + [n - window]
+    return [(s, s + window) for s in starts]
 
 
-def _kinds(parts: Residuals, p: Problem) -> dict:
-    """Residuals per kind in physical units: rms, max |.|, and the weighted sum of squares."""
-    length = np.asarray(parts.length)
-    length_mm = length * np.asarray(p.sigma)[None, :] * 1000.0
-    out = {"length_mm": _stats(np.abs(length_mm), np.sum(length ** 2))}
-    sw = float(p.sqrt_w)
-    sm = np.asarray(parts.smooth)
-    acc = np.linalg.norm(sm, axis=-1) / sw if sw > 0 else np.zeros(sm.shape[:-1])
-    out["smooth"] = {"rms": float(np.sqrt(np.mean(acc ** 2))) if acc.size else 0.0,
-                     "max": float(acc.max()) if acc.size else 0.0, "sum_sq": float(np.sum(sm ** 2))}
-    if parts.collinear is not None:
-        w = np.asarray(p.collinear.weight)
-        on = w > 0
-        col = np.asarray(parts.collinear)
-        out["collinear_mm"] = _stats(np.linalg.norm(col[:, on], axis=-1) / w[on] * 1000.0, np.sum(col ** 2))
-    if parts.pixel is not None:
-        px = np.asarray(parts.pixel)
-        out["pixel"] = _stats(np.linalg.norm(px * float(p.pixel_noise), axis=-1), np.sum(px ** 2))
-    return out
+def blend(parts: list, n: int, overlap: int) -> np.ndarray:
+    """Stitch window results ``[(start, stop, x)]``: a linear cross-fade over each overlap."""
+    out = np.zeros((n,) + parts[0][2].shape[1:])
+    total = np.zeros(n)
+    for start, stop, x in parts:
+        w = np.ones(stop - start)
+        ramp = (np.arange(min(overlap, stop - start)) + 0.5) / max(overlap, 1)
+        if start > 0 and overlap:
+            w[:len(ramp)] = ramp
+        if stop < n and overlap:
+            w[-len(ramp):] = np.minimum(w[-len(ramp):], ramp[::-1])
+        out[start:stop] += w.reshape((-1,) + (1,) * (x.ndim - 1)) * x
+        total[start:stop] += w
+    return out / total.reshape((-1,) + (1,) * (out.ndim - 1))
 
 
-def _checked(joints3d, joints2d) -> tuple[np.ndarray, np.ndarray]:
-    """The discrete answer and its image points as float64, or InputError."""
-    x0 = np.asarray(joints3d, dtype=np.float64)
-    uv = np.asarray(joints2d, dtype=np.float64)
-    if x0.ndim != 3 or x0.shape[1:] != (len(JOINTS), 3):
-        raise InputError(f"refine: joints3d must have shape [frames, {len(JOINTS)}, 3], got {x0.shape}")
+def _walking_speed(x: np.ndarray, fps: float) -> float:
+    pel = x[:, JOINT_INDEX["PEL"]]
+    return float(np.linalg.norm(pel[-1] - pel[0]) / max((len(pel) - 1) / fps, 1e-9))
+
+
+def _check(x0, uv, conf, fps):
+    if x0.ndim != 3 or x0.shape[1:] != (N_JOINTS, 3):
+        raise InputError(f"refine: joints3d must have shape [frames, {N_JOINTS}, 3], got {x0.shape}")
     if uv.shape != x0.shape[:2] + (2,):
         raise InputError(f"refine: joints2d must have shape {x0.shape[:2] + (2,)}, got {uv.shape}")
     if x0.shape[0] < 3:
         raise InputError(f"refine: need at least 3 frames, got {x0.shape[0]}")
-    if not (np.isfinite(x0).all() and np.isfinite(uv).all()):
-        raise InputError("refine: joints3d and joints2d must be finite")
+    if not np.isfinite(x0).all():
+        raise InputError("refine: joints3d must be finite")
     if np.any(x0[..., 2] <= 0):
         f, j = np.argwhere(x0[..., 2] <= 0)[0]
         raise InputError(f"refine: frame {f}, joint {JOINTS[j]} is behind the camera")
-    return x0, uv
+    if conf.shape != uv.shape[:2] or not np.isfinite(conf).all() or (conf < 0).any() or (conf > 1).any():
+        raise InputError(f"refine: confidence must be numbers in [0, 1] of shape {uv.shape[:2]}")
+    check_number("fps", fps, positive=True)
 
 
-def refine(joints3d: np.ndarray, joints2d: np.ndarray, body: BodyModel, camera: Camera, fps: float,
-           settings: RefineSettings | None = None, **overrides) -> RefineResult:
-    """Refine a path of postures under segment lengths and the paper's smoothness.
+@dataclasses.dataclass(frozen=True)
+class _Data:
+    """The observations of a refinement, ready for ``_problem`` (NaN-free, weights 0 where missing)."""
+
+    uv: np.ndarray
+    weight: np.ndarray
+    head_uv: np.ndarray
+    head_weight: np.ndarray
+    head_points: np.ndarray
+    head_R: np.ndarray
+
+
+def _data(uv, conf, head, head2d, head_conf, head_R, use_head: bool) -> _Data:
+    n = uv.shape[0]
+    weight = np.where(np.isfinite(uv).all(-1), conf, 0.0)
+    if use_head:
+        huv = np.asarray(head2d, dtype=np.float64)[:, 1:]
+        hc = np.ones(huv.shape[:2]) if head_conf is None else np.asarray(head_conf, np.float64)[:, 1:]
+        hw = np.where(np.isfinite(huv).all(-1), hc, 0.0)
+        hp, hR = head.points[1:] - head.points[0], np.asarray(head_R, dtype=np.float64)
+    else:
+        huv, hw, hp, hR = np.zeros((n, 1, 2)), np.zeros((n, 1)), np.zeros((1, 3)), np.broadcast_to(np.eye(3), (n, 3, 3))
+    return _Data(np.nan_to_num(uv), weight, np.nan_to_num(huv), hw, hp, hR)
+
+
+def _problem(a: int, b: int, size: int, d: _Data, body: BodyModel, camera: Camera, fps: float, sigma: float,
+             up, forward, speed: float, y0, s: RefineSettings) -> Problem:
+    """The problem of window ``[a, b)``, padded to ``size`` frames."""
+    names = [SEGMENT_NAMES[i] for i in HELD]
+    sig = np.full(len(HELD), s.bone_sigma)
+    sig[names.index("NCK-PEL")] = s.neck_pelvis_sigma
+    sig[names.index("RSH-LSH")] = s.shoulder_sigma
+    temper = max(1.0, s.temper_px / sigma)
+    scale = s.accel_scale * (float(np.clip(speed / ACCEL_REFERENCE_SPEED, 0.8, 2.0)) if s.speed_scaled else 1.0)
+    pad = size - (b - a)
+
+    def win(x, fill=0.0):
+        x = np.asarray(x[a:b], dtype=np.float64)
+        return np.concatenate([x, np.full((pad,) + x.shape[1:], fill)], 0) if pad else x
+
+    dtype = jnp.result_type(float)
+    f = lambda x: jnp.asarray(x, dtype=dtype)        # noqa: E731
+    hR = win(d.head_R) if not pad else np.concatenate([d.head_R[a:b], np.broadcast_to(np.eye(3), (pad, 3, 3))], 0)
+    return Problem(
+        uv=f(win(d.uv)), weight=f(win(d.weight)), head_uv=f(win(d.head_uv)), head_weight=f(win(d.head_weight)),
+        head_points=f(d.head_points), head_R=f(hR), intrinsics=f(camera.as_array()),
+        lengths=f(np.asarray(body.lengths)[HELD]), length_sigma=f(sig), sigma=f(sigma), huber=f(s.huber),
+        dt=f(1.0 / fps), accel_sigma=f(ACCEL_SIGMA * scale * temper), up=f(up),
+        forward=f(win(forward, 0.0) if not pad else np.concatenate([forward[a:b], np.repeat(forward[b - 1:b], pad, 0)], 0)),
+        knowledge_on=f(1.0 if s.knowledge else 0.0), live=f(np.r_[np.ones(b - a), np.zeros(pad)]),
+        anchor=f(y0), priors=f(s.priors.widened(temper).as_array()))
+
+
+
+def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: RefineSettings, use_head: bool):
+    """One round: every window solved from ``x``; ``(x, steps, converged, objectives)``."""
+    n = x.shape[0]
+    speed = _walking_speed(x, fps)
+    parts, steps, ok, obj = [], 0, True, (0.0, 0.0)
+    for a, b in windows(n, s.window, s.overlap):
+        size = -(-(b - a) // PAD_TO) * PAD_TO
+        y0 = np.concatenate([x[a:b].reshape(b - a, -1), np.zeros((b - a, 3 if use_head else 0))], -1)
+        y0 = np.concatenate([y0, np.repeat(y0[-1:], size - (b - a), 0)], 0)
+        p = _problem(a, b, size, d, body, camera, fps, sigma, up, forward, speed, y0, s)
+        y, result, k, o0, o1 = solve(jnp.asarray(y0, dtype=p.uv.dtype), p, int(s.max_steps), float(s.tol))
+        o0, o1 = float(o0), float(o1)
+        xw = np.asarray(joints_of(y), dtype=np.float64)[: b - a]
+        if not (np.isfinite(o1) and o1 <= o0 and np.isfinite(xw).all()):
+            xw, o1 = x[a:b], o0                      # a failed solve keeps its start
+        parts.append((a, b, xw))
+        steps += int(k)
+        ok &= bool(result == optx.RESULTS.successful)
+        obj = (o0, o1)
+    return blend(parts, n, s.overlap), steps, ok, obj
+
+
+def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, settings: RefineSettings | None = None,
+           *, confidence=None, head: HeadModel | None = None, head2d=None, head_confidence=None, head_R=None,
+           up=None, **overrides) -> RefineResult:
+    """MAP refinement of a discrete path (see the module docstring).
 
     Parameters
     ----------
-    joints3d : float[frames, 14, 3]
-        The discrete answer (camera frame, m), e.g. ``Interpretation.joints3d``.
-    joints2d : float[frames, 14, 2]
-        The observed image points (px) whose rays the joints lie on.
-    body : BodyModel
-        Segment lengths (the 17 of ``SEGMENTS``).  Where the pelvis width equals PEL-RHP +
-        PEL-LHP (``from_tree_lengths`` bodies: PEL on the hip line) its length residual has no
-        first-order term in the fold of the pelvis, so a ``collinear`` residual ``(PEL - ((1 -
-        t) RHP + t LHP)) / length_sigma`` (t = |PA| / (|PA| + |PB|)) holds PEL on the hip line.
-    camera : Camera
-    fps : float
-        Frame rate; the smoothness is an acceleration, ``dt = 1 / fps``.
-    settings : RefineSettings, optional
-        Weights, tolerances, steps (default ``RefineSettings()``).
-    **overrides
-        Fields of ``RefineSettings`` by name (``smooth_weight``, ``length_sigma``,
-        ``rigid_sigma``, ``move_2d``, ``pixel_noise``, ``max_steps``, ``strict``, ``tol``,
-        ``cg_steps``, ``root_sigma``, ``root_accel_sigma``), replacing those of ``settings``.
+    joints3d : float[N, 14, 3]       the discrete answer (camera frame, m), e.g. ``Interpretation.joints3d``
+    joints2d : float[N, 14, 2]       the observed joint pixels (NaN where missing)
+    body : BodyModel;  camera : Camera;  fps : float
+    settings : RefineSettings, or its fields as keywords (``refine(..., pixel_sigma=2.0)``)
+    confidence : float[N, 14] in [0, 1], optional   per-point weight (default 1; 0 = missing)
+    head, head2d [N, P, 2], head_confidence [N, P], head_R [N, 3, 3] : the head model, its observed
+        points (``head.names`` order, point 0 the neck) and the head pose to start from (e.g.
+        ``Interpretation.head_pose.R``); without them the head is left out of the fit
+    up : float[3], optional          a known up direction (camera frame), e.g. from the camera's
+        pitch; else estimated each round (``walker_frame``)
 
     Returns
     -------
     RefineResult
-        Never worse than the start: if the solver's answer has a higher objective, or it did
-        not converge, the discrete answer is returned with ``accepted=False``.
 
     Raises
     ------
-    InputError
-        Shapes that do not match, non-finite values, negative weights or non-positive
-        tolerances, joints behind the camera.
-    RefineError
-        With ``strict``, when optimistix does not report success.
+    InputError     shapes that do not match, non-finite joints, joints behind the camera, a
+                   confidence outside [0, 1], bad settings
+    RefineError    with ``strict``, when a solve does not converge
 
     Examples
     --------
@@ -188,46 +263,37 @@ def refine(joints3d: np.ndarray, joints2d: np.ndarray, body: BodyModel, camera: 
     >>> res.objective_after <= res.objective_before                         # doctest: +SKIP
     True
     """
-    settings = dataclasses.replace(settings or RefineSettings(), **overrides)
-    x0, uv = _checked(joints3d, joints2d)
-    fps = check_number("fps", fps, positive=True)
-    y0, problem = problem_for(x0, uv, body, camera, fps, settings)
-    tol = float(settings.tol)
-    y, result, steps, before, after = solve(y0, problem, int(settings.max_steps), tol, tol, int(settings.cg_steps))
-    obj0, obj1 = float(objective(before)), float(objective(after))
-    converged = bool(result == optx.RESULTS.successful)
-    accepted = converged and bool(np.isfinite(obj1)) and obj1 <= obj0
-    if not converged:
-        msg = (f"refinement did not converge in {int(steps)} Levenberg-Marquardt steps "
-               f"(optimistix: {_result_text(result)}); keeping the discrete answer")
-        if settings.strict:
-            raise RefineError(msg)
-        warnings.warn(msg, RuntimeWarning, stacklevel=2)
-    if accepted:
-        joints = np.asarray(points(y, problem), dtype=np.float64)
-        points2d = uv + np.asarray(y.duv) if settings.move_2d else uv
-        parts_out, obj_out = after, obj1
-    else:
-        joints, points2d, parts_out, obj_out = x0, uv, before, obj0
-    return RefineResult(
-        joints3d=joints, joints2d=points2d, objective_before=obj0, objective_after=obj_out,
-        iterations=int(steps), converged=converged, accepted=accepted,
-        result="" if converged else _result_text(result),
-        residuals_before=_kinds(before, problem), residuals_after=_kinds(parts_out, problem),
-        max_length_residual_mm=float(np.abs(length_residuals_mm(joints, body)).max()),
-    )
-
-
-def _result_text(result) -> str:
-    """A readable name of an optimistix RESULTS value."""
-    for name in ("nonlinear_max_steps_reached", "nonlinear_divergence", "singular", "successful"):
-        member = getattr(optx.RESULTS, name, None)
-        if member is not None and bool(result == member):
-            return name
-    return "failed"
-
-
-def length_residuals_mm(joints3d: np.ndarray, body: BodyModel) -> np.ndarray:
-    """``|AB_s| - L_s`` in mm for every frame and segment: ``[frames, 17]``."""
+    s = dataclasses.replace(settings or RefineSettings(), **overrides) if overrides else (settings or RefineSettings())
     x = np.asarray(joints3d, dtype=np.float64)
-    return 1000.0 * (np.linalg.norm(segment_vectors(x), axis=-1) - body.lengths[None, :])
+    uv = np.asarray(joints2d, dtype=np.float64)
+    conf = np.ones(uv.shape[:2]) if confidence is None else np.asarray(confidence, dtype=np.float64)
+    _check(x, uv, conf, fps)
+    use_head = s.head and head is not None and head2d is not None and head_R is not None
+    d = _data(uv, conf, head, head2d, head_confidence, head_R, use_head)
+    sigma = s.pixel_sigma if s.pixel_sigma is not None else max(pixel_noise(uv, d.weight > 0), 0.1)
+    steps, ok, obj = 0, True, (0.0, 0.0)
+    for _ in range(s.rounds):
+        frame_up, forward = frame_from_posture(x, up)
+        x, k, ok, obj = _solve_windows(x, d, body, camera, fps, sigma, frame_up, forward, s, use_head)
+        steps += k                                   # an earlier round's frame is provisional: the last
+        #                                              round's convergence is the one that counts
+    if not ok:
+        msg = f"refinement stopped without converging in {steps} Levenberg-Marquardt steps"
+        if s.strict:
+            raise RefineError(msg)
+        warnings.warn(msg + "; keeping its best answer", RuntimeWarning, stacklevel=2)
+    frame_up, forward = frame_from_posture(x, up)
+    return _result(x, d, body, camera, sigma, frame_up, forward, obj, steps, ok)
+
+
+def _result(x, d: _Data, body, camera, sigma, up, forward, obj, steps, ok) -> RefineResult:
+    proj = camera.intrinsics().project(x)
+    seen = d.weight > 0
+    err = np.linalg.norm(proj - d.uv, axis=-1)
+    far = (err > 3.0 * sigma) & seen
+    unreliable = np.flatnonzero(far.sum(1) > UNRELIABLE_SHARE * np.maximum(seen.sum(1), 1))
+    ab = x[:, SEG_B[HELD]] - x[:, SEG_A[HELD]]
+    worst = float(1000.0 * np.abs(np.linalg.norm(ab, axis=-1) - np.asarray(body.lengths)[HELD]).max())
+    rms = float(np.sqrt(np.mean(err[seen] ** 2))) if seen.any() else 0.0
+    return RefineResult(x, float(sigma), up, forward, obj[0], obj[1], int(steps), bool(ok),
+                        [int(f) for f in unreliable], worst, rms)

@@ -1,0 +1,146 @@
+"""A lineax solver for the damped Gauss-Newton steps of a least-squares problem over time.
+
+The refinement's unknowns are ``[N, P]`` (P per frame), and each residual row touches one frame
+(``per_frame [N, Ru]``) or three consecutive frames (``per_triple [N-2, Rt]``: row n touches
+frames n, n+1, n+2).  So ``J^T J`` is block-pentadiagonal with ``P x P`` blocks, and optimistix's
+Levenberg-Marquardt step, the least-squares solution of ``[J; sqrt(lam) I] x = [r; 0]``, is
+``x = (J^T J + lam I)^{-1} J^T r``: a block-banded Cholesky solve in ``O(N P^3)`` time and
+``O(N P^2)`` memory, where a dense solve costs ``O(N^3 P^3)``.
+
+``TimeBandedNormal.init`` reads ``J`` off the operator optimistix hands it, ``y -> (J y, sqrt(lam) y)``,
+with ``3 P`` products: probe ``(c, k)`` is 1 at component k of every frame ``n = c (mod 3)``.  A
+row touches at most three consecutive frames, so it sees exactly one probed frame of each
+colour, and its entry in probe ``(c, k)`` is its Jacobian entry at that frame and component.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import lineax as lx
+from jax.scipy.linalg import solve_triangular
+from jaxtyping import Array, Float
+
+
+def banded_cholesky(D: Float[Array, "N P P"], B1: Float[Array, "N-1 P P"], B2: Float[Array, "N-2 P P"]):
+    """Block Cholesky ``H = L L^T`` of a symmetric positive definite block-pentadiagonal matrix.
+
+    ``D[n] = H[n, n]``, ``B1[n] = H[n, n+1]``, ``B2[n] = H[n, n+2]``.  Returns the diagonal
+    blocks' inverses ``Li[n] = L[n, n]^{-1}``, and ``E[n] = L[n, n-1]``, ``F[n] = L[n, n-2]``
+    (zero where they do not exist).  Inverting each 42 x 42 diagonal block once and multiplying
+    was measured ~7x faster on the CPU than triangular solves with matrix right-hand sides
+    inside the scan.
+    """
+    n, p = D.shape[0], D.shape[1]
+    zero = jnp.zeros((1, p, p), D.dtype)
+    b1 = jnp.concatenate([zero, B1], 0)                    # b1[n] = H[n-1, n]
+    b2 = jnp.concatenate([zero, zero, B2], 0)[:n]          # b2[n] = H[n-2, n]
+    eye = jnp.eye(p, dtype=D.dtype)
+
+    def step(carry, xs):
+        li1, li2, e1 = carry                                # L[n-1,n-1]^-1, L[n-2,n-2]^-1, E[n-1]
+        dn, h1, h2 = xs
+        f = h2.T @ li2.T                                    # F L[n-2,n-2]^T = H[n, n-2]
+        e = (h1.T - f @ e1.T) @ li1.T                       # F E[n-1]^T + E L[n-1,n-1]^T = H[n, n-1]
+        ln = jnp.linalg.cholesky(dn - f @ f.T - e @ e.T)
+        lin = solve_triangular(ln, eye, lower=True)
+        return (lin, li1, e), (lin, e, f)
+
+    _, (Li, E, F) = jax.lax.scan(step, (eye, eye, jnp.zeros((p, p), D.dtype)), (D, b1, b2))
+    return Li, E, F
+
+
+def banded_solve(Li, E, F, g: Float[Array, "N P"]) -> Float[Array, "N P"]:
+    """Solve ``L L^T x = g`` with the factors of ``banded_cholesky``."""
+    n, p = g.shape
+    zero = jnp.zeros(p, g.dtype)
+
+    def forward(carry, xs):
+        z1, z2 = carry
+        li, e, f, gn = xs
+        zn = li @ (gn - e @ z1 - f @ z2)
+        return (zn, z1), zn
+
+    _, z = jax.lax.scan(forward, (zero, zero), (Li, E, F, g))
+    e_next = jnp.concatenate([E[1:], jnp.zeros((1, p, p), g.dtype)], 0)        # E[n+1]
+    f_next = jnp.concatenate([F[2:], jnp.zeros((2, p, p), g.dtype)], 0)        # F[n+2]
+
+    def backward(carry, xs):
+        x1, x2 = carry
+        li, e1, f2, zn = xs
+        xn = li.T @ (zn - e1.T @ x1 - f2.T @ x2)
+        return (xn, x1), xn
+
+    _, x = jax.lax.scan(backward, (zero, zero), (Li, e_next, f_next, z), reverse=True)
+    return x
+
+
+def frame_jacobians(mv, n: int, p: int, dtype):
+    """``(Ju [N, Ru, P], Jt [N-2, Rt, 3, P], damped)`` from ``3 P`` probes of ``mv`` (see the
+    module docstring); ``damped`` is the second output of each probe."""
+    colour, comp = jnp.arange(3 * p) // p, jnp.arange(3 * p) % p
+    on = (jnp.arange(n)[None, :] % 3) == colour[:, None]                       # [3P, N]
+    probes = on[..., None].astype(dtype) * jax.nn.one_hot(comp, p, dtype=dtype)[:, None, :]
+    (ru, rt), damped = jax.vmap(mv)(probes)                                     # [3P, N, Ru], [3P, N-2, Rt]
+    frames = jnp.arange(n)
+    ju = ru[(frames % 3)[:, None] * p + jnp.arange(p)[None, :], frames[:, None], :]  # [N, P, Ru]
+    t = jnp.arange(n - 2)
+    jt = jnp.stack([rt[((t + d) % 3)[:, None] * p + jnp.arange(p)[None, :], t[:, None], :]
+                    for d in range(3)], axis=1)                                 # [N-2, 3, P, Rt]
+    return jnp.swapaxes(ju, 1, 2), jnp.moveaxis(jt, 3, 1), damped
+
+
+def normal_blocks(ju, jt, lam):
+    """Blocks ``(D, B1, B2)`` of ``J^T J + lam I`` from the frame Jacobians."""
+    n, _, p = ju.shape
+    D = jnp.einsum("nrp,nrq->npq", ju, ju) + lam * jnp.eye(p, dtype=ju.dtype)[None]
+    G = jnp.einsum("trap,trbq->tabpq", jt, jt)                                  # [N-2, 3, 3, P, P]
+    for d in range(3):
+        D = D.at[d:n - 2 + d].add(G[:, d, d])
+    B1 = jnp.zeros((n - 1, p, p), ju.dtype).at[: n - 2].add(G[:, 0, 1]).at[1:].add(G[:, 1, 2])
+    return D, B1, G[:, 0, 2]
+
+
+def gradient(ju, jt, r_frame, r_triple):
+    """``J^T r``: ``[N, P]``."""
+    n = ju.shape[0]
+    g = jnp.einsum("nrp,nr->np", ju, r_frame)
+    gt = jnp.einsum("trap,tr->tap", jt, r_triple)
+    for d in range(3):
+        g = g.at[d:n - 2 + d].add(gt[:, d])
+    return g
+
+
+class TimeBandedNormal(lx.AbstractLinearSolver):
+    """Least-squares solve of optimistix's damped step for residuals banded in time.
+
+    The operator must map unknowns ``[N, P]`` to ``((per_frame [N, Ru], per_triple [N-2, Rt]),
+    sqrt(lam) y)``: the form ``optimistix.LevenbergMarquardt`` gives its linear solver for such a
+    residual function (``optimistix._solver.levenberg_marquardt._Damped``).  Not differentiable
+    (``transpose`` raises): the refinement is not differentiated through.
+    """
+
+    def init(self, operator, options):
+        struct = operator.in_structure()
+        if not hasattr(struct, "shape") or len(struct.shape) != 2:
+            raise ValueError("TimeBandedNormal: unknowns must be one [frames, P] array")
+        n, p = struct.shape
+        ju, jt, damped = frame_jacobians(operator.mv, n, p, struct.dtype)
+        lam = damped[0, 0, 0] ** 2                      # probe (0, 0) is 1 at frame 0, component 0
+        Li, E, F = banded_cholesky(*normal_blocks(ju, jt, lam))
+        return Li, E, F, ju, jt
+
+    def compute(self, state, vector, options):
+        Li, E, F, ju, jt = state
+        (r_frame, r_triple), _ = vector
+        x = banded_solve(Li, E, F, gradient(ju, jt, r_frame, r_triple))
+        return x, lx.RESULTS.successful, {}
+
+    def transpose(self, state, options):
+        raise NotImplementedError("TimeBandedNormal is not differentiable")
+
+    def conj(self, state, options):
+        return state, options
+
+    def assume_full_rank(self):
+        return True
