@@ -4,7 +4,8 @@ One public namespace over private stage subpackages, in the order the data flows
 
 - ``_model``: the body (joints, segments, labels, head model), the camera, the shared geometry
   (``two_depths``, ``positions_for_labels``, ``tree_positions``) and body frames (``torso_frame``);
-- ``_perception``: the head pose (``estimate_head_pose``) and the root;
+- ``_perception``: the tracks' noise, gaps and outliers (``pixel_noise``, ``clean_tracks``), the
+  head pose (``estimate_head_pose``), the root, and the walker's frame (``walker_frame``);
 - ``_candidates``: the interpretation tree (``enumerate_tree``), the knowledge
   (``default_knowledge``), the candidate set (``build_candidates``), the transitions
   (``k_nearest``, ``fr_rule``);
@@ -13,7 +14,8 @@ One public namespace over private stage subpackages, in the order the data flows
 - ``_selection``: walking rules 3-5 (``rule_scores``, ``select_path``);
 - ``_continuous``: the soft DP (``relax``), refinement (``refine``), calibration
   (``calibrate_lengths``);
-- ``_data``: the synthetic walker, BVH motion capture, OpenPose keypoints and the side files;
+- ``_data``: the synthetic walker, BVH motion capture, OpenPose keypoints, the side files, and
+  the detector corruption model (``corrupt``);
 - ``_report``: figures (``plot_sticks``), tables, atomic output.
 
 ``interpret`` (``_pipeline``) ties the stages together under one ``Settings`` (``_settings``);
@@ -30,12 +32,13 @@ from ._continuous.refine import RefineError, RefineResult, refine
 from ._continuous.soft_dp import SoftResult, relax, soft_value, soft_value_from_points
 from ._data.bvh import parse_bvh
 from ._data.bvh_joints import BvhJoints, load_bvh_joints
+from ._data.corruption import corrupt
 from ._data.mocap import mocap_sequence
 from ._data.model_json import read_camera, read_head_model, read_segments
 from ._data.openpose import Keypoints, openpose_frames, read_openpose
 from ._data.walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
 from ._errors import InputError, NoCandidateError, NoPathError
-from ._metrics import evaluate, joint_errors
+from ._metrics import error_budget, evaluate, field_metrics, joint_errors, procrustes_align
 from ._model.body import (
     D, F, HEAD_POINTS, JOINTS, LABELLED_JOINTS, LIMBS, R, SEGMENT_NAMES, SEGMENTS, TREE_EDGES,
     BodyModel, HeadModel, segment_vectors,
@@ -43,7 +46,10 @@ from ._model.body import (
 from ._model.camera import Camera, Intrinsics
 from ._model.frames import flexion_deg, sagittal_angles, swing_deg, torso_frame
 from ._model.geometry import angular_displacement_np, positions_for_labels, tree_positions, two_depths
+from ._model.walker_priors import WalkerPriors, walker_residuals
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
+from ._perception.tracks import clean_tracks, pixel_noise
+from ._perception.walker_frame import frame_from_posture, walker_frame
 from ._pipeline import Interpretation, Observations, interpret
 from ._report.figures import plot_sticks
 from ._search.astar import AStarResult, astar
@@ -64,7 +70,8 @@ __all__ = [
     "positions_for_labels", "tree_positions", "angular_displacement_np", "torso_frame", "swing_deg",
     "flexion_deg", "sagittal_angles",
     # perception
-    "HeadPose", "estimate_head_pose", "walking_direction",
+    "HeadPose", "estimate_head_pose", "walking_direction", "pixel_noise", "clean_tracks", "walker_frame",
+    "frame_from_posture", "WalkerPriors", "walker_residuals",
     # candidates and transitions
     "Tree", "enumerate_tree", "Knowledge", "default_knowledge", "CandidateSet", "build_candidates",
     "all_pairs", "k_nearest", "fr_rule",
@@ -79,10 +86,11 @@ __all__ = [
     "Calibration", "calibrate_lengths", "length_errors_mm",
     # the pipeline, its settings, evaluation
     "Settings", "CandidateSettings", "SearchSettings", "RuleSettings", "RefineSettings", "Observations",
-    "Interpretation", "interpret", "evaluate", "joint_errors",
+    "Interpretation", "interpret", "evaluate", "joint_errors", "field_metrics", "procrustes_align",
+    "error_budget",
     # data
     "VIEWS", "WalkerParams", "SyntheticSequence", "synthetic_walk", "BvhJoints", "parse_bvh",
-    "load_bvh_joints", "mocap_sequence", "Keypoints", "read_openpose", "openpose_frames", "read_camera",
+    "load_bvh_joints", "mocap_sequence", "corrupt", "Keypoints", "read_openpose", "openpose_frames", "read_camera",
     "read_segments", "read_head_model",
     # report
     "plot_sticks",

@@ -25,7 +25,7 @@ from ._search.costs import path_cost_np, to_kernel_layout
 from ._search.dp import stage_row_minima
 from ._search.revised_astar import revised_astar
 from ._selection import RULES, select_path
-from ._settings import RuleSettings, Settings
+from ._settings import RefineSettings, RuleSettings, Settings
 
 #: (name, view, frames, k values of Table I)
 EXPERIMENTS = (("POS1", "front", 9, (5, 3)), ("POS2", "front-right", 18, (5, 8)))
@@ -53,7 +53,8 @@ def paper_experiment(name: str, view: str, frames: int, ks, n_paths: int, fr_thr
     """
     seq = synthetic_walk(view, frames=frames, noise_px=noise_px, seed=seed)
     interp = interpret(Observations(seq.joints2d, seq.head2d, seq.fps), seq.body, seq.camera, seq.head,
-                       Settings(solver="dp"), truth=seq.joints3d, progress=progress)
+                       Settings(solver="dp", refine=RefineSettings(enabled=False)), truth=seq.joints3d,
+                       progress=progress)
     c, dt = interp.candidates, interp.dt
     idx = np.arange(c.frames)
     true_path = c.truth["best"]

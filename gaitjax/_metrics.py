@@ -1,14 +1,22 @@
-"""Evaluation against true postures (docs/design.md, "Evaluation protocol")."""
+"""Evaluation against true postures (docs/design.md, "Evaluation protocol").
+
+Besides the paper's absolute MPJPE, the field's metrics (``field_metrics``): root-relative
+(pelvis-aligned) MPJPE, per-frame Procrustes-aligned PA-MPJPE, the root's error and the gross
+rate; and an error budget (``error_budget``) that splits the error into the root's share, the
+limbs' flips (the posture in another candidate's basin) and the in-basin depth error.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._model.body import JOINTS, LIMBS, LABELLED_JOINTS
+from ._model.body import JOINT_INDEX, JOINTS, LABELLED_JOINTS, LIMBS
 from ._pipeline import Interpretation
 from ._search.costs import path_cost_np
 
 GROSS_ERROR_M = 0.100
+#: The joint the field aligns on ("root-relative"): the pelvis.
+PELVIS = JOINT_INDEX["PEL"]
 
 
 def joint_errors(joints3d: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -20,6 +28,74 @@ def per_joint_table(err: np.ndarray) -> dict:
     """Joint name -> {mean, var} of the error in mm (as the paper's Tables II-VII)."""
     mm = err * 1000.0
     return {name: {"mean": float(mm[:, j].mean()), "var": float(mm[:, j].var())} for j, name in enumerate(JOINTS)}
+
+
+def procrustes_align(x: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """``x [N, J, 3]`` moved, frame by frame, by the similarity (rotation, uniform scale,
+    translation) that best fits it to ``truth`` in least squares (Umeyama; no reflection)."""
+    mx, mt = x.mean(1, keepdims=True), truth.mean(1, keepdims=True)
+    a, b = x - mx, truth - mt
+    u, s, vt = np.linalg.svd(np.einsum("nji,njk->nik", a, b))
+    d = np.sign(np.linalg.det(np.einsum("nij,njk->nik", u, vt)))
+    s[:, -1] *= d
+    u[:, :, -1] *= d[:, None]
+    rot = np.einsum("nij,njk->nik", u, vt)                      # a @ rot ~ b
+    scale = s.sum(1) / np.maximum((a * a).sum((1, 2)), 1e-300)
+    return scale[:, None, None] * np.einsum("nji,nik->njk", a, rot) + mt
+
+
+def field_metrics(joints3d: np.ndarray, truth: np.ndarray) -> dict:
+    """The field's metrics of ``joints3d [N, 14, 3]`` against ``truth`` (m in, mm out):
+    ``mpjpe_mm`` (absolute), ``rootrel_mpjpe_mm`` (each posture translated so that its pelvis
+    sits on the true pelvis), ``pa_mpjpe_mm`` (after ``procrustes_align``), ``root_error_mm``
+    (the pelvis' error) and ``gross_error_rate`` (joint-frames off by more than 100 mm)."""
+    x, t = np.asarray(joints3d, np.float64), np.asarray(truth, np.float64)
+    err = joint_errors(x, t)
+    rel = joint_errors(x - x[:, PELVIS:PELVIS + 1], t - t[:, PELVIS:PELVIS + 1])
+    pa = joint_errors(procrustes_align(x, t), t)
+    return {"mpjpe_mm": float(1000 * err.mean()), "rootrel_mpjpe_mm": float(1000 * rel.mean()),
+            "pa_mpjpe_mm": float(1000 * pa.mean()), "root_error_mm": float(1000 * err[:, PELVIS].mean()),
+            "gross_error_rate": float(np.mean(err > GROSS_ERROR_M))}
+
+
+def nearest_candidates(joints3d: np.ndarray, positions: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Per frame, the candidate (of ``positions [N, M, 14, 3]``, the first ``counts[n]`` valid)
+    nearest ``joints3d [N, 14, 3]`` by mean joint distance after aligning the pelvis: the basin
+    a continuous answer lies in."""
+    rel = positions - positions[:, :, PELVIS:PELVIS + 1]
+    x = joints3d - joints3d[:, PELVIS:PELVIS + 1]
+    d = np.linalg.norm(rel - x[:, None], axis=-1).mean(-1)
+    d = np.where(np.arange(positions.shape[1])[None] < np.asarray(counts)[:, None], d, np.inf)
+    return np.argmin(d, axis=1)
+
+
+def error_budget(joints3d: np.ndarray, labels: np.ndarray, best_labels: np.ndarray, truth: np.ndarray) -> dict:
+    """Where the error of ``joints3d [N, 14, 3]`` comes from, in mm of the absolute MPJPE.
+
+    labels, best_labels : int[N, 13]   the answer's F/R/D labels (its basin) and the best
+        candidate's.  A limb is *flipped* in a frame where its labels differ.
+
+    ``root_mm``: absolute minus root-relative MPJPE (what a perfect root would remove);
+    ``flip_mm``: the root-relative error of the flipped limbs' joints, as a share of the MPJPE
+    (in mm, summed over joint-frames / all joint-frames); ``in_basin_mm``: the rest;
+    ``flipped_share``: per limb, the share of frames flipped.  ``root_mm + flip_mm + in_basin_mm``
+    is the MPJPE.
+    """
+    x, t = np.asarray(joints3d, np.float64), np.asarray(truth, np.float64)
+    err = joint_errors(x, t)
+    rel = joint_errors(x - x[:, PELVIS:PELVIS + 1], t - t[:, PELVIS:PELVIS + 1])
+    flipped = np.zeros(err.shape, bool)
+    share = {}
+    for limb, joints in LIMBS.items():
+        slots = [LABELLED_JOINTS.index(j) for j in joints[1:]]
+        f = np.any(labels[:, slots] != best_labels[:, slots], axis=1)
+        share[limb] = float(f.mean())
+        flipped[:, list(joints[1:])] |= f[:, None]
+    n = err.size
+    flip = float(1000 * rel[flipped].sum() / n)
+    basin = float(1000 * rel[~flipped].sum() / n)
+    return {"root_mm": float(1000 * err.mean()) - flip - basin, "flip_mm": flip, "in_basin_mm": basin,
+            "flipped_share": share}
 
 
 def limb_label_accuracy(labels: np.ndarray, best_labels: np.ndarray) -> dict:
@@ -38,7 +114,7 @@ def evaluate(interp: Interpretation, truth: np.ndarray) -> dict:
     best = c.truth["best"]
     err = joint_errors(interp.joints3d, truth)
     best_allowed = bool(np.all(np.isfinite(interp.pair[frames[:-1], best[:-1], best[1:]])))
-    true_cost = path_cost_np(c.positions, best, interp.dt, c.unary)
+    true_cost = path_cost_np(c.positions, best, interp.dt, c.unary, np.where(np.isfinite(interp.pair), interp.pair, 0.0))
     out = {
         "frames": int(c.frames),
         "candidates_per_frame": [int(x) for x in c.counts],
@@ -57,6 +133,13 @@ def evaluate(interp: Interpretation, truth: np.ndarray) -> dict:
         "filter_report": {k: [int(x) for x in v] for k, v in c.report.items()},
         "relaxed_frames": {k: [int(f) for f in np.flatnonzero(v)] for k, v in c.relaxed.items() if v.any()},
     }
+    out["discrete"] = dict(field_metrics(interp.joints3d, truth),
+                           budget=error_budget(interp.joints3d, interp.labels, c.labels[frames, best], truth))
+    if interp.refined is not None:
+        x = interp.refined.joints3d
+        basin = c.labels[frames, nearest_candidates(x, c.positions, c.counts)]
+        out["refined"] = dict(field_metrics(x, truth), budget=error_budget(x, basin, c.labels[frames, best], truth))
+        out["mpjpe_refined_mm"] = out["refined"]["mpjpe_mm"]
     if interp.exact is not None:
         out["exact"] = {"cost": float(interp.exact[0]), "path": [int(x) for x in interp.exact[1]],
                         "method": interp.dp_method}

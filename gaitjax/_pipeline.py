@@ -14,32 +14,44 @@ import numpy as np
 
 from ._candidates.candidate_set import CandidateSet, build_candidates
 from ._candidates.knowledge import default_knowledge
-from ._candidates.transitions import fr_rule, k_nearest
+from ._candidates.transitions import fr_rule, k_nearest, stance_cost, with_cost
+from ._continuous.refine import RefineResult, refine
 from ._errors import InputError, NoPathError
 from ._model.body import JOINTS, BodyModel, HeadModel
 from ._model.camera import Camera
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
 from ._perception.root import torso_consistent_root
+from ._perception.tracks import clean_tracks, pixel_noise
+from ._perception.walker_frame import frame_from_head
 from ._search.astar import AStarResult, astar, heuristic_slack
 from ._search.bounded_dp import bounded_dp
 from ._search.costs import path_cost_np, to_kernel_layout
 from ._search.dp import exact_dp, stage_row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar
-from ._settings import BOUNDED_FROM, CandidateSettings, SearchSettings, Settings
+from ._settings import BOUNDED_FROM, CandidateSettings, RefineSettings, SearchSettings, Settings
+
+#: Floor of the estimated pixel noise (px): noise-free tracks still show ~0.2-0.4 px of walking's
+#: own curvature, and a sigma far below that would let the refinement overfit round-off.
+MIN_SIGMA_PX = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
 class Observations:
     """What the camera gives: pixels of the 14 joints and of the head features, per frame.
 
-    joints2d : float[frames, 14, 2]   pixels, joints in ``JOINTS`` order
-    head2d : float[frames, P, 2]      pixels, points in ``HeadModel.names`` order
+    joints2d : float[frames, 14, 2]   pixels, joints in ``JOINTS`` order (NaN where missing)
+    head2d : float[frames, P, 2]      pixels, points in ``HeadModel.names`` order (NaN where missing)
     fps : float                       frames per second
+    confidence : float[frames, 14] in [0, 1], optional   the detector's confidence per joint; 0
+        (or NaN pixels) marks a missing point.  Default: 1 where the pixels are finite
+    head_confidence : float[frames, P] in [0, 1], optional   the same for the head points
     """
 
     joints2d: np.ndarray
     head2d: np.ndarray
     fps: float
+    confidence: np.ndarray | None = None
+    head_confidence: np.ndarray | None = None
 
     def __post_init__(self):
         j = np.asarray(self.joints2d, dtype=np.float64)
@@ -50,25 +62,61 @@ class Observations:
             raise InputError(f"head2d: expected shape [{j.shape[0]}, points, 2], got {h.shape}")
         if j.shape[0] < 3:
             raise InputError(f"need at least 3 frames (the cost is an acceleration), got {j.shape[0]}")
-        bad = np.argwhere(~np.isfinite(j).all(-1))
-        if bad.size:
-            f, k = bad[0]
-            raise InputError(f"frame {f}, joint {JOINTS[k]}: image coordinates are not finite")
         if not np.isfinite(self.fps) or self.fps <= 0:
             raise InputError(f"fps must be a positive number, got {self.fps}")
+        cj = _confidence(self.confidence, j, "joint", JOINTS)
+        ch = _confidence(self.head_confidence, h, "head point", None)
+        for what, c, names in (("joint", cj, JOINTS), ("head point", ch, None)):
+            seen = (c > 0).sum(0)
+            if not seen.any():
+                raise InputError(f"every {what} is missing in every frame")
+        if not (cj > 0).any(0).all():
+            k = int(np.argmin((cj > 0).any(0)))
+            raise InputError(f"joint {JOINTS[k]} is missing in every frame; it cannot be interpolated")
         object.__setattr__(self, "joints2d", j)
         object.__setattr__(self, "head2d", h)
+        object.__setattr__(self, "confidence", cj)
+        object.__setattr__(self, "head_confidence", ch)
 
     @property
     def frames(self) -> int:
         return self.joints2d.shape[0]
+
+    @property
+    def complete(self) -> bool:
+        """Every point observed with full confidence (the tracks need no cleaning)."""
+        return bool((self.confidence == 1).all() and (self.head_confidence == 1).all())
+
+
+def _confidence(conf, pixels: np.ndarray, what: str, names) -> np.ndarray:
+    """The confidence array of ``pixels [N, K, 2]``: checked in [0, 1], 0 where pixels are NaN.
+    A point whose pixels are not finite though its confidence is positive is an error."""
+    finite = np.isfinite(pixels).all(-1)
+    if conf is None:
+        return finite.astype(np.float64)
+    c = np.asarray(conf, dtype=np.float64)
+    if c.shape != pixels.shape[:2]:
+        raise InputError(f"{what} confidence: expected shape {pixels.shape[:2]}, got {c.shape}")
+    bad = np.argwhere(~np.isfinite(c) | (c < 0) | (c > 1))
+    if bad.size:
+        f, k = (int(i) for i in bad[0])
+        name = names[k] if names else str(k)
+        raise InputError(f"frame {f}, {what} {name}: confidence {float(c[f, k]):g} is not in [0, 1]")
+    bad = np.argwhere(~finite & (c > 0))
+    if bad.size:
+        f, k = (int(i) for i in bad[0])
+        name = names[k] if names else str(k)
+        raise InputError(f"frame {f}, {what} {name}: image coordinates are not finite (give confidence 0 "
+                         "for a missing point)")
+    return np.where(finite, c, 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
 class Interpretation:
     """The result.
 
-    joints3d : float64[frames, 14, 3]  the chosen path's postures (camera frame, m)
+    joints3d : float64[frames, 14, 3]  the chosen path's postures (camera frame, m); ``best`` is
+                                       the refined answer where the refinement ran
     path : int[frames]                 chosen candidate per frame
     labels : int8[frames, 13]          F=0, R=1, D=2 of the chosen candidates
     cost : float                       the chosen path's cost (float64)
@@ -88,6 +136,16 @@ class Interpretation:
     dt: float
     revised: RevisedAStarResult | None = None   # when SearchSettings.paths / delta is set
     dp_method: str | None = None       # "full" or "bounded" when the exact DP ran
+    refined: RefineResult | None = None   # the continuous refinement (RefineSettings.enabled)
+    pixel_sigma: float = 0.0           # the tracks' noise (px): given, or estimated (pixel_noise)
+    walker_frame: tuple | None = None  # (up [3], forward [N, 3]) the discrete stage used
+    replaced: np.ndarray | None = None  # bool[frames, 14]: points filled in for the discrete stage
+
+    @property
+    def best(self) -> np.ndarray:
+        """float64[frames, 14, 3]: the answer, the refined joints where the refinement ran, else
+        the chosen path's."""
+        return self.refined.joints3d if self.refined is not None else self.joints3d
 
 
 def interpret(
@@ -99,20 +157,30 @@ def interpret(
     neck: np.ndarray | None = None,
     truth: np.ndarray | None = None,
     progress=None,
+    up: np.ndarray | None = None,
 ) -> Interpretation:
     """Recover the 3-D gait from one camera's observations.
 
+    The stages: the tracks' noise and gaps (``tracks``), the head pose and the root, the walker's
+    frame (``walker_frame``), the candidates and their knowledge, the transitions, the search, and
+    the continuous refinement (``settings.refine.enabled``; ``Interpretation.best``).
+
     ``neck`` (float[frames, 3], m) replaces the head-pose estimate of the root when given (an
     oracle, to separate head-pose error from the rest); ``truth`` (float[frames, 14, 3])
-    adds the evaluation fields to the candidate set.
+    adds the evaluation fields to the candidate set; ``up`` (float[3], camera frame) is a known
+    up direction (from the camera's pitch or a floor normal), else estimated.
     """
     timings = {}
     t0 = time.perf_counter()
-    pose, rays, neck = _root(obs, body, camera, head, settings.candidates, neck)
+    sigma, joints2d, head2d, replaced = _tracks(obs, settings.refine)
+    pose, rays, neck = _root(dataclasses.replace(obs, joints2d=joints2d, head2d=head2d, confidence=None,
+                                                 head_confidence=None), body, camera, head, settings.candidates, neck)
+    frame = frame_from_head(pose.neck, pose.R, up)
     timings["head_pose_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    cands = _candidates(rays, neck, body, settings.candidates, walking_direction(pose), truth, progress)
+    walker = frame if settings.candidates.walking_rules == "walker" and settings.candidates.knowledge is None else None
+    cands = _candidates(rays, neck, body, settings.candidates, walking_direction(pose), truth, progress, walker)
     pair = _transitions(cands, settings.search)
     timings["candidates_s"] = time.perf_counter() - t0
 
@@ -120,11 +188,34 @@ def interpret(
     exact, a_res, revised, dp_method = _search(cands, pair, dt, settings.search, timings)
     cost, path = exact if exact is not None else (a_res.cost, a_res.path)
     frames = np.arange(obs.frames)
+    joints3d = cands.positions[frames, path]
+    refined = None
+    if settings.refine.enabled:
+        t0 = time.perf_counter()
+        refined = refine(joints3d, obs.joints2d, body, camera, obs.fps,
+                         dataclasses.replace(settings.refine, pixel_sigma=sigma), confidence=obs.confidence,
+                         head=head, head2d=obs.head2d, head_confidence=obs.head_confidence, head_R=pose.R, up=up)
+        timings["refine_s"] = time.perf_counter() - t0
     return Interpretation(
-        joints3d=cands.positions[frames, path], path=np.asarray(path), labels=cands.labels[frames, path],
+        joints3d=joints3d, path=np.asarray(path), labels=cands.labels[frames, path],
         cost=float(cost), candidates=cands, pair=pair, exact=exact, astar=a_res, head_pose=pose,
-        neck=neck, timings=timings, dt=dt, revised=revised, dp_method=dp_method,
+        neck=neck, timings=timings, dt=dt, revised=revised, dp_method=dp_method, refined=refined,
+        pixel_sigma=sigma, walker_frame=frame, replaced=replaced,
     )
+
+
+def _tracks(obs: Observations, settings: RefineSettings):
+    """The tracks' noise (px: given, else ``pixel_noise``) and the 2-D points the discrete stage
+    sees: missing points and outliers filled in by ``clean_tracks`` (unless every point is
+    observed with full confidence), with where that happened."""
+    sigma = settings.pixel_sigma
+    if sigma is None:
+        sigma = max(pixel_noise(obs.joints2d, obs.confidence > 0), MIN_SIGMA_PX)
+    if obs.complete:
+        return sigma, obs.joints2d, obs.head2d, np.zeros(obs.confidence.shape, bool)
+    joints2d, replaced = clean_tracks(obs.joints2d, obs.confidence, sigma)
+    head2d, _ = clean_tracks(obs.head2d, obs.head_confidence, sigma)
+    return sigma, joints2d, head2d, replaced
 
 
 def _root(obs: Observations, body: BodyModel, camera: Camera, head: HeadModel, settings: CandidateSettings,
@@ -142,21 +233,23 @@ def _root(obs: Observations, body: BodyModel, camera: Camera, head: HeadModel, s
     return pose, rays, neck
 
 
-def _candidates(rays, neck, body: BodyModel, settings: CandidateSettings, forward, truth, progress) -> CandidateSet:
+def _candidates(rays, neck, body: BodyModel, settings: CandidateSettings, forward, truth, progress,
+                walker_frame=None) -> CandidateSet:
     """The candidate set: the tree pruned by ``settings.knowledge`` (or the default knowledge
-    for ``settings.walking_rules``)."""
+    for ``settings.walking_rules``, in the walker's frame ``walker_frame`` where it needs one)."""
     knowledge = settings.knowledge
     if knowledge is None:
         knowledge = default_knowledge(rules=settings.walking_rules)
     return build_candidates(rays, neck, body, knowledge, settings.merge_below, truth=truth, chunk=settings.chunk,
-                            progress=progress, forward=forward, relax=not settings.strict)
+                            progress=progress, forward=forward, relax=not settings.strict, walker_frame=walker_frame)
 
 
 def _transitions(cands: CandidateSet, settings: SearchSettings) -> np.ndarray:
-    """The allowed transitions: the FR rule or the k nearest."""
-    if settings.transitions == "fr":
-        return fr_rule(cands, settings.fr_threshold)
-    return k_nearest(cands, settings.k)
+    """The allowed transitions (the FR rule or the k nearest), with the stance cost where asked for."""
+    pair = fr_rule(cands, settings.fr_threshold) if settings.transitions == "fr" else k_nearest(cands, settings.k)
+    if settings.stance_weight > 0:
+        pair = with_cost(pair, stance_cost(cands, settings.stance_weight))
+    return pair
 
 
 def _no_path() -> NoPathError:
@@ -179,7 +272,7 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
             _, path = exact_dp(ab, pair, cands.unary, dt)
         if path is None:
             raise _no_path()
-        exact = (path_cost_np(cands.positions, path, dt, cands.unary), path)
+        exact = (path_cost_np(cands.positions, path, dt, cands.unary, pair), path)
         timings["dp_s"] = time.perf_counter() - t0
     if settings.solver in ("astar", "both"):
         t0 = time.perf_counter()

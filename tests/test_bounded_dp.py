@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 
 import gaitjax_verify as verify
 from gaitjax import (
-    LABELLED_JOINTS, SEGMENTS, Observations, Settings, bounded_dp, exact_dp, interpret, path_cost_np,
-    synthetic_walk, to_kernel_layout,
+    LABELLED_JOINTS, SEGMENTS, Observations, RefineSettings, Settings, bounded_dp, exact_dp, interpret,
+    path_cost_np, synthetic_walk, to_kernel_layout,
 )
 from gaitjax._model.body import PARENT
 from gaitjax._search.bounded_dp import GROUPS, MAX_STATES, bounds_matrix, stage_bounds
@@ -96,7 +96,7 @@ def test_bounded_dp_on_the_walker_prunes_and_matches():
     as the full enumeration while evaluating well under half of the triples."""
     seq = synthetic_walk(frames=8, view="front", noise_px=1.0, seed=2)
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
-    interp = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp"))
+    interp = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp", refine=RefineSettings(enabled=False)))
     c = interp.candidates
     ab = np.asarray(to_kernel_layout(c.positions), np.float64)
     cost, path, stats = bounded_dp(ab, interp.pair, c.unary, interp.dt)

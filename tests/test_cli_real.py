@@ -38,7 +38,7 @@ def test_evaluate_then_reconstruct_gives_the_same_joints(evaluated, capsys):
                 "mpjpe_mm", "gross_error_rate", "per_joint_error_mm", "exact", "filter_report"):
         assert key in r
     assert set(r["limb_label_accuracy"]) == {"right_arm", "left_arm", "right_leg", "left_leg"}
-    assert r["frames"] == 4 and r["view"] == "front-right" and r["root"] == "pnp" and r["rules"] == "real"
+    assert r["frames"] == 4 and r["view"] == "front-right" and r["root"] == "pnp" and r["rules"] == "walker"
     assert r["candidate_recall"] == 1.0
     assert r["oracle_mpjpe_mm"] < 10.0
     assert sorted(p.name for p in (tmp / "eval").iterdir()) == [
@@ -188,16 +188,28 @@ def test_sagittal_angles_of_the_synthetic_walker():
     assert fwd @ travel > 0.95 * np.linalg.norm(travel) and up @ np.array([0, -1.0, 0]) > 0.99
 
 
-def test_refine_on_evaluate_and_reconstruct(tmp_path, capsys):
-    """--refine adds the refinement block to evaluate's JSON, and joints3d_refined.csv to
-    reconstruct's output."""
-    r = run_json(["evaluate", str(CMU), "--view", "front-right", *FAST, "--json", "--refine",
+def test_noisy_detections_evaluate_then_reconstruct(tmp_path, capsys):
+    """2 px noise, 10 % missing keypoints and 3 % outliers, 40 frames of a real walk: the refined
+    answer is within the noise issue's 2 px goal (root-relative <= 35 mm, here with margin), far
+    better than the discrete path, and reconstruct on the OpenPose export (confidences, gaps at
+    any frame) gives the same joints; joints3d.csv is the refined answer, joints3d_discrete.csv
+    the path."""
+    r = run_json(["evaluate", str(CMU), "--view", "front-right", "--frames", "40", "--solver", "dp", "--quiet",
+                  "--noise-px", "2", "--missing", "0.1", "--outliers", "0.03", "--seed", "1", "--json",
                   "--out", str(tmp_path / "e"), "--export-openpose", str(tmp_path / "x")], capsys)
-    assert set(r["refine"]) >= {"objective_before", "objective_after", "iterations", "max_length_residual_mm"}
-    assert r["refine"]["objective_after"] <= r["refine"]["objective_before"]
-    assert np.isfinite(r["mpjpe_refined_mm"])
+    assert set(r["refine"]) >= {"sigma_px", "objective_before", "objective_after", "iterations", "unreliable_frames"}
+    assert 1.5 < r["refine"]["sigma_px"] < 3.5
+    assert r["refined"]["rootrel_mpjpe_mm"] < 40.0 and r["refined"]["mpjpe_mm"] < 50.0
+    assert r["refined"]["mpjpe_mm"] < 0.5 * r["discrete"]["mpjpe_mm"]
+    assert r["missing"] == 0.1 and r["outliers"] == 0.03
     cmd = r["reconstruct_command"].split()[1:]
-    rec = run_json(cmd + ["--refine", "--out", str(tmp_path / "r"), "--json", "--quiet"], capsys)
-    assert "refine" in rec
-    lines = (tmp_path / "r" / "joints3d_refined.csv").read_text().splitlines()
-    assert lines[0] == "frame,joint,x,y,z" and len(lines) == 1 + 4 * 14
+    rec = run_json(cmd + ["--out", str(tmp_path / "r"), "--json", "--quiet"], capsys)
+    assert rec["refined"] and "refine" in rec and rec["bridged"]
+    assert any(b["first_frame"] == 0 for b in rec["bridged"]) or any(b["last_frame"] == 39 for b in rec["bridged"])
+    ev = np.load(tmp_path / "e" / "joints3d.npz")
+    z = np.load(tmp_path / "r" / "joints3d.npz")
+    np.testing.assert_allclose(z["joints3d"], ev["recovered"], atol=1e-6, rtol=0)
+    np.testing.assert_allclose(z["joints3d_discrete"], ev["joints3d_discrete"], atol=1e-9, rtol=0)
+    for name in ("joints3d.csv", "joints3d_discrete.csv"):
+        lines = (tmp_path / "r" / name).read_text().splitlines()
+        assert lines[0] == "frame,joint,x,y,z" and len(lines) == 1 + 40 * 14

@@ -74,7 +74,7 @@ def test_feet_are_written_as_missing(tmp_path):
 
 
 @pytest.mark.parametrize("how", ["zeros", "low_confidence"])
-def test_short_gap_of_a_limb_joint_is_bridged_linearly(tmp_path, how):
+def test_a_short_gap_is_missing_with_confidence_0_and_listed(tmp_path, how):
     j, h = points()
     folder = write(tmp_path / "kp", j, h)
     files = sorted(folder.iterdir())
@@ -88,29 +88,43 @@ def test_short_gap_of_a_limb_joint_is_bridged_linearly(tmp_path, how):
         edit(files[f], drop)
     kp = read_openpose(folder, min_confidence=0.1, max_gap=2)
     r = JOINTS.index("RWR")
-    for f, w in ((2, 1 / 3), (3, 2 / 3)):
-        np.testing.assert_allclose(kp.joints2d[f, r], (1 - w) * j[1, r] + w * j[4, r], rtol=0, atol=1e-9)
-    others = np.ones(14, bool)
-    others[r] = False
-    np.testing.assert_array_equal(kp.joints2d[:, others], j[:, others])
+    assert np.isnan(kp.joints2d[2:4, r]).all() and (kp.confidence[2:4, r] == 0).all()
+    seen = np.ones(kp.confidence.shape, bool)
+    seen[2:4, r] = False
+    np.testing.assert_array_equal(kp.joints2d[seen], j[seen])
+    assert (kp.confidence[seen] == 1).all() and (kp.head_confidence == 1).all()
     assert kp.bridged == [{"joint": "RWR", "first_frame": 2, "last_frame": 3, "frames": 2}]
-    with pytest.raises(InputError, match=r"frame 2 .*joint RWR .*missing for 2 frame.*--max-gap of 1"):
+    with pytest.raises(InputError, match=r"frame 2 .*joint RWR .*missing for 2 frames.*--max-gap of 1"):
         read_openpose(folder, max_gap=1)
 
 
-def test_gap_at_the_ends_and_missing_head_points_are_errors(tmp_path):
+def test_gaps_at_the_ends_and_of_head_points_are_gaps_too(tmp_path):
     j, h = points()
     folder = write(tmp_path / "kp", j, h)
     files = sorted(folder.iterdir())
     ak = BODY25_JOINTS[JOINTS.index("LAK")]
+    edit(files[0], lambda d: d["people"][0]["pose_keypoints_2d"].__setitem__(slice(3 * ak, 3 * ak + 3), [0, 0, 0]))
     edit(files[-1], lambda d: d["people"][0]["pose_keypoints_2d"].__setitem__(slice(3 * ak, 3 * ak + 3), [0, 0, 0]))
-    with pytest.raises(InputError, match=r"frame 6 .*joint LAK .*at the end of the sequence"):
-        read_openpose(folder)
-    folder2 = write(tmp_path / "kp2", j, h)
-    files = sorted(folder2.iterdir())
     edit(files[4], lambda d: d["people"][0]["pose_keypoints_2d"].__setitem__(slice(2, 3), [0.01]))  # nose conf
-    with pytest.raises(InputError, match=r"frame 4 .*head point nose"):
-        read_openpose(folder2)
+    kp = read_openpose(folder)
+    assert {"joint": "LAK", "first_frame": 0, "last_frame": 0, "frames": 1} in kp.bridged
+    assert {"joint": "LAK", "first_frame": FRAMES - 1, "last_frame": FRAMES - 1, "frames": 1} in kp.bridged
+    assert {"joint": "head:nose", "first_frame": 4, "last_frame": 4, "frames": 1} in kp.bridged
+    assert np.isnan(kp.head2d[4, 1]).all() and kp.head_confidence[4, 1] == 0
+
+
+def test_a_point_missing_everywhere_or_a_bad_confidence_is_an_error(tmp_path):
+    j, h = points()
+    folder = write(tmp_path / "kp", j, h)
+    kn = BODY25_JOINTS[JOINTS.index("RKN")]
+    for f in sorted(folder.iterdir()):
+        edit(f, lambda d: d["people"][0]["pose_keypoints_2d"].__setitem__(slice(3 * kn, 3 * kn + 3), [0, 0, 0]))
+    with pytest.raises(InputError, match=r"joint RKN .*missing in every frame"):
+        read_openpose(folder, max_gap=100)
+    folder = write(tmp_path / "kp2", j, h)
+    edit(sorted(folder.iterdir())[3], lambda d: d["people"][0]["pose_keypoints_2d"].__setitem__(3 * kn + 2, -0.5))
+    with pytest.raises(InputError, match=r"frame 3 .*RKnee has confidence -0.5, not in \[0, 1\]"):
+        read_openpose(folder)
 
 
 def test_bad_keypoint_files(tmp_path):

@@ -102,7 +102,7 @@ def test_noisy_walk_completes():
 @pytest.mark.parametrize("change, message", [
     (lambda j, h: (j[:, :13], h), "expected shape"),
     (lambda j, h: (j[:2], h[:2]), "at least 3 frames"),
-    (lambda j, h: (np.where(np.arange(14)[None, :, None] == 5, np.nan, j), h), "frame 0, joint RWR"),
+    (lambda j, h: (np.where(np.arange(14)[None, :, None] == 5, np.nan, j), h), "joint RWR is missing in every frame"),
 ])
 def test_observation_errors(change, message):
     seq = synthetic_walk("front", frames=5)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import gaitjax_verify as verify
-from gaitjax import InputError, Observations, Settings, interpret, synthetic_walk
+from gaitjax import InputError, Observations, RefineSettings, Settings, interpret, synthetic_walk
 from gaitjax._model.body import SEGMENTS
 from gaitjax._continuous.soft_dp import relax, soft_value, soft_value_from_points
 from gaitjax._model.geometry import labels_for_geometry, tree_positions, unit_rays
@@ -152,7 +152,8 @@ def test_gradients_are_finite_with_several_blocks_under_nested_checkpoints():
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
     body = BodyModel(seq.body.lengths * 0.9)
     it = interpret(obs, body, seq.camera, seq.head,
-                   Settings(solver="dp", knowledge=default_knowledge(length_tol=0.2, rigid_tol=0.1)),
+                   Settings(solver="dp", knowledge=default_knowledge(length_tol=0.2, rigid_tol=0.1),
+                            refine=RefineSettings(enabled=False)),
                    neck=seq.joints3d[:, 0])
     c, w = it.candidates, slice(8, 11)
     assert c.size > 9                                      # several blocks per stage

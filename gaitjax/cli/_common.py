@@ -8,10 +8,12 @@ import json
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from .._continuous.refine import RefineError
 from .._errors import InputError
 from .._pipeline import interpret
 from .._report.output import write_outputs
@@ -123,10 +125,16 @@ class Run:
     def interpret(self, obs, body, camera, head, settings, **kw):
         """``interpret(obs, body, camera, head, settings, **kw)`` with a progress bar on stderr."""
         bar = Progress(obs.frames, "candidates", self.args.quiet)
-        try:
-            return interpret(obs, body, camera, head, settings, progress=bar, **kw)
-        finally:
-            bar.close()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RuntimeWarning)
+            try:
+                return interpret(obs, body, camera, head, settings, progress=bar, **kw)
+            except RefineError as exc:
+                raise InputError(f"--strict: {exc}") from None
+            finally:
+                bar.close()
+                for w in caught:
+                    log(f"warning: {w.message}", self.args.quiet or self.args.json)
 
     def stamp(self, result: dict, timings: dict) -> None:
         """Add ``timings_s``, ``run_time_s`` and ``out`` to the result."""
@@ -166,11 +174,18 @@ def summary_lines(result: dict) -> list[str]:
                    f"{result['paths'][-1]['cost']:.4f}; rules 3-5 select path {sel + 1}: {result['selection_reason']}")
     if result.get("true_path_cost") is not None:
         out.append(f"true path cost {result['true_path_cost']:.4f}")
+    for name in ("discrete", "refined"):
+        if name in result:
+            m, b = result[name], result[name]["budget"]
+            out.append(f"{name}: MPJPE {m['mpjpe_mm']:.1f} mm, root-relative {m['rootrel_mpjpe_mm']:.1f}, PA "
+                       f"{m['pa_mpjpe_mm']:.1f}, root {m['root_error_mm']:.1f}, gross {100 * m['gross_error_rate']:.1f} %"
+                       f" (budget: root {b['root_mm']:.1f}, flips {b['flip_mm']:.1f}, in basin {b['in_basin_mm']:.1f})")
     if "refine" in result:
         r = result["refine"]
-        out.append(f"refined: MPJPE {result.get('mpjpe_refined_mm', float('nan')):.1f} mm, objective "
-                   f"{r['objective_before']:.4g} -> {r['objective_after']:.4g} in {r['iterations']} steps, "
-                   f"max length residual {r['max_length_residual_mm']:.2f} mm")
+        out.append(f"refinement: pixel noise {r['sigma_px']:.2f} px, objective {r['objective_before']:.4g} -> "
+                   f"{r['objective_after']:.4g} in {r['iterations']} steps, reprojection rms "
+                   f"{r['reprojection_rms_px']:.2f} px, max length residual {r['max_length_residual_mm']:.2f} mm, "
+                   f"unreliable frames {r['unreliable_frames'] or 'none'}")
     if "soft_value" in result:
         p = np.asarray(result["label_probability"])
         out.append(f"soft value {result['soft_value']:.4f} (gamma {result['soft_gamma']:g}); chosen-label "

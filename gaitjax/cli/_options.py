@@ -24,29 +24,27 @@ GROUPS = {"candidates": CandidateSettings, "search": SearchSettings, "refine": R
 
 #: Flags of the commands that run ``interpret`` (in the order ``--help`` lists them).
 INTERPRET = ("search.k", "search.solver", "search.dp", "candidates.merge_below", "candidates.walking_rules",
-             "candidates.strict")
+             "candidates.strict", "search.stance_weight")
 #: The revised A* and the transition rule (paper V-A).
 PATHS = ("search.paths", "search.delta", "search.transitions", "search.fr_threshold")
-#: The continuous refinement (``--refine``).
-REFINE = ("refine.smooth_weight", "refine.move_2d", "refine.pixel_noise", "refine.strict")
+#: The continuous refinement (on by default; ``--no-refine``).
+REFINE = ("refine.enabled", "refine.pixel_sigma", "refine.strict")
 #: The neck's position (``evaluate`` adds a third choice, ``oracle``).
 ROOT = ("candidates.root",)
 #: The synthetic walker of ``demo``.
 WALKER = ("walker.height", "walker.speed", "walker.cadence")
 
-#: The refinement of every command: the 2-D points move unless ``--refine-depth-only``, and
-#: the stated pixel noise is ``--refine-noise-px``, else the command's ``--noise-px`` where it
-#: has one and it is positive, else 1 (``refine_settings`` resolves the None).
-_EVERY_COMMAND = {"refine.move_2d": True, "refine.pixel_noise": None}
-
 #: Where a command's defaults differ from the library's.  ``evaluate`` and ``reconstruct`` see
-#: real walkers: the walking-rule penalties measured on real capture, and the head pose's neck
-#: as it is.  ``paper`` runs the revised A* with the paper's 8 paths.
+#: real walkers: the walking-rule penalties measured on real capture plus the knowledge in the
+#: walker's own frame, the stance foot's cost, and the head pose's neck as it is (the fidelity
+#: sweep, docs/design.md "Accuracy", measured these best).  ``paper`` runs the revised A* with
+#: the paper's 8 paths and, as the paper, no refinement.
+REAL_WALKER = {"candidates.walking_rules": "walker", "candidates.root": "pnp", "search.stance_weight": 1000.0}
 COMMAND_DEFAULTS: dict[str, dict] = {
     "demo": {},
-    "evaluate": {"candidates.walking_rules": "real", "candidates.root": "pnp"},
-    "reconstruct": {"candidates.walking_rules": "real", "candidates.root": "pnp"},
-    "paper": {"search.paths": 8},
+    "evaluate": dict(REAL_WALKER),
+    "reconstruct": dict(REAL_WALKER),
+    "paper": {"search.paths": 8, "refine.enabled": False},
 }
 
 _TYPES = {"positive": positive_float, "nonneg": nonneg_float, "int>=1": int_at_least(1)}
@@ -60,9 +58,8 @@ def _field(name: str) -> tuple[type, dataclasses.Field]:
 
 def default(command: str, name: str):
     """The command's default of ``name`` in the library's unit."""
-    for table in (COMMAND_DEFAULTS[command], _EVERY_COMMAND):
-        if name in table:
-            return table[name]
+    if name in COMMAND_DEFAULTS[command]:
+        return COMMAND_DEFAULTS[command][name]
     return _field(name)[1].default
 
 
@@ -122,14 +119,6 @@ def settings_from(args, command: str, names, **fixed) -> Settings:
         values.setdefault(group, {}).update(fields)
     values.pop("walker", None)
     return Settings(**{group: GROUPS[group](**fields) for group, fields in values.items()})
-
-
-def refine_pixel_noise(args, noise_px: float | None) -> float:
-    """The refinement's stated pixel noise: ``--refine-noise-px``, else the command's positive
-    ``--noise-px`` (``noise_px``), else 1."""
-    if args.refine_noise_px is not None:
-        return args.refine_noise_px
-    return noise_px if noise_px else 1.0
 
 
 def walker_from(args) -> WalkerParams:

@@ -16,7 +16,7 @@ from .._report.tables import per_joint_markdown
 from .._selection import paths_report
 from ._common import Run, add_output_flags, astar_exact_difference, int_at_least, nonneg_float, positive_float, summary_lines
 from ._continuous import add_continuous_flags, continuous_outputs
-from ._options import INTERPRET, PATHS, REFINE, WALKER, add_flags, refine_pixel_noise, settings_from, walker_from
+from ._options import INTERPRET, PATHS, REFINE, WALKER, add_flags, settings_from, walker_from
 
 #: The settings this command's flags set.
 FLAGS = INTERPRET + PATHS + REFINE
@@ -48,7 +48,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     run_ = Run(args, "gaitjax-out")
     name, _ = parse_view(args.view)
-    settings = settings_from(args, "demo", FLAGS, refine={"pixel_noise": refine_pixel_noise(args, args.noise_px)})
+    settings = settings_from(args, "demo", FLAGS)
     seq = synthetic_walk(name if name in VIEWS else float(name), frames=args.frames, fps=args.fps,
                          noise_px=args.noise_px, seed=args.seed, params=walker_from(args))
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
@@ -62,20 +62,20 @@ def run(args) -> int:
         result["fr_threshold_mm"] = 1000.0 * settings.search.fr_threshold
     if interp.revised is not None:
         result.update(paths_report(interp, seq.joints3d, settings.selection))
-    t_refine = time.perf_counter()
-    extra, arrays = continuous_outputs(args, interp, obs, seq.body, seq.camera, settings.refine, truth=seq.joints3d)
+    t_soft = time.perf_counter()
+    extra, arrays = continuous_outputs(args, interp)
     result.update(extra)
-    if extra:
-        interp.timings["refine_soft_s"] = time.perf_counter() - t_refine
+    if args.soft is not None:
+        interp.timings["soft_s"] = time.perf_counter() - t_soft
     run_.stamp(result, interp.timings)
 
     title = f"synthetic walker, view {seq.view}, {args.frames} frames, noise {seq.noise_px:g} px"
     buf = io.BytesIO()
-    np.savez(buf, truth=seq.joints3d, recovered=interp.joints3d, path=interp.path, labels=interp.labels, **arrays)
+    np.savez(buf, truth=seq.joints3d, recovered=interp.best, path=interp.path, labels=interp.labels, **arrays)
     files = {
         "joints3d.npz": buf.getvalue(),
         "per_joint_errors.md": per_joint_markdown(result["per_joint_error_mm"], f"Per-joint position error, {title}"),
-        "stick_figures.png": stick_figure_png(seq.joints3d, interp.joints3d, title),
+        "stick_figures.png": stick_figure_png(seq.joints3d, interp.best, title),
     }
     text = summary_lines(result) + [f"wrote {run_.out}/result.json, per_joint_errors.md, stick_figures.png, joints3d.npz"]
     return run_.finish(result, files, text)

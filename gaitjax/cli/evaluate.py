@@ -8,6 +8,7 @@ import os
 
 import numpy as np
 
+from .._data.corruption import corrupt
 from .._data.bvh_joints import PRESETS, UNITS, load_bvh_joints
 from .._data.mocap import mocap_sequence, segment_length_spread
 from .._data.model_json import camera_json, head_model_json, segments_json
@@ -22,7 +23,7 @@ from .._report.tables import per_joint_markdown
 from ._common import (Run, add_output_flags, astar_exact_difference, int_at_least, make_dir, nonneg_float,
                       output_dir, positive_float, summary_lines)
 from ._continuous import add_continuous_flags, continuous_outputs
-from ._options import INTERPRET, REFINE, ROOT, add_flags, refine_pixel_noise, settings_from
+from ._options import INTERPRET, REFINE, ROOT, add_flags, settings_from
 
 #: The settings this command's flags set.
 FLAGS = INTERPRET + ROOT + REFINE
@@ -42,6 +43,16 @@ def units_arg(text: str):
         raise argparse.ArgumentTypeError(f"expected one of {', '.join(UNITS)} or metres per file unit, got {text!r}") from None
 
 
+def share(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (0.0 <= v < 1.0):
+        raise argparse.ArgumentTypeError(f"expected a share in [0, 1), got {text!r}")
+    return v
+
+
 def add_capture_arguments(p) -> None:
     """Options that turn a BVH file into the observations of a virtual camera."""
     p.add_argument("bvh", metavar="FILE.bvh", help="motion capture in BVH format")
@@ -52,7 +63,12 @@ def add_capture_arguments(p) -> None:
     p.add_argument("--height", type=float, default=1.2, help="camera height above the ground (m)")
     p.add_argument("--focal-px", type=positive_float, default=1000.0, help="focal length (px), image 1280 x 720")
     p.add_argument("--noise-px", type=nonneg_float, default=0.0, help="Gaussian pixel noise (std, px)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the pixel noise")
+    p.add_argument("--seed", type=int, default=0, help="seed of the pixel noise (and of --missing, --outliers)")
+    p.add_argument("--missing", type=share, default=0.0, metavar="SHARE",
+                   help="drop this share of the keypoints (a detector's misses; confidence 0)")
+    p.add_argument("--outliers", type=share, default=0.0, metavar="SHARE",
+                   help="throw this share of the keypoints 20-60 px off, with confidence U(0.1, 0.5) (the other "
+                   "points get U(0.6, 1))")
     p.add_argument("--start-frame", type=int_at_least(0), default=DEFAULT_START_FRAME,
                    help="first frame of the file used (frame 0 of CMU files is a rest pose)")
     p.add_argument("--frames", type=int_at_least(3), default=60, help="number of frames, at --fps")
@@ -75,6 +91,18 @@ def load_capture(args):
     seq, view = mocap_sequence(bvh, args.view, distance=args.distance, height=args.height,
                                focal_px=args.focal_px, noise_px=args.noise_px, seed=args.seed)
     return seq, bvh, view
+
+
+def observations(seq, args) -> Observations:
+    """The observations of a capture, with ``--missing`` and ``--outliers`` applied (a head
+    point that shares the neck's pixels shares its fate)."""
+    if not (args.missing or args.outliers):
+        return Observations(seq.joints2d, seq.head2d, seq.fps)
+    both = np.concatenate([seq.joints2d, seq.head2d[:, 1:]], 1)
+    pts, conf = corrupt(both, args.missing, args.outliers, 10_000 + args.seed)
+    j = pts.shape[1] - seq.head2d.shape[1] + 1
+    head, hconf = np.concatenate([pts[:, :1], pts[:, j:]], 1), np.concatenate([conf[:, :1], conf[:, j:]], 1)
+    return Observations(pts[:, :j], head, seq.fps, conf[:, :j], hconf)
 
 
 def add_parser(sub) -> None:
@@ -101,9 +129,10 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def export_files(seq, fps: float) -> dict[str, str]:
+def export_files(seq, obs) -> dict[str, str]:
     """The files of ``--export-openpose``: keypoints/ and the side files reconstruct takes."""
-    files = {f"keypoints/{k}": v for k, v in openpose_frames(seq.joints2d, seq.head2d).items()}
+    files = {f"keypoints/{k}": v for k, v in openpose_frames(obs.joints2d, obs.head2d, confidence=obs.confidence,
+                                                             head_confidence=obs.head_confidence).items()}
     files["camera.json"] = camera_json(seq.camera)
     files["segments.json"] = segments_json(seq.body)
     files["head_model.json"] = head_model_json(seq.head)
@@ -115,7 +144,8 @@ def reconstruct_command(export_dir: str, fps: float, args) -> str:
     return (f"gaitjax reconstruct {d}/keypoints --camera {d}/camera.json --segments {d}/segments.json "
             f"--head-model {d}/head_model.json --fps {fps:g} --solver {args.solver} --rules {args.rules} "
             f"--root {'torso' if args.root == 'torso' else 'pnp'} "
-            f"--merge-mm {args.merge_mm:g}" + (f" --k {args.k}" if args.k is not None else ""))
+            f"--merge-mm {args.merge_mm:g} --stance-weight {args.stance_weight:g}"
+            + (f" --k {args.k}" if args.k is not None else "") + (" --no-refine" if args.no_refine else ""))
 
 
 def run(args) -> int:
@@ -123,19 +153,20 @@ def run(args) -> int:
     export = None
     if args.export_openpose is not None:
         export = output_dir(args.export_openpose, "unused")
-    settings = settings_from(args, "evaluate", FLAGS, candidates={"root": "torso" if args.root == "torso" else "pnp"},
-                             refine={"pixel_noise": refine_pixel_noise(args, args.noise_px)})
+    settings = settings_from(args, "evaluate", FLAGS, candidates={"root": "torso" if args.root == "torso" else "pnp"})
     seq, bvh, view = load_capture(args)
-    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    obs = observations(seq, args)
     neck = seq.joints3d[:, 0] if args.root == "oracle" else None
     interp = run_.interpret(obs, seq.body, seq.camera, seq.head, settings, neck=neck, truth=seq.joints3d)
     result = {"file": os.fspath(args.bvh), "view": seq.view, "noise_px": seq.noise_px, "seed": args.seed,
+              "missing": args.missing, "outliers": args.outliers,
               "fps": seq.fps, "start_frame": args.start_frame, "root": args.root, "k": args.k,
               "solver": args.solver, "rules": args.rules, "distance_m": args.distance,
               "camera_height_m": args.height, "focal_px": args.focal_px,
               "walking_direction_world": [float(v) for v in view.walking]}
     result.update(evaluate(interp, seq.joints3d))
-    result.update(continuous_outputs(args, interp, obs, seq.body, seq.camera, settings.refine, truth=seq.joints3d)[0])
+    extra, arrays = continuous_outputs(args, interp)
+    result.update(extra)
     astar_exact_difference(result)
     result["segment_lengths_m"] = seq.body.as_dict()
     result["segment_length_spread_mm"] = {k: round(1000 * v, 3) for k, v in segment_length_spread(bvh.joints).items()}
@@ -147,15 +178,15 @@ def run(args) -> int:
 
     title = f"{os.path.basename(args.bvh)}, view {seq.view}, {obs.frames} frames at {seq.fps:g} fps, noise {seq.noise_px:g} px"
     buf = io.BytesIO()
-    np.savez(buf, truth=seq.joints3d, recovered=interp.joints3d, path=interp.path, labels=interp.labels)
+    np.savez(buf, truth=seq.joints3d, recovered=interp.best, path=interp.path, labels=interp.labels, **arrays)
     files = {
         "joints3d.npz": buf.getvalue(),
         "per_joint_errors.md": per_joint_markdown(result["per_joint_error_mm"], f"Per-joint position error, {title}"),
-        "stick_figures.png": stick_figure_png(seq.joints3d, interp.joints3d, title),
+        "stick_figures.png": stick_figure_png(seq.joints3d, interp.best, title),
     }
     if export is not None:
         make_dir(export / "keypoints")
-        write_outputs(export, export_files(seq, seq.fps))
+        write_outputs(export, export_files(seq, obs))
     limbs = ", ".join(f"{k} {v:.2f}" for k, v in result["limb_label_accuracy"].items())
     text = summary_lines(result) + [f"limb label accuracy: {limbs}",
                                     f"wrote {run_.out}/result.json, per_joint_errors.md, stick_figures.png, joints3d.npz"]

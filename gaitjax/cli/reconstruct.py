@@ -16,7 +16,7 @@ from .._pipeline import Observations
 from .._report.reconstruction import angles_png, reconstruction_png
 from ._common import Run, add_output_flags, int_at_least, log, nonneg_float, positive_float
 from ._continuous import add_continuous_flags, continuous_outputs
-from ._options import INTERPRET, REFINE, ROOT, add_flags, refine_pixel_noise, settings_from
+from ._options import INTERPRET, REFINE, ROOT, add_flags, settings_from
 
 #: The settings this command's flags set.
 FLAGS = INTERPRET + ROOT + REFINE
@@ -44,9 +44,11 @@ def add_parser(sub) -> None:
                    help=f"head points {{name: [x, y, z]}} (m, any head-fixed frame) for {', '.join(HEAD_POINTS)}; "
                    "default: a standard head (scaled by --height when given)")
     p.add_argument("--min-confidence", type=nonneg_float, default=0.1,
-                   help="keypoints below this confidence count as missing")
-    p.add_argument("--max-gap", type=int_at_least(0), default=3,
-                   help="longest gap (frames) of a body joint bridged by interpolation")
+                   help="keypoints below this confidence count as missing; the others are weighted by their "
+                   "confidence")
+    p.add_argument("--max-gap", type=int_at_least(0), default=10,
+                   help="longest gap (frames) of a keypoint, at the ends of the sequence too, that the fit fills; "
+                   "a longer one is an error")
     add_flags(p, "reconstruct", ROOT)
     add_flags(p, "reconstruct", INTERPRET)
     add_output_flags(p, "gaitjax-recon")
@@ -79,8 +81,12 @@ def _inputs(args):
     else:
         head = HeadModel.default(args.height) if args.height is not None else HeadModel.default()
     kp = read_openpose(args.keypoints, args.min_confidence, args.max_gap)
-    for b in kp.bridged:
-        log(f"bridged {b['joint']} over frames {b['first_frame']}-{b['last_frame']} ({b['frames']} frame(s))",
+    if kp.bridged:
+        per: dict = {}
+        for b in kp.bridged:
+            per[b["joint"]] = per.get(b["joint"], 0) + b["frames"]
+        log(f"{len(kp.bridged)} gap(s) filled by the fit (missing frames per point: "
+            + ", ".join(f"{k} {v}" for k, v in per.items()) + "; result.json lists them under 'bridged')",
             args.quiet or args.json)
     return camera, body, head, kp
 
@@ -88,7 +94,7 @@ def _inputs(args):
 def _result(args, obs, interp, kp, camera, body) -> dict:
     """The reconstruction's JSON (without the refinement and the timings)."""
     c = interp.candidates
-    angles = sagittal_angles(interp.joints3d)
+    angles = sagittal_angles(interp.best)
     result = {
         "input": os.fspath(args.keypoints), "frames": int(obs.frames), "fps": float(args.fps),
         "solver": args.solver, "rules": args.rules, "k": args.k, "merge_mm": args.merge_mm, "root": args.root,
@@ -100,6 +106,8 @@ def _result(args, obs, interp, kp, camera, body) -> dict:
         "tree_postures_per_frame": [int(x) for x in c.tree_counts],
         "filter_report": {k: [int(x) for x in v] for k, v in c.report.items()},
         "bridged": kp.bridged,
+        "pixel_sigma_px": float(interp.pixel_sigma),
+        "refined": interp.refined is not None,
         "head_pose_rms_px": float(np.mean(interp.head_pose.rms_px)),
         "camera": camera.as_dict(),
         "segment_lengths_m": body.as_dict(),
@@ -114,30 +122,36 @@ def _result(args, obs, interp, kp, camera, body) -> dict:
 
 def run(args) -> int:
     run_ = Run(args, "gaitjax-recon")
-    settings = settings_from(args, "reconstruct", FLAGS, refine={"pixel_noise": refine_pixel_noise(args, None)})
+    settings = settings_from(args, "reconstruct", FLAGS)
     camera, body, head, kp = _inputs(args)
-    obs = Observations(kp.joints2d, kp.head2d, args.fps)
+    obs = Observations(kp.joints2d, kp.head2d, args.fps, kp.confidence, kp.head_confidence)
     interp = run_.interpret(obs, body, camera, head, settings)
     result = _result(args, obs, interp, kp, camera, body)
-    extra, arrays = continuous_outputs(args, interp, obs, body, camera, settings.refine)
+    extra, arrays = continuous_outputs(args, interp)
     result.update(extra)
     run_.stamp(result, interp.timings)
 
     title = f"{os.path.basename(os.path.normpath(args.keypoints))}: {obs.frames} frames at {args.fps:g} fps"
     buf = io.BytesIO()
-    np.savez(buf, joints3d=interp.joints3d, joints=np.array(JOINTS), labels=interp.labels, path=interp.path,
-             cost=interp.cost, fps=args.fps)
+    np.savez(buf, joints3d=interp.best, joints=np.array(JOINTS), labels=interp.labels, path=interp.path,
+             cost=interp.cost, fps=args.fps, **arrays)
     files = {
-        "joints3d.csv": joints_csv(interp.joints3d),
+        "joints3d.csv": joints_csv(interp.best),
         "joints3d.npz": buf.getvalue(),
-        "reconstruction.png": reconstruction_png(interp.joints3d, title),
-        "angles.png": angles_png(interp.joints3d, args.fps, f"Sagittal joint angles, {title}"),
+        "reconstruction.png": reconstruction_png(interp.best, title),
+        "angles.png": angles_png(interp.best, args.fps, f"Sagittal joint angles, {title}"),
     }
-    if "joints3d_refined" in arrays:
-        files["joints3d_refined.csv"] = joints_csv(arrays["joints3d_refined"])
+    if "joints3d_discrete" in arrays:
+        files["joints3d_discrete.csv"] = joints_csv(arrays["joints3d_discrete"])
     c = interp.candidates
     text = [f"{obs.frames} frames, candidates per frame: median {int(np.median(c.counts))}, max {int(c.counts.max())}",
             f"cost {interp.cost:.4f} ({args.solver}); head-pose rms {result['head_pose_rms_px']:.2f} px; "
-            f"{len(kp.bridged)} gap(s) bridged",
-            f"wrote {run_.out}/joints3d.csv, joints3d.npz, result.json, reconstruction.png, angles.png"]
+            f"{len(kp.bridged)} gap(s) filled; pixel noise {interp.pixel_sigma:.2f} px"]
+    if interp.refined is not None:
+        r = interp.refined
+        text.append(f"refined: reprojection rms {r.reprojection_rms_px:.2f} px, {r.iterations} steps, "
+                    f"{len(r.unreliable_frames)} unreliable frame(s)" + (f" {r.unreliable_frames}" if r.unreliable_frames else ""))
+    text.append(f"wrote {run_.out}/joints3d.csv (the {'refined' if interp.refined is not None else 'discrete'} answer), "
+                "joints3d.npz, result.json, reconstruction.png, angles.png"
+                + (", joints3d_discrete.csv" if "joints3d_discrete" in arrays else ""))
     return run_.finish(result, files, text)

@@ -1,0 +1,160 @@
+"""The noise stage: the tracks' noise, gaps and outliers, the walker's frame, the corruption
+model, confidences, and the field's metrics (PA-MPJPE, root-relative, the error budget)."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from gaitjax import InputError, synthetic_walk
+from gaitjax._data.corruption import corrupt
+from gaitjax._metrics import error_budget, field_metrics, procrustes_align
+from gaitjax._model.body import JOINT_INDEX, LABELLED_JOINTS
+from gaitjax._model.walker_priors import N_RESIDUALS, WalkerPriors, walker_residuals
+from gaitjax._perception.tracks import clean_tracks, fill_gaps, pixel_noise
+from gaitjax._perception.walker_frame import estimate_up, frame_from_posture, track_velocity, walker_frame
+from gaitjax._pipeline import Observations
+
+
+@pytest.fixture(scope="module")
+def walk():
+    return synthetic_walk("front-right", frames=60, noise_px=0.0)
+
+
+@pytest.mark.parametrize("sigma", [1.0, 2.0, 5.0])
+def test_pixel_noise_recovers_gaussian_noise(walk, sigma):
+    rng = np.random.default_rng(int(sigma))
+    uv = walk.joints2d + rng.normal(0, sigma, walk.joints2d.shape)
+    assert pixel_noise(uv) == pytest.approx(sigma, rel=0.12)
+    # noise-free tracks read as (nearly) noise-free: walking's own curvature only
+    assert pixel_noise(walk.joints2d) < 0.5
+    # heavy tails do not inflate it (a median, not a mean)
+    uv[::7, 3] += 80.0
+    assert pixel_noise(uv) == pytest.approx(sigma, rel=0.2)
+
+
+def test_fill_gaps_interpolates_and_holds_the_ends():
+    uv = np.arange(10, dtype=float)[:, None, None] * np.ones((10, 1, 2))
+    bad = np.zeros((10, 1), bool)
+    bad[[0, 1, 4, 5, 9], 0] = True
+    out = fill_gaps(uv, bad)
+    np.testing.assert_allclose(out[:, 0, 0], [2, 2, 2, 3, 4, 5, 6, 7, 8, 8])
+
+
+def test_clean_tracks_replaces_outliers_and_gaps_only(walk):
+    rng = np.random.default_rng(0)
+    uv = walk.joints2d + rng.normal(0, 1.0, walk.joints2d.shape)
+    conf = np.ones(uv.shape[:2])
+    uv[10, 5] += [45.0, -30.0]
+    uv[30:33, 12] = np.nan
+    conf[30:33, 12] = 0.0
+    out, replaced = clean_tracks(uv, conf, 1.0)
+    assert replaced[10, 5] and replaced[30:33, 12].all()
+    assert replaced.sum() <= 8                                     # a few neighbours at most
+    assert np.linalg.norm(out[10, 5] - walk.joints2d[10, 5]) < 5.0
+    assert np.isfinite(out).all()
+    np.testing.assert_array_equal(out[~replaced], uv[~replaced])
+
+
+def test_track_velocity_is_exact_on_a_line():
+    t = np.arange(20, dtype=float)[:, None]
+    track = np.array([1.0, 0.0, -2.0]) * t + 3.0
+    np.testing.assert_allclose(track_velocity(track, 4), np.tile([1.0, 0.0, -2.0], (20, 1)), atol=1e-12)
+
+
+def test_estimate_up_is_perpendicular_to_the_travel(walk):
+    """On a straight walk the velocities fix up up to a turn about the travel line; the hint
+    fixes the rest, and a hint 10 degrees off moves up by under a degree in the velocity's plane."""
+    x = walk.joints3d
+    up, fwd = frame_from_posture(x)
+    assert np.abs(fwd @ up).max() < 1e-9
+    pel = x[:, JOINT_INDEX["PEL"]]
+    travel = (pel[-1] - pel[0]) / np.linalg.norm(pel[-1] - pel[0])
+    assert abs(up @ travel) < 0.02
+    torso = (x[:, 0] - x[:, JOINT_INDEX["PEL"]]).mean(0)
+    assert up @ torso > 0
+    # a curved path: forward follows the turn, frame by frame
+    ang = np.linspace(0, np.pi / 2, 90)
+    track = np.stack([np.sin(ang) * 3, np.zeros(90), np.cos(ang) * 3], -1)
+    up2, fwd2 = walker_frame(track, np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, -1.0]))
+    assert abs(abs(up2[1]) - 1) < 1e-6
+    heading = np.degrees(np.arctan2(fwd2[:, 0], fwd2[:, 2]))
+    assert np.ptp(heading) > 60.0                                  # it turns with the walk
+    assert estimate_up(np.tile([1.0, 0.0, 0.0], (5, 1)), np.array([0.0, 1.0, 0.0])) @ [0.0, 1.0, 0.0] > 0.999
+
+
+def test_walker_residuals_numpy_and_jax_agree_and_see_a_flipped_girdle(walk):
+    import jax.numpy as jnp
+    x = walk.joints3d
+    up, fwd = frame_from_posture(x)
+    p = WalkerPriors()
+    r_np = walker_residuals(x, up, fwd, p, xp=np)
+    r_jx = np.asarray(walker_residuals(jnp.asarray(x), jnp.asarray(up), jnp.asarray(fwd), p, xp=jnp))
+    assert r_np.shape == (60, N_RESIDUALS)
+    np.testing.assert_allclose(r_jx, r_np, rtol=1e-9, atol=1e-12)
+    flipped = x.copy()
+    flipped[:, [JOINT_INDEX["RSH"], JOINT_INDEX["LSH"]]] = flipped[:, [JOINT_INDEX["LSH"], JOINT_INDEX["RSH"]]]
+    assert (walker_residuals(flipped, up, fwd, p, xp=np) ** 2).sum() > 10 * (r_np ** 2).sum()
+
+
+def test_corruption_model_shares_and_confidences():
+    pts = np.zeros((400, 19, 2))
+    out, conf = corrupt(pts, 0.1, 0.03, seed=1)
+    gone = np.isnan(out).any(-1)
+    assert gone.mean() == pytest.approx(0.10, abs=0.01) and (conf[gone] == 0).all()
+    far = np.linalg.norm(np.nan_to_num(out), axis=-1) > 0
+    assert far.mean() == pytest.approx(0.03, abs=0.006)
+    d = np.linalg.norm(out[far], axis=-1)
+    assert d.min() >= 20 and d.max() <= 60 and conf[far].max() <= 0.5
+    good = ~gone & ~far
+    assert conf[good].min() >= 0.6
+    np.testing.assert_array_equal(corrupt(pts, 0.1, 0.03, seed=1)[0], out)
+    with pytest.raises(InputError, match="missing"):
+        corrupt(pts, 1.5, 0.0, seed=0)
+
+
+def test_observations_check_confidence_and_missing_points(walk):
+    conf = np.ones(walk.joints2d.shape[:2])
+    conf[4, 2] = 1.2
+    with pytest.raises(InputError, match=r"frame 4, joint LSH: confidence 1.2 is not in \[0, 1\]"):
+        Observations(walk.joints2d, walk.head2d, walk.fps, conf)
+    uv = walk.joints2d.copy()
+    uv[5, 3] = np.nan
+    with pytest.raises(InputError, match="frame 5, joint REB: image coordinates are not finite"):
+        Observations(uv, walk.head2d, walk.fps, np.ones(uv.shape[:2]))
+    obs = Observations(uv, walk.head2d, walk.fps)             # NaN without a confidence: missing
+    assert obs.confidence[5, 3] == 0 and not obs.complete
+    uv[:, 6] = np.nan
+    with pytest.raises(InputError, match="joint LWR is missing in every frame"):
+        Observations(uv, walk.head2d, walk.fps)
+
+
+def test_procrustes_alignment_undoes_a_similarity():
+    rng = np.random.default_rng(0)
+    t = rng.normal(size=(6, 14, 3))
+    q = Rotation.random(6, random_state=1).as_matrix()
+    x = 1.7 * np.einsum("nij,nkj->nki", q, t) + rng.normal(size=(6, 1, 3))
+    np.testing.assert_allclose(procrustes_align(x, t), t, atol=1e-12)
+    m = field_metrics(x, t)
+    assert m["pa_mpjpe_mm"] < 1e-9 and m["mpjpe_mm"] > 100
+    # a reflection is not a similarity: a mirrored posture keeps an error
+    assert field_metrics(x * np.array([1, 1, -1]), t)["pa_mpjpe_mm"] > 1.0
+
+
+def test_field_metrics_and_the_error_budget(walk):
+    t = walk.joints3d
+    z = field_metrics(t, t)
+    assert all(z[k] < 1e-9 for k in ("mpjpe_mm", "rootrel_mpjpe_mm", "pa_mpjpe_mm", "root_error_mm"))
+    shifted = t + np.array([0.0, 0.0, 0.05])
+    m = field_metrics(shifted, t)
+    assert m["mpjpe_mm"] == pytest.approx(50.0) and m["rootrel_mpjpe_mm"] < 1e-9 and m["root_error_mm"] == pytest.approx(50.0)
+    # a flipped right arm in half the frames, plus the shift: the budget adds up to the MPJPE
+    x = shifted.copy()
+    wr = JOINT_INDEX["RWR"]
+    x[::2, wr] += np.array([0.0, 0.0, 0.2])
+    labels = np.zeros((60, 13), np.int8)
+    best = labels.copy()
+    labels[::2, LABELLED_JOINTS.index(wr)] = 1
+    b = error_budget(x, labels, best, t)
+    assert b["root_mm"] + b["flip_mm"] + b["in_basin_mm"] == pytest.approx(field_metrics(x, t)["mpjpe_mm"])
+    assert b["flipped_share"]["right_arm"] == 0.5 and b["flipped_share"]["left_leg"] == 0.0
+    assert b["flip_mm"] == pytest.approx(1000 * 0.2 * 30 / (60 * 14)) and b["in_basin_mm"] < 1e-9
