@@ -1,7 +1,8 @@
 """``python -m benchmarks [--quick] [--only SECTION ...] [--json PATH] [--markdown PATH]``.
 
 Prints one markdown table per section on stdout (progress on stderr) and writes every
-measurement, with the machine description, as JSON.
+measurement, with the machine description, as JSON.  ``python -m benchmarks fidelity ...`` runs
+the accuracy sweep instead (``benchmarks/fidelity.py``).
 """
 
 from __future__ import annotations
@@ -17,6 +18,10 @@ QUICK = ("kernel", "exact", "bounded", "batch", "scale")
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["fidelity"]:
+        from . import fidelity
+        return fidelity.main(argv[1:])
     here = os.path.dirname(os.path.abspath(__file__))
     p = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     p.add_argument("--quick", action="store_true", help="small sizes, under a minute")

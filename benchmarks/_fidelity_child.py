@@ -1,0 +1,49 @@
+"""One run of the fidelity sweep (``fidelity``): ``python -m benchmarks._fidelity_child SPEC``.
+
+SPEC is JSON ``{walk, view, sigma, seed, missing, outliers}``; prints one JSON line: the spec,
+the discrete and the refined field metrics with their error budgets (``gaitjax._metrics``),
+candidate recall, label accuracy, the estimated pixel noise, the stage timings and the seconds.
+The settings are ``evaluate``'s defaults with the exact DP.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+import warnings
+
+
+def main(spec: dict) -> dict:
+    t0 = time.perf_counter()
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._data.mocap import mocap_sequence
+    from gaitjax._metrics import evaluate
+    from gaitjax._pipeline import interpret
+    from gaitjax.cli import build_parser
+    from gaitjax.cli._options import settings_from
+    from gaitjax.cli.evaluate import DEFAULT_START_FRAME, FLAGS, observations
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    bvh = load_bvh_joints(os.path.join(here, "tests", "data", "cmu", f"{spec['walk']}.bvh"), "cmu-daz", units="cm",
+                          fps=30.0, start_frame=DEFAULT_START_FRAME, frames=60)
+    seq, _ = mocap_sequence(bvh, spec["view"], distance=5.0, height=1.2, focal_px=1000.0,
+                            noise_px=spec["sigma"], seed=spec["seed"])
+    args = build_parser().parse_args(["evaluate", "walk.bvh", "--solver", "dp", "--missing", str(spec["missing"]),
+                                      "--outliers", str(spec["outliers"]), "--seed", str(spec["seed"])])
+    obs = observations(seq, args)
+    settings = settings_from(args, "evaluate", FLAGS)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        interp = interpret(obs, seq.body, seq.camera, seq.head, settings, truth=seq.joints3d)
+    m = evaluate(interp, seq.joints3d)
+    return dict(spec, discrete=m["discrete"], refined=m["refined"], candidate_recall=m["candidate_recall"],
+                label_accuracy=m["label_accuracy"], limb_label_accuracy=m["limb_label_accuracy"],
+                pixel_sigma=float(interp.pixel_sigma), refine=interp.refined.summary(),
+                warnings=[str(w.message) for w in caught], timings=interp.timings,
+                seconds=time.perf_counter() - t0)
+
+
+if __name__ == "__main__":
+    print(json.dumps(main(json.loads(sys.argv[1]))))
