@@ -86,6 +86,7 @@ def mocap_sequence(
     seed: int = 0,
     head: HeadModel | None = None,
     image_size: tuple[int, int] = (1280, 720),
+    pitch_deg: float | str = 0.0,
 ) -> tuple[SyntheticSequence, MocapView]:
     """The capture as one virtual camera sees it.
 
@@ -95,6 +96,8 @@ def mocap_sequence(
     view : a name of ``VIEWS`` or an azimuth (degrees, 0 = straight ahead, 90 = right side)
     distance : float           metres from the mid-sequence pelvis to the camera (horizontally)
     height : float             camera centre above the ground (m)
+    pitch_deg : float or "aim" the camera looks this far below the horizontal; "aim": at the
+                               mid-sequence pelvis
     focal_px : float           focal length (px); the principal point is the image centre
     noise_px, seed             Gaussian pixel noise (std, px) on the 2-D points only
     head : HeadModel           default: ``HeadModel.default()``
@@ -124,7 +127,7 @@ def mocap_sequence(
     jw = joints_w @ W.T                      # walker frame; ground at the capture's zero height
     hw = head_points_world(bvh, head) @ W.T
     mid = 0.5 * (jw[0, J["PEL"]] + jw[-1, J["PEL"]])
-    Rc, centre_w = camera_pose(yaw, mid, distance, height)
+    Rc, centre_w = camera_pose(yaw, mid, distance, height, pitch_deg)
     camera = Camera(focal_px, focal_px, image_size[0] / 2.0, image_size[1] / 2.0)
     joints_c = (jw - centre_w) @ Rc.T
     head_c = (hw - centre_w) @ Rc.T

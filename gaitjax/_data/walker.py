@@ -88,8 +88,13 @@ class WalkerParams:
     pelvis_rotation_deg: float = 5.0
     shoulder_rotation_deg: float = 4.0
     lean_deg: float = 2.0
+    turn_deg_s: float = option(0.0, "turn rate (degrees per second, positive: to the walker's right): the walk "
+                               "curves along a circle of radius speed / rate", flag="--turn", metavar="DEG_S",
+                               check="finite")
 
     def __post_init__(self):
+        if not np.isfinite(self.turn_deg_s):
+            raise InputError(f"walker: turn_deg_s must be a finite number, got {self.turn_deg_s}")
         for name in ("height", "speed", "cadence", "fps"):
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:
@@ -186,19 +191,44 @@ def walk_world(params: WalkerParams, frames: int, body: BodyModel, head: HeadMod
     # The head faces the walking direction, nodding slightly with the step.
     R_head = _rot_y(np.zeros(frames)) @ _rot_z(-2 * deg * np.sin(4 * np.pi * p))
     heads = get("NCK")[:, None, :] + np.einsum("fij,pj->fpi", R_head, head.points)
+    if params.turn_deg_s:
+        J, heads = _turn(J, heads, t, params)
     return J, heads
 
 
-def camera_pose(azimuth_deg: float, target: np.ndarray, distance: float, height: float):
+def _turn(J: np.ndarray, heads: np.ndarray, t: np.ndarray, params: WalkerParams):
+    """The straight walk (along +x) bent onto a circle: each frame's body turned about the vertical
+    by the heading ``turn_deg_s x t`` around its straight-line root, which now travels the arc."""
+    theta = np.deg2rad(params.turn_deg_s) * t
+    c, s = np.cos(theta), np.sin(theta)
+    z, o = np.zeros_like(c), np.ones_like(c)
+    R = np.stack([np.stack([c, z, -s], -1), np.stack([z, o, z], -1), np.stack([s, z, c], -1)], -2)   # x -> heading
+    w = np.deg2rad(params.turn_deg_s)
+    track = params.speed * np.stack([np.sin(theta) / w, z, (1.0 - np.cos(theta)) / w], -1)   # the arc
+    straight = np.stack([params.speed * t, z, z], -1)
+    move = lambda X: np.einsum("fij,fpj->fpi", R, X - straight[:, None]) + track[:, None]   # noqa: E731
+    return move(J), move(heads)
+
+
+def camera_pose(azimuth_deg: float, target: np.ndarray, distance: float, height: float,
+                pitch_deg: float | str = 0.0):
     """World->camera rotation (3x3) and camera centre for a camera at ``azimuth_deg``
-    (0 = straight ahead of the walker, 90 = on the walker's right) looking horizontally at
-    ``target`` from ``distance`` metres, its centre ``height`` metres above the ground."""
+    (0 = straight ahead of the walker, 90 = on the walker's right) from ``distance`` metres
+    (horizontally) from ``target``, its centre ``height`` metres above the ground, looking
+    ``pitch_deg`` below the horizontal (``"aim"``: at ``target``)."""
     a = np.deg2rad(azimuth_deg)
     out = np.array([np.cos(a), 0.0, np.sin(a)])
     centre = np.array([target[0], height, target[2]]) + distance * out
-    z = -out
-    y = np.array([0.0, -1.0, 0.0])
-    x = np.cross(y, z)
+    if isinstance(pitch_deg, str):
+        if pitch_deg != "aim":
+            raise InputError(f"pitch must be a number of degrees or 'aim', got {pitch_deg!r}")
+        pitch_deg = float(np.degrees(np.arctan2(height - target[1], distance)))
+    if not np.isfinite(pitch_deg) or abs(pitch_deg) >= 80:
+        raise InputError(f"pitch must be a number of degrees in (-80, 80), got {pitch_deg}")
+    p = np.deg2rad(pitch_deg)
+    z = -np.cos(p) * out + np.sin(p) * np.array([0.0, -1.0, 0.0])
+    x = np.cross(np.array([0.0, -1.0, 0.0]), -out)
+    y = np.cross(z, x) if p else np.array([0.0, -1.0, 0.0])
     return np.stack([x, y, z]), centre
 
 
@@ -225,6 +255,7 @@ def synthetic_walk(
     camera: Camera | None = None,
     distance: float = 5.0,
     camera_height: float = 1.2,
+    pitch_deg: float | str = 0.0,
 ) -> SyntheticSequence:
     """Simulate ``frames`` frames of walking seen from ``view``; see ``VIEWS``.
 
@@ -245,7 +276,7 @@ def synthetic_walk(
     mid = 0.5 * (joints_w[0, JOINT_INDEX["PEL"]] + joints_w[-1, JOINT_INDEX["PEL"]])
     half_path = 0.5 * np.linalg.norm(joints_w[-1, JOINT_INDEX["PEL"]] - joints_w[0, JOINT_INDEX["PEL"]])
     distance = max(distance, half_path + 2.5)
-    Rc, centre = camera_pose(yaw, mid, distance, camera_height)
+    Rc, centre = camera_pose(yaw, mid, distance, camera_height, pitch_deg)
     joints_c = (joints_w - centre) @ Rc.T
     head_c = (head_w - centre) @ Rc.T
     j2, h2 = observe(camera, joints_c, head_c, noise_px, seed, "walker joint", "walker head point")

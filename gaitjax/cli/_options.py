@@ -13,7 +13,9 @@ only place such a default is written.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import math
 
 from .._data.walker import WalkerParams
 from .._settings import CandidateSettings, RefineSettings, SearchSettings, Settings, choices
@@ -32,7 +34,7 @@ REFINE = ("refine.enabled", "refine.pixel_sigma", "refine.strict")
 #: The neck's position (``evaluate`` adds a third choice, ``oracle``).
 ROOT = ("candidates.root",)
 #: The synthetic walker of ``demo``.
-WALKER = ("walker.height", "walker.speed", "walker.cadence")
+WALKER = ("walker.height", "walker.speed", "walker.cadence", "walker.turn_deg_s")
 
 #: Where a command's defaults differ from the library's.  ``evaluate`` and ``reconstruct`` see
 #: real walkers: the walking-rule penalties measured on real capture plus the knowledge in the
@@ -47,7 +49,17 @@ COMMAND_DEFAULTS: dict[str, dict] = {
     "paper": {"search.paths": 8, "refine.enabled": False},
 }
 
-_TYPES = {"positive": positive_float, "nonneg": nonneg_float, "int>=1": int_at_least(1)}
+def _finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+_TYPES = {"positive": positive_float, "nonneg": nonneg_float, "int>=1": int_at_least(1), "finite": _finite_float}
 
 
 def _field(name: str) -> tuple[type, dataclasses.Field]:

@@ -43,6 +43,18 @@ def units_arg(text: str):
         raise argparse.ArgumentTypeError(f"expected one of {', '.join(UNITS)} or metres per file unit, got {text!r}") from None
 
 
+def pitch_arg(text: str):
+    if text == "aim":
+        return text
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (abs(v) < 80):
+        raise argparse.ArgumentTypeError(f"expected degrees in (-80, 80) or 'aim', got {text!r}")
+    return v
+
+
 def share(text: str) -> float:
     try:
         v = float(text)
@@ -57,10 +69,17 @@ def add_capture_arguments(p) -> None:
     """Options that turn a BVH file into the observations of a virtual camera."""
     p.add_argument("bvh", metavar="FILE.bvh", help="motion capture in BVH format")
     p.add_argument("--view", default="front-right", metavar="VIEW",
-                   help=f"camera: {' | '.join(VIEWS)} | a yaw in degrees from straight ahead "
-                   "(the walking direction is estimated from the pelvis' travel)")
-    p.add_argument("--distance", type=positive_float, default=5.0, help="camera distance from the mid-walk pelvis (m)")
-    p.add_argument("--height", type=float, default=1.2, help="camera height above the ground (m)")
+                   help=f"camera: {' | '.join(f'{k} (yaw {v:g})' for k, v in VIEWS.items())} | a yaw in degrees "
+                   "(the walking direction is the pelvis' travel)")
+    p.add_argument("--yaw", type=float, default=None, metavar="DEG",
+                   help="camera yaw from the walking direction (0: walking towards the camera, 90: the walker's "
+                   "right side, 180: walking away); replaces --view")
+    p.add_argument("--distance", type=positive_float, default=5.0,
+                   help="camera distance from the mid-walk pelvis, horizontally (m)")
+    p.add_argument("--camera-height", "--height", dest="height", type=float, default=1.2, metavar="M",
+                   help="camera height above the ground (m)")
+    p.add_argument("--pitch", type=pitch_arg, default=0.0, metavar="DEG",
+                   help="camera pitch below the horizontal (degrees), or 'aim' to look at the mid-walk pelvis")
     p.add_argument("--focal-px", type=positive_float, default=1000.0, help="focal length (px), image 1280 x 720")
     p.add_argument("--noise-px", type=nonneg_float, default=0.0, help="Gaussian pixel noise (std, px)")
     p.add_argument("--seed", type=int, default=0, help="seed of the pixel noise (and of --missing, --outliers)")
@@ -88,8 +107,9 @@ def load_capture(args):
     jmap = args.joint_map if args.joint_map is not None else args.skeleton
     bvh = load_bvh_joints(args.bvh, jmap, units=args.units, fps=args.fps,
                           start_frame=args.start_frame, frames=args.frames)
-    seq, view = mocap_sequence(bvh, args.view, distance=args.distance, height=args.height,
-                               focal_px=args.focal_px, noise_px=args.noise_px, seed=args.seed)
+    seq, view = mocap_sequence(bvh, args.view if args.yaw is None else args.yaw, distance=args.distance,
+                               height=args.height, focal_px=args.focal_px, noise_px=args.noise_px, seed=args.seed,
+                               pitch_deg=args.pitch)
     return seq, bvh, view
 
 
@@ -162,7 +182,7 @@ def run(args) -> int:
               "missing": args.missing, "outliers": args.outliers,
               "fps": seq.fps, "start_frame": args.start_frame, "root": args.root, "k": args.k,
               "solver": args.solver, "rules": args.rules, "distance_m": args.distance,
-              "camera_height_m": args.height, "focal_px": args.focal_px,
+              "camera_height_m": args.height, "pitch_deg": args.pitch, "focal_px": args.focal_px,
               "walking_direction_world": [float(v) for v in view.walking]}
     result.update(evaluate(interp, seq.joints3d))
     extra, arrays = continuous_outputs(args, interp)
