@@ -1,6 +1,8 @@
 """One run of the fidelity sweep (``fidelity``): ``python -m benchmarks._fidelity_child SPEC``.
 
-SPEC is JSON ``{walk, view, sigma, seed, missing, outliers}``; prints one JSON line: the spec,
+SPEC is JSON ``{walk, view, sigma, seed, missing, outliers[, height, pitch]}`` (``view`` a name or
+a yaw in degrees; ``height`` the camera's (m, default 1.2), ``pitch`` degrees or "aim", default 0);
+prints one JSON line: the spec,
 the discrete and the refined field metrics with their error budgets (``gaitjax._metrics``),
 candidate recall, label accuracy, the estimated pixel noise, the stage timings and the seconds.
 The settings are ``evaluate``'s defaults with the exact DP.
@@ -28,8 +30,8 @@ def main(spec: dict) -> dict:
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     bvh = load_bvh_joints(os.path.join(here, "tests", "data", "cmu", f"{spec['walk']}.bvh"), "cmu-daz", units="cm",
                           fps=30.0, start_frame=DEFAULT_START_FRAME, frames=60)
-    seq, _ = mocap_sequence(bvh, spec["view"], distance=5.0, height=1.2, focal_px=1000.0,
-                            noise_px=spec["sigma"], seed=spec["seed"])
+    seq, _ = mocap_sequence(bvh, spec["view"], distance=5.0, height=spec.get("height", 1.2), focal_px=1000.0,
+                            noise_px=spec["sigma"], seed=spec["seed"], pitch_deg=spec.get("pitch", 0.0))
     args = build_parser().parse_args(["evaluate", "walk.bvh", "--solver", "dp", "--missing", str(spec["missing"]),
                                       "--outliers", str(spec["outliers"]), "--seed", str(spec["seed"])])
     obs = observations(seq, args)
@@ -39,6 +41,7 @@ def main(spec: dict) -> dict:
         interp = interpret(obs, seq.body, seq.camera, seq.head, settings, truth=seq.joints3d)
     m = evaluate(interp, seq.joints3d)
     return dict(spec, discrete=m["discrete"], refined=m["refined"], candidate_recall=m["candidate_recall"],
+                oracle_mpjpe_mm=m["oracle_mpjpe_mm"],
                 label_accuracy=m["label_accuracy"], limb_label_accuracy=m["limb_label_accuracy"],
                 pixel_sigma=float(interp.pixel_sigma), refine=interp.refined.summary(),
                 warnings=[str(w.message) for w in caught], timings=interp.timings,

@@ -1,4 +1,4 @@
-"""``python -m benchmarks fidelity [--quick] [--workers N] [--out DIR]``: accuracy, not speed.
+"""``python -m benchmarks fidelity [--quick] [--yaws] [--workers N] [--out DIR]``: accuracy, not speed.
 
 The fidelity sweep of docs/design.md, "Accuracy": the three CMU walks of ``tests/data/cmu``
 (60 frames at 30 fps from file frame 10, camera 5 m away at 1.2 m, f = 1000 px), seen front-right
@@ -11,6 +11,11 @@ Writes ``benchmarks/FIDELITY.md`` (the tables), ``benchmarks/fidelity.json`` (ev
 ``benchmarks/fidelity.png`` (error against sigma); ``--quick`` (one walk, one seed, three noise
 levels, a few minutes) writes under ``benchmarks/results/`` instead, so that it never replaces
 the committed sweep.
+
+``--yaws`` runs the view sweep instead: the three walks at yaw 0, 15, ..., 180 degrees (0: walking
+towards the camera, 90: the right side, 180: walking away), the camera at 1.0 m looking
+horizontally and at 2.5 m looking down at the mid-walk pelvis, noise-free, and at sigma = 2 px
+every 30 degrees from 1.0 m; it writes ``YAWS.md``, ``yaws.json`` and the polar plot ``yaws.png``.
 """
 
 from __future__ import annotations
@@ -36,6 +41,89 @@ GOALS = {1.0: (25, 20, 35, 0.02), 2.0: (35, 27, 50, 0.04), 5.0: (46, 36, 80, 0.1
 #: A learned lifter's numbers to beat (VideoPose3D on CPN detections, Human3.6M): rootrel, PA.
 VIDEOPOSE3D = (46.8, 36.5)
 KEYS = ("rootrel_mpjpe_mm", "pa_mpjpe_mm", "mpjpe_mm", "gross_error_rate", "root_error_mm")
+YAWS = tuple(range(0, 181, 15))
+#: Camera placements of the view sweep: (height m, pitch degrees or "aim").
+CAMERAS = ((1.0, 0.0), (2.5, "aim"))
+LIMBS = ("right_arm", "left_arm", "right_leg", "left_leg")
+
+
+def yaw_runs(quick: bool) -> list[dict]:
+    """The view sweep's runs (see the module docstring); ``quick``: one walk, every 45 degrees."""
+    walks, yaws = (("07_03",), YAWS[::3]) if quick else (WALKS, YAWS)
+    out = []
+    for walk in walks:
+        for h, pitch in CAMERAS:
+            for yaw in yaws:
+                out.append(dict(walk=walk, view=str(yaw), yaw=yaw, height=h, pitch=pitch, sigma=0.0, seed=0))
+                if yaw % 30 == 0 and h == CAMERAS[0][0] and not quick:
+                    out.append(dict(walk=walk, view=str(yaw), yaw=yaw, height=h, pitch=pitch, sigma=2.0, seed=0))
+    for r in out:
+        r.update(missing=0.0, outliers=0.0)
+    return out
+
+
+def yaw_tables(results: list[dict]) -> str:
+    """The Markdown report of the view sweep, against the views issue's goals."""
+    md = ["# View sweep", "",
+          "MPJPE of the answer (refined), mm, per yaw (0: walking towards the camera, 90: the right side, 180: "
+          "walking away), mean (worst) over the three CMU walks; oracle: the best candidate's (the discrete "
+          "stage's floor); limbs: the worst limb label accuracy of the discrete path. Goals, noise-free: "
+          "MPJPE <= 10 mm and <= 2x the oracle, limb label accuracy >= 0.95; at 2 px the worst yaw <= 1.5x "
+          "the best. `python -m benchmarks fidelity --yaws` reruns it.", ""]
+    for h, pitch in CAMERAS:
+        cam = f"camera {h:g} m, " + ("looking horizontally" if pitch == 0.0 else "looking down at the walk")
+        md += [f"## {cam}", "", "| yaw | MPJPE σ = 0 | oracle | worst limb accuracy | goals met | MPJPE σ = 2 px | "
+               "root-relative σ = 2 px |", "|---|---|---|---|---|---|---|"]
+        for yaw in sorted({r["yaw"] for r in results}):
+            rs = _group(results, yaw=yaw, height=h, sigma=0.0)
+            if not rs:
+                continue
+            e = [r["refined"]["mpjpe_mm"] for r in rs]
+            o = [r["oracle_mpjpe_mm"] for r in rs]
+            acc = [min(r["limb_label_accuracy"][k] for k in LIMBS) for r in rs]
+            ok = all(x <= 10 and x <= 2 * max(y, 1e-9) for x, y in zip(e, o)) and min(acc) >= 0.95
+            n2 = _group(results, yaw=yaw, height=h, sigma=2.0)
+            e2 = f"{np.mean([r['refined']['mpjpe_mm'] for r in n2]):.1f}" if n2 else ""
+            r2 = f"{np.mean([r['refined']['rootrel_mpjpe_mm'] for r in n2]):.1f}" if n2 else ""
+            md.append(f"| {yaw}° | {np.mean(e):.1f} ({np.max(e):.1f}) | {np.mean(o):.1f} | {min(acc):.2f} | "
+                      f"{'yes' if ok else 'no'} | {e2} | {r2} |")
+        n2 = {yaw: np.mean([r["refined"]["mpjpe_mm"] for r in _group(results, yaw=yaw, height=h, sigma=2.0)])
+              for yaw in sorted({r["yaw"] for r in _group(results, height=h, sigma=2.0)})}
+        if n2:
+            worst, best = max(n2, key=n2.get), min(n2, key=n2.get)
+            md += ["", f"At 2 px the worst yaw ({worst}°, {n2[worst]:.1f} mm) is {n2[worst] / n2[best]:.2f}x the best "
+                   f"({best}°, {n2[best]:.1f} mm); goal <= 1.5x."]
+        md.append("")
+    bad = [r for r in results if "error" in r]
+    if bad:
+        md += [f"{len(bad)} run(s) failed: " + "; ".join(f"{r['walk']} yaw {r['view']}: {r['error']}" for r in bad), ""]
+    return "\n".join(md)
+
+
+def yaw_plot(results: list[dict], path: str) -> None:
+    """Polar plot of the noise-free and 2 px MPJPE against yaw, one panel per camera placement."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, len(CAMERAS), figsize=(5.2 * len(CAMERAS), 4.6), subplot_kw={"projection": "polar"})
+    for ax, (h, pitch) in zip(np.atleast_1d(axes), CAMERAS):
+        for sigma, style in ((0.0, "o-"), (2.0, "s--")):
+            yaws = sorted({r["yaw"] for r in _group(results, height=h, sigma=sigma)})
+            if not yaws:
+                continue
+            y = [np.mean([r["refined"]["mpjpe_mm"] for r in _group(results, yaw=a, height=h, sigma=sigma)]) for a in yaws]
+            ax.plot(np.deg2rad(yaws), y, style, label=f"σ = {sigma:g} px")
+        ax.set_thetamin(0)
+        ax.set_thetamax(180)
+        ax.set_theta_zero_location("N")
+        ax.set_theta_direction(-1)
+        ax.set_title(f"MPJPE (mm) by yaw, camera {h:g} m" + ("" if pitch == 0.0 else ", looking down"), fontsize=9)
+        ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
 
 
 def runs(quick: bool) -> list[dict]:
@@ -210,6 +298,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks fidelity", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="one walk, one seed, 3 noise levels (a few minutes)")
+    p.add_argument("--yaws", action="store_true", help="the view sweep (yaw x camera height) instead of the noise sweep")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs, one core each")
     p.add_argument("--out", default=None, help="folder of the outputs (default: benchmarks/, or benchmarks/results/ "
                    "with --quick)")
@@ -217,13 +306,15 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     out = args.out or (os.path.join(HERE, "results") if args.quick else HERE)
     os.makedirs(out, exist_ok=True)
+    name, tab, fig = ("yaws", yaw_tables, yaw_plot) if args.yaws else ("fidelity", tables, plot)
+    md_name = "YAWS.md" if args.yaws else "FIDELITY.md"
     if args.from_json:
         with open(args.from_json) as f:
             results = json.load(f)["runs"]
         meta = {}
     else:
         from ._util import machine
-        specs = runs(args.quick)
+        specs = yaw_runs(args.quick) if args.yaws else runs(args.quick)
         t0 = time.perf_counter()
         n = [0]
 
@@ -231,16 +322,17 @@ def main(argv=None) -> int:
             n[0] += 1
             what = r.get("error") or f"refined {r['refined']['mpjpe_mm']:.1f} mm, {r['seconds']:.0f} s"
             print(f"[fidelity] {n[0]}/{len(specs)} {r['walk']} {r['view']} σ={r['sigma']:g} seed {r['seed']}"
+                  f"{' camera %g m' % r['height'] if 'height' in r else ''}"
                   f"{' corrupted' if r['missing'] else ''}: {what}", file=sys.stderr, flush=True)
 
         results = sweep(specs, args.workers, progress)
         meta = {"machine": machine(), "total_s": time.perf_counter() - t0, "workers": args.workers}
-        _write(os.path.join(out, "fidelity.json"), json.dumps(dict(meta, runs=results), indent=1) + "\n")
-    md = tables(results)
-    _write(os.path.join(out, "FIDELITY.md"), md + "\n")
-    plot(results, os.path.join(out, "fidelity.png"))
+        _write(os.path.join(out, f"{name}.json"), json.dumps(dict(meta, runs=results), indent=1) + "\n")
+    md = tab(results)
+    _write(os.path.join(out, md_name), md + "\n")
+    fig(results, os.path.join(out, f"{name}.png"))
     print(md)
-    print(f"[fidelity] wrote {out}/FIDELITY.md, fidelity.json, fidelity.png", file=sys.stderr)
+    print(f"[fidelity] wrote {out}/{md_name}, {name}.json, {name}.png", file=sys.stderr)
     return 0
 
 
