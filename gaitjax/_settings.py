@@ -143,7 +143,8 @@ class SearchSettings:
 
     transitions : "k" (``k_nearest`` with ``k``) or "fr" (``fr_rule`` with ``fr_threshold``, m)
     k : transitions per candidate (paper IV-A), None for all
-    solver : "dp" (exact), "astar" (the paper's), or "both" (cross-checked)
+    solver : "dp" (exact; the default), "astar" (the paper's), or "both" (the A* cross-checked
+        against the DP)
     dp : how the exact DP enumerates: "full" (every triple), "bounded" (branch and bound on the
         limb-wise lower bound, same optimum), or "auto" (bounded from ``BOUNDED_FROM``
         candidates a frame on)
@@ -160,7 +161,8 @@ class SearchSettings:
                              "(paper IV-A); default: all", flag="--k", check="int>=1")
     fr_threshold: float = option(0.1, "FR rule: a joint whose FR distance exceeds this keeps its F/R label",
                                  flag="--fr-threshold-mm", scale=1000.0, check="positive")
-    solver: Solver = option("both", "exact DP, the paper's A*, or both (cross-checked)", flag="--solver")
+    solver: Solver = option("dp", "exact DP (dp); the paper's A* on the same graph (astar); or both, the A* "
+                            "cross-checked against the DP (opt-in: the A* costs 5-50x the DP)", flag="--solver")
     dp: DPMethod = option("auto", "how the exact DP runs: every triple (full), branch and bound on the "
                           "limb-wise lower bound (bounded: same optimum, much faster with hundreds of "
                           f"candidates a frame), or bounded from {BOUNDED_FROM} candidates a frame on (auto)",

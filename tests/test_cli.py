@@ -15,7 +15,8 @@ REQUIRED = ("frames", "view", "noise_px", "candidates_per_frame", "candidate_rec
 
 def test_demo_json_and_files(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["demo", "--view", "front-right", "--frames", "9", "--json", "--quiet", "--out", str(out)]) == 0
+    assert main(["demo", "--view", "front-right", "--frames", "9", "--solver", "both", "--json", "--quiet",
+                 "--out", str(out)]) == 0
     captured = capsys.readouterr()
     result = json.loads(captured.out)            # exactly one JSON object, nothing else
     for key in REQUIRED:

@@ -17,8 +17,8 @@ def _run(view, frames, **settings):
 
 @pytest.mark.parametrize("view", ["front", "front-right"])
 def test_default_demo_recovers_the_walk(view):
-    """The issue's Done-when, on the demo's default settings (30 frames)."""
-    seq, interp, m = _run(view, 30)
+    """The issue's Done-when, on the demo's default settings (30 frames), with the A* cross-check."""
+    seq, interp, m = _run(view, 30, solver="both")
     assert m["candidate_recall"] == 1.0
     assert m["gross_error_rate"] == 0.0
     assert m["mpjpe_mm"] <= 5.0
