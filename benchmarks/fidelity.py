@@ -2,9 +2,11 @@
 
 The fidelity sweep of docs/design.md, "Accuracy": the three CMU walks of ``tests/data/cmu``
 (60 frames at 30 fps from file frame 10, camera 5 m away at 1.2 m, f = 1000 px), seen front-right
-and front, at 2-D noise sigma = 0, 0.5, 1, 2, 3, 5 px with three seeds each, and at 2 px with 10 %
-missing keypoints and 3 % outliers (``gaitjax._data.corruption``), all with ``evaluate``'s
-defaults.  Each run is one ``interpret`` in its own process (``_fidelity_child``), pinned to one
+at 2-D noise sigma = 0, 0.5, 1, 2, 3, 5 px with three seeds each, and at 2 px with 10 % missing
+keypoints and 3 % outliers (``gaitjax._data.corruption``); and front at 0, 1, 2, 5 px, one seed;
+all with ``evaluate``'s defaults.  Finished runs are kept in ``<out>/<name>.partial.jsonl`` and
+skipped when the same sweep is started again (an interrupted sweep resumes; a finished one deletes
+the file, so that a rerun after a change of the code measures afresh).  Each run is one ``interpret`` in its own process (``_fidelity_child``), pinned to one
 core where ``taskset`` exists (XLA's CPU scans slow down many times on a loaded, unpinned core).
 
 Writes ``benchmarks/FIDELITY.md`` (the tables), ``benchmarks/fidelity.json`` (every run) and
@@ -36,6 +38,8 @@ ROOT = os.path.dirname(HERE)
 WALKS = ("07_03", "08_08", "16_15")
 SIGMAS = (0.0, 0.5, 1.0, 2.0, 3.0, 5.0)
 SEEDS = (0, 1, 2)
+#: The front view's noise levels (one seed each: the view sweep, ``--yaws``, covers the views).
+FRONT_SIGMAS = (0.0, 1.0, 2.0, 5.0)
 #: The goals of the noise issue (front-right): rootrel, PA, absolute (mm), gross (share).
 GOALS = {1.0: (25, 20, 35, 0.02), 2.0: (35, 27, 50, 0.04), 5.0: (46, 36, 80, 0.10)}
 #: A learned lifter's numbers to beat (VideoPose3D on CPN detections, Human3.6M): rootrel, PA.
@@ -132,14 +136,11 @@ def runs(quick: bool) -> list[dict]:
         out = [dict(walk="07_03", view="front-right", sigma=s, seed=0) for s in (0.0, 2.0, 5.0)]
         out.append(dict(walk="07_03", view="front-right", sigma=2.0, seed=0, missing=0.1, outliers=0.03))
     else:
-        out = []
-        for view in ("front-right", "front"):
-            for walk in WALKS:
-                for s in SIGMAS:
-                    for seed in (SEEDS if s > 0 else (0,)):
-                        out.append(dict(walk=walk, view=view, sigma=s, seed=seed))
+        out = [dict(walk=walk, view="front-right", sigma=s, seed=seed)
+               for walk in WALKS for s in SIGMAS for seed in (SEEDS if s > 0 else (0,))]
         out += [dict(walk=w, view="front-right", sigma=2.0, seed=seed, missing=0.1, outliers=0.03)
                 for w in WALKS for seed in SEEDS]
+        out += [dict(walk=walk, view="front", sigma=s, seed=0) for walk in WALKS for s in FRONT_SIGMAS]
     for r in out:
         r.setdefault("missing", 0.0)
         r.setdefault("outliers", 0.0)
@@ -157,14 +158,28 @@ def _run_one(spec: dict, core: int | None) -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def sweep(specs: list[dict], workers: int, progress=None) -> list[dict]:
-    """Run ``specs`` on ``workers`` processes, each pinned to its own core."""
+def _key(spec: dict) -> str:
+    return json.dumps({k: spec[k] for k in sorted(spec) if k in ("walk", "view", "sigma", "seed", "missing",
+                                                                  "outliers", "height", "pitch")})
+
+
+def sweep(specs: list[dict], workers: int, progress=None, partial: str | None = None) -> list[dict]:
+    """Run ``specs`` on ``workers`` processes, each pinned to its own core; runs already in the
+    JSON-lines file ``partial`` are taken from it, new ones appended to it."""
     cores = list(range(os.cpu_count() or 1))
     free = list(cores[:workers]) if len(cores) >= workers else [None] * workers
-    results = [None] * len(specs)
+    done_before = {}
+    if partial and os.path.exists(partial):
+        with open(partial) as f:
+            for line in f:
+                if line.strip():
+                    r = json.loads(line)
+                    if "error" not in r:
+                        done_before[_key(r)] = r
+    results = [done_before.get(_key(spec)) for spec in specs]
     with cf.ThreadPoolExecutor(workers) as ex:
         pending = {}
-        todo = list(enumerate(specs))
+        todo = [(i, spec) for i, spec in enumerate(specs) if results[i] is None]
         while todo or pending:
             while todo and free:
                 i, spec = todo.pop(0)
@@ -175,6 +190,9 @@ def sweep(specs: list[dict], workers: int, progress=None) -> list[dict]:
                 i, core = pending.pop(fut)
                 free.append(core)
                 results[i] = fut.result()
+                if partial:
+                    with open(partial, "a") as f:
+                        f.write(json.dumps(results[i]) + "\n")
                 if progress:
                     progress(results[i])
     return results
@@ -325,9 +343,11 @@ def main(argv=None) -> int:
                   f"{' camera %g m' % r['height'] if 'height' in r else ''}"
                   f"{' corrupted' if r['missing'] else ''}: {what}", file=sys.stderr, flush=True)
 
-        results = sweep(specs, args.workers, progress)
+        results = sweep(specs, args.workers, progress, os.path.join(out, f"{name}.partial.jsonl"))
         meta = {"machine": machine(), "total_s": time.perf_counter() - t0, "workers": args.workers}
         _write(os.path.join(out, f"{name}.json"), json.dumps(dict(meta, runs=results), indent=1) + "\n")
+        if os.path.exists(os.path.join(out, f"{name}.partial.jsonl")):
+            os.remove(os.path.join(out, f"{name}.partial.jsonl"))   # a finished sweep is never resumed
     md = tab(results)
     _write(os.path.join(out, md_name), md + "\n")
     fig(results, os.path.join(out, f"{name}.png"))
