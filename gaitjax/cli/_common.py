@@ -19,6 +19,22 @@ from .._pipeline import interpret
 from .._report.output import write_outputs
 
 
+def float_where(ok, expected: str, words: tuple[str, ...] = ()):
+    """An argparse type: a float for which ``ok(value)`` holds (NaN and infinities never do), or
+    one of ``words`` as it is; else the error "expected <expected>"."""
+    def parse(text: str):
+        if text in words:
+            return text
+        try:
+            v = float(text)
+        except ValueError:
+            v = float("nan")
+        if not (math.isfinite(v) and ok(v)):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return v
+    return parse
+
+
 def positive_float(text: str) -> float:
     try:
         v = float(text)

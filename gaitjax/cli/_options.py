@@ -13,13 +13,11 @@ only place such a default is written.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import math
 
 from .._data.walker import WalkerParams
 from .._settings import CandidateSettings, RefineSettings, SearchSettings, Settings, choices
-from ._common import int_at_least, nonneg_float, positive_float
+from ._common import float_where, int_at_least, nonneg_float, positive_float
 
 GROUPS = {"candidates": CandidateSettings, "search": SearchSettings, "refine": RefineSettings,
           "walker": WalkerParams}
@@ -49,17 +47,7 @@ COMMAND_DEFAULTS: dict[str, dict] = {
     "paper": {"search.paths": 8, "refine.enabled": False},
 }
 
-def _finite_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = float("nan")
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return v
-
-
-_TYPES = {"positive": positive_float, "nonneg": nonneg_float, "int>=1": int_at_least(1), "finite": _finite_float}
+_TYPES = {"positive": positive_float, "nonneg": nonneg_float, "int>=1": int_at_least(1), "finite": float_where(lambda v: True, "a finite number")}
 
 
 def _field(name: str) -> tuple[type, dataclasses.Field]:

@@ -20,8 +20,8 @@ from .._pipeline import Observations
 from .._report.figures import stick_figure_png
 from .._report.output import write_outputs
 from .._report.tables import per_joint_markdown
-from ._common import (Run, add_output_flags, astar_exact_difference, int_at_least, make_dir, nonneg_float,
-                      output_dir, positive_float, summary_lines)
+from ._common import (Run, add_output_flags, astar_exact_difference, float_where, int_at_least, make_dir,
+                      nonneg_float, output_dir, positive_float, summary_lines)
 from ._continuous import add_continuous_flags, continuous_outputs
 from ._options import INTERPRET, REFINE, ROOT, add_flags, settings_from
 
@@ -43,26 +43,9 @@ def units_arg(text: str):
         raise argparse.ArgumentTypeError(f"expected one of {', '.join(UNITS)} or metres per file unit, got {text!r}") from None
 
 
-def pitch_arg(text: str):
-    if text == "aim":
-        return text
-    try:
-        v = float(text)
-    except ValueError:
-        v = float("nan")
-    if not (abs(v) < 80):
-        raise argparse.ArgumentTypeError(f"expected degrees in (-80, 80) or 'aim', got {text!r}")
-    return v
-
-
-def share(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = float("nan")
-    if not (0.0 <= v < 1.0):
-        raise argparse.ArgumentTypeError(f"expected a share in [0, 1), got {text!r}")
-    return v
+#: ``--pitch``: degrees below the horizontal, or "aim"; ``--missing``, ``--outliers``: shares.
+pitch_arg = float_where(lambda v: abs(v) < 80, "degrees in (-80, 80) or 'aim'", ("aim",))
+share = float_where(lambda v: 0.0 <= v < 1.0, "a share in [0, 1)")
 
 
 def add_capture_arguments(p) -> None:
