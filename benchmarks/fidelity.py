@@ -14,10 +14,10 @@ Writes ``benchmarks/FIDELITY.md`` (the tables), ``benchmarks/fidelity.json`` (ev
 levels, a few minutes) writes under ``benchmarks/results/`` instead, so that it never replaces
 the committed sweep.
 
-``--yaws`` runs the view sweep instead: the three walks at yaw 0, 15, ..., 180 degrees (0: walking
-towards the camera, 90: the right side, 180: walking away), the camera at 1.0 m looking
-horizontally and at 2.5 m looking down at the mid-walk pelvis, noise-free, and at sigma = 2 px
-every 30 degrees from 1.0 m; it writes ``YAWS.md``, ``yaws.json`` and the polar plot ``yaws.png``.
+``--yaws`` runs the view sweep instead: the three walks, noise-free, at yaw 0, 15, ..., 180 degrees
+(0: walking towards the camera, 90: the right side, 180: walking away) with the camera at 1.0 m
+looking horizontally, and every 30 degrees with the camera at 2.5 m looking down at the mid-walk
+pelvis; and at sigma = 2 px every 30 degrees from 1.0 m; it writes ``YAWS.md``, ``yaws.json`` and the polar plot ``yaws.png``.
 """
 
 from __future__ import annotations
@@ -58,6 +58,8 @@ def yaw_runs(quick: bool) -> list[dict]:
     for walk in walks:
         for h, pitch in CAMERAS:
             for yaw in yaws:
+                if h != CAMERAS[0][0] and yaw % 30 and not quick:
+                    continue                     # from above every 30 degrees
                 out.append(dict(walk=walk, view=str(yaw), yaw=yaw, height=h, pitch=pitch, sigma=0.0, seed=0))
                 if yaw % 30 == 0 and h == CAMERAS[0][0] and not quick:
                     out.append(dict(walk=walk, view=str(yaw), yaw=yaw, height=h, pitch=pitch, sigma=2.0, seed=0))
