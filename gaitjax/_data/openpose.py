@@ -3,7 +3,7 @@ them are ``model_json``).
 
 Convention
 ----------
-One OpenPose JSON file per frame, ``people[0].pose_keypoints_2d`` = 25 x (u, v, confidence)
+One OpenPose JSON file per frame, ``people[i].pose_keypoints_2d`` = 25 x (u, v, confidence)
 in BODY_25 order (pixels, u right, v down).  The 14 joints map as docs/design.md, "Conventions", says:
 1 Neck = NCK, 2/5 shoulders, 3/6 elbows, 4/7 wrists, 8 MidHip = PEL, 9/12 hips, 10/13 knees,
 11/14 ankles; the head features are 1 Neck, 0 Nose, 15/16 eyes, 17/18 ears, in the order of
@@ -13,12 +13,12 @@ below ``min_confidence``; its pixels are NaN and its confidence 0, and the pipel
 smoothness in the fit).  Other keypoints keep OpenPose's confidence as their weight.
 
 Frames are the folder's ``*.json`` files in natural order of their names (``*_keypoints.json``
-only, when there are such).
+only, when there are such).  Every person of ``people[]`` is read; ``people.assemble`` chooses
+and tracks the walker, whatever their order.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -30,6 +30,7 @@ import numpy as np
 from .._errors import InputError
 from .._model.body import HEAD_POINTS, JOINTS
 from .model_json import read_json
+from .people import Detections, Keypoints, assemble
 
 BODY25_NAMES: tuple[str, ...] = (
     "Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "MidHip",
@@ -41,27 +42,6 @@ BODY25_JOINTS: tuple[int, ...] = (1, 2, 5, 3, 6, 4, 7, 8, 9, 12, 10, 13, 11, 14)
 #: BODY_25 index of each head feature, in ``HEAD_POINTS`` order.
 BODY25_HEAD: tuple[int, ...] = (1, 0, 15, 16, 17, 18)
 N_KEYPOINTS = len(BODY25_NAMES)
-
-
-@dataclasses.dataclass(frozen=True)
-class Keypoints:
-    """2-D observations read from OpenPose files.
-
-    joints2d : float64[frames, 14, 2]   pixels, ``JOINTS`` order (NaN where missing)
-    head2d : float64[frames, 6, 2]      pixels, ``HEAD_POINTS`` order (NaN where missing)
-    files : tuple of str                one file per frame
-    bridged : list of dict              the gaps, ``{"joint", "first_frame", "last_frame", "frames"}``
-                                        (head points as ``"head:<name>"``)
-    confidence : float64[frames, 14]    OpenPose's confidence in [0, 1], 0 where missing
-    head_confidence : float64[frames, 6]
-    """
-
-    joints2d: np.ndarray
-    head2d: np.ndarray
-    files: tuple[str, ...]
-    bridged: list
-    confidence: np.ndarray | None = None
-    head_confidence: np.ndarray | None = None
 
 
 def _natural_key(name: str):
@@ -81,78 +61,93 @@ def keypoint_files(folder: str | os.PathLike) -> list[Path]:
     return sorted(files, key=lambda p: _natural_key(p.name))
 
 
-def read_keypoint_file(path: Path) -> np.ndarray:
-    """``float64[25, 3]`` (u, v, confidence) of the first person of one OpenPose file."""
-    data = read_json(path, "OpenPose keypoints")
-    people = data.get("people") if isinstance(data, dict) else None
-    if not isinstance(people, list):
-        raise InputError(f"{path}: not an OpenPose file (no 'people' list)")
-    if not people:
-        raise InputError(f"{path}: no person detected (empty 'people')")
-    kp = people[0].get("pose_keypoints_2d") if isinstance(people[0], dict) else None
+def _person_array(path: Path, i: int, person) -> np.ndarray:
+    """``float64[25, 3]`` of ``people[i]``, or InputError naming the file and the person."""
+    kp = person.get("pose_keypoints_2d") if isinstance(person, dict) else None
     if not isinstance(kp, list):
-        raise InputError(f"{path}: people[0] has no 'pose_keypoints_2d' list")
+        raise InputError(f"{path}: people[{i}] has no 'pose_keypoints_2d' list")
     if len(kp) != 3 * N_KEYPOINTS:
-        raise InputError(f"{path}: pose_keypoints_2d has {len(kp)} numbers, expected "
+        raise InputError(f"{path}: people[{i}] pose_keypoints_2d has {len(kp)} numbers, expected "
                          f"{3 * N_KEYPOINTS} (BODY_25: 25 keypoints x (u, v, confidence))")
     try:
         arr = np.array([float(v) for v in kp]).reshape(N_KEYPOINTS, 3)
     except (TypeError, ValueError):
-        raise InputError(f"{path}: pose_keypoints_2d holds a value that is not a number") from None
+        raise InputError(f"{path}: people[{i}] pose_keypoints_2d holds a value that is not a number") from None
     if not np.all(np.isfinite(arr)):
-        raise InputError(f"{path}: pose_keypoints_2d holds a non-finite value")
+        raise InputError(f"{path}: people[{i}] pose_keypoints_2d holds a non-finite value")
     return arr
 
 
-def _runs(flags: np.ndarray):
-    """(start, stop) of the runs of True in a 1-D boolean array."""
-    d = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+def _person_id(person) -> int | None:
+    """OpenPose's ``person_id`` (a number or ``[number]``; -1 means none), or None."""
+    pid = person.get("person_id") if isinstance(person, dict) else None
+    if isinstance(pid, list) and len(pid) == 1:
+        pid = pid[0]
+    if isinstance(pid, (int, float)) and not isinstance(pid, bool) and pid == int(pid) and pid >= 0:
+        return int(pid)
+    return None
 
 
-def read_openpose(folder: str | os.PathLike, min_confidence: float = 0.1, max_gap: int = 10) -> Keypoints:
-    """Read a folder of OpenPose BODY_25 files.
+def read_people_file(path: Path) -> tuple[np.ndarray, tuple]:
+    """``float64[people, 25, 3]`` (u, v, confidence) of every person of one OpenPose file, and
+    their ``person_id`` (None where absent or -1)."""
+    data = read_json(path, "OpenPose keypoints")
+    people = data.get("people") if isinstance(data, dict) else None
+    if not isinstance(people, list):
+        raise InputError(f"{path}: not an OpenPose file (no 'people' list)")
+    arrs = [_person_array(path, i, p) for i, p in enumerate(people)]
+    kp = np.stack(arrs) if arrs else np.zeros((0, N_KEYPOINTS, 3))
+    return kp, tuple(_person_id(p) for p in people)
+
+
+def read_keypoint_file(path: Path) -> np.ndarray:
+    """``float64[25, 3]`` (u, v, confidence) of the first person of one OpenPose file."""
+    kp, _ = read_people_file(path)
+    if not len(kp):
+        raise InputError(f"{path}: no person detected (empty 'people')")
+    return kp[0]
+
+
+def to_points(kp: np.ndarray) -> np.ndarray:
+    """BODY_25 ``[..., 25, 3]`` -> the 19 ``people.POINTS`` ``[..., 19, 3]``."""
+    return kp[..., list(BODY25_JOINTS) + list(BODY25_HEAD[1:]), :]
+
+
+#: The BODY_25 keypoint behind each of ``people.POINTS``, for messages.
+SOURCE = tuple(f"BODY_25 {i} {BODY25_NAMES[i]}" for i in BODY25_JOINTS + BODY25_HEAD[1:])
+
+
+def read_openpose(folder: str | os.PathLike, min_confidence: float = 0.1, max_gap: int = 10,
+                  person="largest", centre=None) -> Keypoints:
+    """Read a folder of OpenPose BODY_25 files: every person of every frame, then the walker
+    chosen and tracked by ``people.assemble`` (``person``: a ``person_id``, ``"largest"`` or
+    ``"centre"`` of the image at ``centre`` (u, v)).
 
     A keypoint missing for at most ``max_gap`` consecutive frames (at the start and the end of
     the sequence too) becomes a gap: NaN pixels, confidence 0, listed in ``bridged``; the
-    pipeline fills it.  A longer gap is an error rather than a fabrication.
+    pipeline fills it.  A frame without the walker is a gap of all their points.  A longer gap
+    is an error rather than a fabrication.
 
     Raises
     ------
     InputError
-        A file that cannot be read, with no person or the wrong keypoint count, a confidence
-        outside [0, 1]; a gap longer than ``max_gap``; a joint missing in every frame.  The
-        message names the frame, the file and the joint.
+        A file that cannot be read or with the wrong keypoint count, a confidence outside
+        [0, 1]; a gap longer than ``max_gap``; a joint missing in every frame; ``person`` naming
+        nobody.  The message names the frame, the file and the joint.
     """
     if not math.isfinite(min_confidence) or min_confidence < 0:
         raise InputError(f"min_confidence must be a non-negative number, got {min_confidence}")
-    if int(max_gap) != max_gap or max_gap < 0:
-        raise InputError(f"max_gap must be a non-negative integer, got {max_gap}")
     files = keypoint_files(folder)
-    kp = np.stack([read_keypoint_file(p) for p in files])          # [F, 25, 3]
-    bad = np.argwhere((kp[..., 2] < 0) | (kp[..., 2] > 1))
-    if bad.size:
-        f, k = (int(i) for i in bad[0])
-        raise InputError(f"frame {f} ({files[f].name}): keypoint {k} {BODY25_NAMES[k]} has confidence "
-                         f"{kp[f, k, 2]:g}, not in [0, 1]")
-    missing = (kp[..., 2] < min_confidence) | np.all(kp == 0.0, axis=-1)
-    n = len(files)
-    bridged = []
-    named = [(name, idx) for name, idx in zip(JOINTS, BODY25_JOINTS)]
-    named += [(f"head:{h}", idx) for h, idx in zip(HEAD_POINTS[1:], BODY25_HEAD[1:])]
-    for name, idx in named:
-        what = f"{'head point ' + name[5:] if name.startswith('head:') else 'joint ' + name} (BODY_25 {idx} {BODY25_NAMES[idx]})"
-        if missing[:, idx].all():
-            raise InputError(f"{folder}: {what} is missing in every frame")
-        for a, b in _runs(missing[:, idx]):
-            if b - a > max_gap:
-                raise InputError(f"frame {a} ({files[a].name}): {what} is missing for {b - a} frames, longer "
-                                 f"than the --max-gap of {max_gap}")
-            bridged.append({"joint": name, "first_frame": int(a), "last_frame": int(b - 1), "frames": int(b - a)})
-    uv = np.where(missing[..., None], np.nan, kp[..., :2])
-    conf = np.where(missing, 0.0, kp[..., 2])
-    return Keypoints(uv[:, list(BODY25_JOINTS)], uv[:, list(BODY25_HEAD)], tuple(str(p) for p in files), bridged,
-                     conf[:, list(BODY25_JOINTS)], conf[:, list(BODY25_HEAD)])
+    frames = []
+    for f, p in enumerate(files):
+        kp, ids = read_people_file(p)
+        bad = np.argwhere((kp[..., 2] < 0) | (kp[..., 2] > 1))
+        if bad.size:
+            i, k = (int(x) for x in bad[0])
+            raise InputError(f"frame {f} ({p.name}): people[{i}] keypoint {k} {BODY25_NAMES[k]} has confidence "
+                             f"{kp[i, k, 2]:g}, not in [0, 1]")
+        frames.append(Detections(to_points(kp), ids, f"frame {f} ({p.name})"))
+    return assemble(frames, files, SOURCE, min_confidence, max_gap, person, centre, os.fspath(folder), "openpose")
 
 
 def openpose_frames(joints2d: np.ndarray, head2d: np.ndarray, prefix: str = "frame", confidence=None,
