@@ -1,15 +1,20 @@
-"""``gaitjax reconstruct``: 3-D gait from real 2-D keypoints (OpenPose BODY_25 JSON)."""
+"""``gaitjax reconstruct``: 3-D gait from real 2-D keypoints (OpenPose BODY_25, COCO-17 from MMPose
+or COCO results, MediaPipe Pose), through a pinhole camera with OpenCV distortion."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import io
 import os
 
 import numpy as np
 
-from .._data.model_json import read_camera, read_head_model, read_segments
-from .._data.openpose import read_openpose
+from .._data.camera_file import read_camera_file
+from .._data.formats import FORMATS, detect, read_keypoints
+from .._data.model_json import read_head_model, read_segments
+from .._errors import InputError
+from .._model.distortion import undistort_pixels
 from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, BodyModel, HeadModel
 from .._model.frames import sagittal_angles
 from .._pipeline import Observations
@@ -25,15 +30,26 @@ FLAGS = INTERPRET + ROOT + REFINE
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "reconstruct",
-        help="recover 3-D gait from a folder of OpenPose BODY_25 JSON files",
-        description="Read one OpenPose JSON file per frame (people[0].pose_keypoints_2d, BODY_25), "
-        "the camera intrinsics and the person's segment lengths, and recover the 3-D joints "
-        "(camera frame, metres). Writes joints3d.csv, joints3d.npz, result.json, "
-        "reconstruction.png and angles.png under --out, only after everything is computed.",
+        help="recover 3-D gait from 2-D keypoints (OpenPose, MMPose/COCO-17, MediaPipe)",
+        description="Read 2-D keypoints (a folder of OpenPose BODY_25 files, MMPose/RTMPose predictions, "
+        "a COCO keypoint results file or MediaPipe Pose landmarks; --format auto tells which), choose and "
+        "track the walker, undistort the points with the camera's OpenCV distortion, and recover the 3-D "
+        "joints (camera frame, metres) for the person's segment lengths. Writes joints3d.csv, joints3d.npz, "
+        "result.json, reconstruction.png and angles.png under --out, only after everything is computed.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("keypoints", metavar="DIR", help="folder of OpenPose JSON files, one per frame")
-    p.add_argument("--camera", required=True, metavar="FILE.json", help='intrinsics {"fx", "fy", "cx", "cy"} (px)')
+    p.add_argument("keypoints", metavar="PATH", help="keypoints: a folder (OpenPose, MMPose per image) or a file "
+                   "(MMPose, COCO results, MediaPipe)")
+    p.add_argument("--format", default="auto", choices=("auto",) + FORMATS,
+                   help="keypoint format; auto detects it from the JSON's structure and says what it found")
+    p.add_argument("--person", default="largest", type=_person,
+                   help="which person is the walker: a person/track id from the files, 'largest' or 'centre' "
+                   "(closest to the image centre) in the first frame, then tracked across frames")
+    p.add_argument("--image-size", nargs=2, type=positive_float, default=None, metavar=("WIDTH", "HEIGHT"),
+                   help="image size (px) for MediaPipe landmarks normalised to [0, 1]")
+    p.add_argument("--camera", required=True, metavar="FILE",
+                   help='intrinsics: {"fx", "fy", "cx", "cy"} (px) JSON, or OpenCV camera_matrix + dist_coeffs '
+                   "(k1 k2 p1 p2 k3) as JSON or YAML (cv2.FileStorage's too); the points are undistorted first")
     p.add_argument("--fps", type=positive_float, required=True, help="frame rate of the sequence")
     body = p.add_mutually_exclusive_group(required=True)
     body.add_argument("--segments", metavar="FILE.json", default=None,
@@ -56,6 +72,18 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _person(text: str):
+    """``--person``: an integer id or a rule name."""
+    try:
+        return int(text)
+    except ValueError:
+        return text
+
+
+#: The heights (m) ``--height`` accepts.
+HEIGHT_RANGE = (0.5, 2.5)
+
+
 def joints_csv(joints3d: np.ndarray) -> str:
     """``frame,joint,x,y,z`` rows (metres, camera frame), 14 per frame in ``JOINTS`` order;
     numbers written to round-trip exactly."""
@@ -73,14 +101,25 @@ def label_strings(labels: np.ndarray) -> list[str]:
 
 
 def _inputs(args):
-    """The camera, the body, the head model and the keypoints the options name."""
-    camera = read_camera(args.camera)
+    """The camera and its distortion, the body, the head model and the keypoints (undistorted)
+    the options name."""
+    if args.height is not None and not HEIGHT_RANGE[0] <= args.height <= HEIGHT_RANGE[1]:
+        raise InputError(f"--height {args.height:g}: a person's height in metres, between {HEIGHT_RANGE[0]} and "
+                         f"{HEIGHT_RANGE[1]}")
+    camera, distortion = read_camera_file(args.camera)
     body = read_segments(args.segments) if args.segments is not None else BodyModel.default(args.height)
     if args.head_model is not None:
         head = read_head_model(args.head_model)
     else:
         head = HeadModel.default(args.height) if args.height is not None else HeadModel.default()
-    kp = read_openpose(args.keypoints, args.min_confidence, args.max_gap)
+    fmt = detect(args.keypoints) if args.format == "auto" else args.format
+    if args.format == "auto":
+        log(f"{args.keypoints}: {fmt} keypoints (--format auto)", args.quiet or args.json)
+    kp = read_keypoints(args.keypoints, fmt, args.min_confidence, args.max_gap, args.person,
+                        (camera.cx, camera.cy), args.image_size)
+    if not distortion.is_zero:
+        kp = dataclasses.replace(kp, joints2d=undistort_pixels(kp.joints2d, camera, distortion),
+                                 head2d=undistort_pixels(kp.head2d, camera, distortion))
     if kp.bridged:
         per: dict = {}
         for b in kp.bridged:
@@ -88,15 +127,16 @@ def _inputs(args):
         log(f"{len(kp.bridged)} gap(s) filled by the fit (missing frames per point: "
             + ", ".join(f"{k} {v}" for k, v in per.items()) + "; result.json lists them under 'bridged')",
             args.quiet or args.json)
-    return camera, body, head, kp
+    return camera, distortion, body, head, kp
 
 
-def _result(args, obs, interp, kp, camera, body) -> dict:
+def _result(args, obs, interp, kp, camera, distortion, body) -> dict:
     """The reconstruction's JSON (without the refinement and the timings)."""
     c = interp.candidates
     angles = sagittal_angles(interp.best)
     result = {
-        "input": os.fspath(args.keypoints), "frames": int(obs.frames), "fps": float(args.fps),
+        "input": os.fspath(args.keypoints), "format": kp.format, "person": args.person,
+        "people_per_frame_max": int(kp.people), "frames": int(obs.frames), "fps": float(args.fps),
         "solver": args.solver, "rules": args.rules, "k": args.k, "merge_mm": args.merge_mm, "root": args.root,
         "cost": float(interp.cost),
         "label_joints": [JOINTS[j] for j in LABELLED_JOINTS],
@@ -110,6 +150,7 @@ def _result(args, obs, interp, kp, camera, body) -> dict:
         "refined": interp.refined is not None,
         "head_pose_rms_px": float(np.mean(interp.head_pose.rms_px)),
         "camera": camera.as_dict(),
+        "distortion": distortion.as_dict(),
         "segment_lengths_m": body.as_dict(),
         "sagittal_angles_deg": {k: [round(float(v), 3) for v in a] for k, a in angles.items()},
     }
@@ -123,10 +164,10 @@ def _result(args, obs, interp, kp, camera, body) -> dict:
 def run(args) -> int:
     run_ = Run(args, "gaitjax-recon")
     settings = settings_from(args, "reconstruct", FLAGS)
-    camera, body, head, kp = _inputs(args)
+    camera, distortion, body, head, kp = _inputs(args)
     obs = Observations(kp.joints2d, kp.head2d, args.fps, kp.confidence, kp.head_confidence)
     interp = run_.interpret(obs, body, camera, head, settings)
-    result = _result(args, obs, interp, kp, camera, body)
+    result = _result(args, obs, interp, kp, camera, distortion, body)
     extra, arrays = continuous_outputs(args, interp)
     result.update(extra)
     run_.stamp(result, interp.timings)

@@ -1,0 +1,173 @@
+"""``reconstruct`` on the inputs people have (issue 14): the same 2-D points in every format give
+the same 3-D result; the walker among two people in shuffled order; a distorting lens; and the
+errors of bad inputs (exit 2, one line, nothing written)."""
+
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+from _keypoint_files import with_midpoints, write_coco_results, write_mediapipe, write_mmpose, write_openpose
+from gaitjax._data.camera_file import opencv_json, opencv_yaml
+from gaitjax._data.model_json import read_camera
+from gaitjax._data.openpose import read_openpose
+from gaitjax._model.distortion import Distortion, distort_pixels
+from gaitjax.cli import main
+
+CMU = pathlib.Path(__file__).parent / "data" / "07_03_short.bvh"
+FRAMES = 4
+
+
+@pytest.fixture(scope="module")
+def export(tmp_path_factory):
+    """evaluate's OpenPose export of 4 CMU frames and the reconstruct command for it."""
+    tmp = tmp_path_factory.mktemp("inputs")
+    argv = ["evaluate", str(CMU), "--view", "front-right", "--frames", str(FRAMES), "--solver", "dp", "--quiet",
+            "--json", "--out", str(tmp / "eval"), "--export-openpose", str(tmp / "export")]
+    import contextlib
+    import io
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(argv) == 0
+    cmd = json.loads(buf.getvalue())["reconstruct_command"].split()[1:]
+    return tmp, tmp / "export", cmd
+
+
+def reconstruct(export, capsys, keypoints, out, *extra, camera=None):
+    tmp, exp, cmd = export
+    argv = [cmd[0], str(keypoints)] + cmd[2:] + ["--out", str(tmp / out), "--json", "--quiet", *extra]
+    if camera is not None:
+        argv[argv.index("--camera") + 1] = str(camera)
+    capsys.readouterr()
+    assert main(argv) == 0, capsys.readouterr().err
+    result = json.loads(capsys.readouterr().out)
+    return result, np.load(tmp / out / "joints3d.npz")["joints3d"]
+
+
+@pytest.fixture(scope="module")
+def baseline(export):
+    """The reconstruction of the export as evaluate wrote it."""
+    tmp, exp, cmd = export
+    import contextlib
+    import io
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(cmd + ["--out", str(tmp / "base"), "--json", "--quiet"]) == 0
+    return np.load(tmp / "base" / "joints3d.npz")["joints3d"]
+
+
+def test_the_same_points_in_every_format_give_the_same_3d_result(export, capsys):
+    tmp, exp, _ = export
+    kp = read_openpose(exp / "keypoints")
+    j, h = with_midpoints(kp.joints2d, kp.head2d)          # COCO-17 has no neck or mid-hip of its own
+    size = ("1280", "720")
+    inputs = {
+        "openpose": (write_openpose(tmp / "op", j, h), []),
+        "coco": (write_coco_results(tmp / "results.json", j, h), []),
+        "mmpose": (write_mmpose(tmp / "mmpose.json", j, h), []),
+        "mediapipe": (write_mediapipe(tmp / "mp.json", j, h, image_size=(1280, 720)), ["--image-size", *size]),
+    }
+    out = {}
+    for fmt, (path, extra) in inputs.items():
+        result, joints = reconstruct(export, capsys, path, f"rec_{fmt}", *extra)
+        assert result["format"] == fmt and result["frames"] == FRAMES
+        out[fmt] = joints
+    for fmt, joints in out.items():
+        np.testing.assert_allclose(joints, out["openpose"], atol=1e-6, rtol=0, err_msg=fmt)
+
+
+def _bystander(person: dict, scale: float, shift) -> dict:
+    kp = np.array(person["pose_keypoints_2d"]).reshape(25, 3)
+    seen = kp[:, 2] > 0
+    c = kp[seen, :2].mean(0)
+    kp[seen, :2] = (kp[seen, :2] - c) * scale + c + np.asarray(shift)
+    return {"person_id": [-1], "pose_keypoints_2d": [float(v) for v in kp.ravel()]}
+
+
+def test_two_people_in_shuffled_order_reconstruct_the_walker(export, baseline, capsys):
+    tmp, exp, _ = export
+    folder = tmp / "two"
+    folder.mkdir()
+    rng = np.random.default_rng(5)
+    for f, src in enumerate(sorted((exp / "keypoints").iterdir())):
+        doc = json.loads(src.read_text())
+        walker = doc["people"][0]
+        people = [walker, _bystander(walker, 0.6, (-260.0 + 3 * f, 30.0))]
+        if f % 2 == 0 or rng.random() < 0.5:                 # the bystander first in frame 0 and others
+            people = people[::-1]
+        doc["people"] = people
+        (folder / src.name).write_text(json.dumps(doc))
+    result, joints = reconstruct(export, capsys, folder, "rec_two")
+    assert result["people_per_frame_max"] == 2
+    np.testing.assert_allclose(joints, baseline, atol=1e-6, rtol=0)
+
+
+def test_a_distorting_lens_is_undone(export, baseline, capsys):
+    tmp, exp, _ = export
+    cam = read_camera(exp / "camera.json")
+    lens = Distortion(k1=-0.2)
+    kp = read_openpose(exp / "keypoints")
+    j, h = distort_pixels(kp.joints2d, cam, lens), distort_pixels(kp.head2d, cam, lens)
+    assert np.abs(j - kp.joints2d).max() > 1.0                 # the lens moves points by pixels (2 px near the centre)
+    folder = write_openpose(tmp / "distorted", j, h)
+    (tmp / "calib.yml").write_text(opencv_yaml(cam, lens))
+    result, joints = reconstruct(export, capsys, folder, "rec_dist", camera=tmp / "calib.yml")
+    assert result["distortion"]["k1"] == -0.2
+    err_mm = 1000 * np.linalg.norm(joints - baseline, axis=-1).max()
+    assert err_mm < 1.0, err_mm
+    # and without undistortion the same points are wrong by far more
+    _, wrong = reconstruct(export, capsys, folder, "rec_nodist")
+    assert 1000 * np.linalg.norm(wrong - baseline, axis=-1).max() > 10 * max(err_mm, 1e-3)
+
+
+def _expect_error(argv, capsys, out, *words):
+    capsys.readouterr()
+    assert main(argv + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("gaitjax ") and "\n" not in err and "Traceback" not in err, err
+    for w in words:
+        assert w in err, (w, err)
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_bad_inputs_are_one_line_errors_with_nothing_written(export, capsys):
+    tmp, exp, cmd = export
+    base = [cmd[0], str(exp / "keypoints")] + cmd[2:] + ["--quiet"]
+    out = tmp / "fail"
+    cam_at = base.index("--camera") + 1
+    seg_at = base.index("--segments")
+
+    unknown = tmp / "unknown.json"
+    unknown.write_text(json.dumps({"frames": 3}))
+    _expect_error([base[0], str(unknown)] + base[2:], capsys, out, "unknown.json", "unknown keypoint format")
+    mixed = tmp / "mixed"
+    mixed.mkdir()
+    for p in sorted((exp / "keypoints").iterdir()):
+        (mixed / p.name).write_text(p.read_text())
+    (mixed / "zz_keypoints.json").write_text(json.dumps([{"keypoints": [[0, 0]] * 17, "keypoint_scores": [1] * 17}]))
+    _expect_error([base[0], str(mixed)] + base[2:], capsys, out, "mixed keypoint formats", "zz_keypoints.json")
+
+    kp = read_openpose(exp / "keypoints")
+    j, h = with_midpoints(kp.joints2d, kp.head2d)
+    coco = write_coco_results(tmp / "gap.json", j, h, first_image_id=10)
+    rows = json.loads(coco.read_text())
+    coco.write_text(json.dumps([r for r in rows if r["image_id"] != 12]))
+    _expect_error([base[0], str(coco)] + base[2:] + ["--max-gap", "0"], capsys, out, "gap.json", "image_id 12",
+                  "no person")
+
+    cam = read_camera(exp / "camera.json")
+    nomat = tmp / "nomat.yaml"
+    nomat.write_text("image_width: 1280\ndist_coeffs: [-0.2, 0, 0, 0, 0]\n")
+    _expect_error(base[:cam_at] + [str(nomat)] + base[cam_at + 1:], capsys, out, "nomat.yaml", "no camera matrix")
+    count = tmp / "count.json"
+    doc = json.loads(opencv_json(cam, Distortion(-0.2)))
+    doc["dist_coeffs"] = doc["dist_coeffs"][:3]
+    count.write_text(json.dumps(doc))
+    _expect_error(base[:cam_at] + [str(count)] + base[cam_at + 1:], capsys, out, "count.json",
+                  "3 distortion coefficients")
+
+    no_seg = base[:seg_at] + base[seg_at + 2:]
+    _expect_error(no_seg + ["--height", "3.1"], capsys, out, "--height 3.1", "0.5", "2.5")
+    _expect_error(base + ["--person", "4"], capsys, out, "--person 4", "no person ids")
+    _expect_error(base + ["--person", "tallest"], capsys, out, "--person 'tallest' names nobody")
