@@ -15,7 +15,8 @@ from .._data.formats import FORMATS, detect, read_keypoints
 from .._data.model_json import read_head_model, read_segments
 from .._errors import InputError
 from .._model.distortion import undistort_pixels
-from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, BodyModel, HeadModel
+from .._perception.lengths import estimate_lengths
+from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, HeadModel
 from .._model.frames import sagittal_angles
 from .._pipeline import Observations
 from .._report.reconstruction import angles_png, reconstruction_png
@@ -55,7 +56,8 @@ def add_parser(sub) -> None:
     body.add_argument("--segments", metavar="FILE.json", default=None,
                       help='segment lengths {"A-B": metres} for all 17 segments (e.g. "NCK-RSH")')
     body.add_argument("--height", type=positive_float, default=None,
-                      help="person's height (m): default body proportions instead of --segments")
+                      help="person's height (m, 0.5-2.5) instead of --segments: the lengths are estimated from the "
+                      "sequence (reach bound, symmetry, proportions; result.json reports them)")
     p.add_argument("--head-model", metavar="FILE.json", default=None,
                    help=f"head points {{name: [x, y, z]}} (m, any head-fixed frame) for {', '.join(HEAD_POINTS)}; "
                    "default: a standard head (scaled by --height when given)")
@@ -107,7 +109,6 @@ def _inputs(args):
         raise InputError(f"--height {args.height:g}: a person's height in metres, between {HEIGHT_RANGE[0]} and "
                          f"{HEIGHT_RANGE[1]}")
     camera, distortion = read_camera_file(args.camera)
-    body = read_segments(args.segments) if args.segments is not None else BodyModel.default(args.height)
     if args.head_model is not None:
         head = read_head_model(args.head_model)
     else:
@@ -120,6 +121,8 @@ def _inputs(args):
     if not distortion.is_zero:
         kp = dataclasses.replace(kp, joints2d=undistort_pixels(kp.joints2d, camera, distortion),
                                  head2d=undistort_pixels(kp.head2d, camera, distortion))
+    body = read_segments(args.segments) if args.segments is not None else estimate_lengths(kp.joints2d, camera,
+                                                                                           args.height)
     if kp.bridged:
         per: dict = {}
         for b in kp.bridged:
@@ -152,6 +155,8 @@ def _result(args, obs, interp, kp, camera, distortion, body) -> dict:
         "camera": camera.as_dict(),
         "distortion": distortion.as_dict(),
         "segment_lengths_m": body.as_dict(),
+        "segment_lengths_from": "--segments" if args.segments is not None else
+        f"estimated from the sequence for --height {args.height:g}",
         "sagittal_angles_deg": {k: [round(float(v), 3) for v in a] for k, a in angles.items()},
     }
     if interp.exact is not None:
