@@ -14,8 +14,9 @@ One public namespace over private stage subpackages, in the order the data flows
 - ``_selection``: walking rules 3-5 (``rule_scores``, ``select_path``);
 - ``_continuous``: the soft DP (``relax``), refinement (``refine``), calibration
   (``calibrate_lengths``);
-- ``_data``: the synthetic walker, BVH motion capture, OpenPose keypoints, the side files, and
-  the detector corruption model (``corrupt``);
+- ``_data``: the synthetic walker, BVH motion capture, keypoints (OpenPose, COCO-17, MediaPipe:
+  ``read_keypoints``, the walker tracked by ``track``), the side files and camera files with
+  distortion (``read_camera_file``), and the detector corruption model (``corrupt``);
 - ``_report``: figures (``plot_sticks``), tables, atomic output.
 
 ``interpret`` (``_pipeline``) ties the stages together under one ``Settings`` (``_settings``);
@@ -35,7 +36,12 @@ from ._data.bvh_joints import BvhJoints, load_bvh_joints
 from ._data.corruption import corrupt
 from ._data.mocap import mocap_sequence
 from ._data.model_json import read_camera, read_head_model, read_segments
-from ._data.openpose import Keypoints, openpose_frames, read_openpose
+from ._data.camera_file import read_camera_file
+from ._data.coco import read_coco
+from ._data.formats import FORMATS, detect as detect_format, read_keypoints
+from ._data.mediapipe import read_mediapipe
+from ._data.openpose import openpose_frames, read_openpose
+from ._data.people import Detections, Keypoints, assemble, track
 from ._data.walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
 from ._errors import InputError, NoCandidateError, NoPathError
 from ._metrics import error_budget, evaluate, field_metrics, joint_errors, procrustes_align
@@ -44,10 +50,12 @@ from ._model.body import (
     BodyModel, HeadModel, segment_vectors,
 )
 from ._model.camera import Camera, Intrinsics
+from ._model.distortion import Distortion, distort_pixels, undistort_pixels
 from ._model.frames import flexion_deg, sagittal_angles, swing_deg, torso_frame
 from ._model.geometry import angular_displacement_np, positions_for_labels, tree_positions, two_depths
 from ._model.walker_priors import WalkerPriors, walker_residuals
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
+from ._perception.lengths import estimate_lengths
 from ._perception.tracks import clean_tracks, pixel_noise
 from ._perception.walker_frame import frame_from_posture, walker_frame
 from ._pipeline import Interpretation, Observations, interpret
@@ -91,7 +99,9 @@ __all__ = [
     # data
     "VIEWS", "WalkerParams", "SyntheticSequence", "synthetic_walk", "BvhJoints", "parse_bvh",
     "load_bvh_joints", "mocap_sequence", "corrupt", "Keypoints", "read_openpose", "openpose_frames", "read_camera",
-    "read_segments", "read_head_model",
+    "read_segments", "read_head_model", "FORMATS", "detect_format", "read_keypoints", "read_coco", "read_mediapipe",
+    "Detections", "assemble", "track", "read_camera_file", "Distortion", "distort_pixels", "undistort_pixels",
+    "estimate_lengths",
     # report
     "plot_sticks",
     # errors
