@@ -160,8 +160,9 @@ def test_bad_reconstruct_inputs(tmp_path, capsys):
 
     f0 = sorted(kp.iterdir())[0]
     good = f0.read_text()
-    f0.write_text(json.dumps({"version": 1.3, "people": []}))
-    _expect_error(base + ["--camera", str(cam), "--segments", str(seg)], capsys, f0.name, "no person")
+    f0.write_text(json.dumps({"version": 1.3, "people": []}))      # a frame without anyone: a gap (issue 14)
+    _expect_error(base + ["--camera", str(cam), "--segments", str(seg), "--max-gap", "0"], capsys, f0.name,
+                  "no person")
     doc = json.loads(good)
     doc["people"][0]["pose_keypoints_2d"] = doc["people"][0]["pose_keypoints_2d"][:54]
     f0.write_text(json.dumps(doc))
