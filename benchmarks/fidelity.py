@@ -16,8 +16,9 @@ the committed sweep.
 
 ``--yaws`` runs the view sweep instead: the three walks, noise-free, at yaw 0, 15, ..., 180 degrees
 (0: walking towards the camera, 90: the right side, 180: walking away) with the camera at 1.0 m
-looking horizontally, and every 30 degrees with the camera at 2.5 m looking down at the mid-walk
-pelvis; and at sigma = 2 px every 30 degrees from 1.0 m; it writes ``YAWS.md``, ``yaws.json`` and the polar plot ``yaws.png``.
+looking horizontally; CMU 07_03 also every 30 degrees with the camera at 2.5 m looking down at
+the mid-walk pelvis, and at sigma = 2 px every 30 degrees from 1.0 m (``--full``: every walk for
+those too); it writes ``YAWS.md``, ``yaws.json`` and the polar plot ``yaws.png``.
 """
 
 from __future__ import annotations
@@ -51,17 +52,22 @@ CAMERAS = ((1.0, 0.0), (2.5, "aim"))
 LIMBS = ("right_arm", "left_arm", "right_leg", "left_leg")
 
 
-def yaw_runs(quick: bool) -> list[dict]:
-    """The view sweep's runs (see the module docstring); ``quick``: one walk, every 45 degrees."""
-    walks, yaws = (("07_03",), YAWS[::3]) if quick else (WALKS, YAWS)
+def yaw_runs(quick: bool, full: bool = False) -> list[dict]:
+    """The view sweep's runs (see the module docstring); ``quick``: one walk, every 45 degrees,
+    noise-free; ``full``: every walk for every camera and noise level (81 runs, about an hour on
+    two cores; the default runs the 2.5 m camera and the 2 px rows on the first walk only)."""
+    if quick:
+        return [dict(walk="07_03", view=str(y), yaw=y, height=1.0, pitch=0.0, sigma=0.0, seed=0,
+                     missing=0.0, outliers=0.0) for y in YAWS[::3]]
     out = []
-    for walk in walks:
+    for walk in WALKS:
         for h, pitch in CAMERAS:
-            for yaw in yaws:
-                if h != CAMERAS[0][0] and yaw % 30 and not quick:
+            for yaw in YAWS:
+                level = h == CAMERAS[0][0]
+                if not level and (yaw % 30 or not (full or walk == WALKS[0])):
                     continue                     # from above every 30 degrees
                 out.append(dict(walk=walk, view=str(yaw), yaw=yaw, height=h, pitch=pitch, sigma=0.0, seed=0))
-                if yaw % 30 == 0 and h == CAMERAS[0][0] and not quick:
+                if yaw % 30 == 0 and level and (full or walk == WALKS[0]):
                     out.append(dict(walk=walk, view=str(yaw), yaw=yaw, height=h, pitch=pitch, sigma=2.0, seed=0))
     for r in out:
         r.update(missing=0.0, outliers=0.0)
@@ -319,6 +325,7 @@ def main(argv=None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="one walk, one seed, 3 noise levels (a few minutes)")
     p.add_argument("--yaws", action="store_true", help="the view sweep (yaw x camera height) instead of the noise sweep")
+    p.add_argument("--full", action="store_true", help="with --yaws: every walk for every camera and noise level")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs, one core each")
     p.add_argument("--out", default=None, help="folder of the outputs (default: benchmarks/, or benchmarks/results/ "
                    "with --quick)")
@@ -334,7 +341,7 @@ def main(argv=None) -> int:
         meta = {}
     else:
         from ._util import machine
-        specs = yaw_runs(args.quick) if args.yaws else runs(args.quick)
+        specs = yaw_runs(args.quick, args.full) if args.yaws else runs(args.quick)
         t0 = time.perf_counter()
         n = [0]
 
