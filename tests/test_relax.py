@@ -167,3 +167,135 @@ def test_gradients_are_finite_with_several_blocks_under_nested_checkpoints():
     assert np.isfinite(float(value(jnp.asarray(c.positions[w]))))
     assert np.all(np.isfinite(g))
     assert np.abs(g[c.mask[w]]).max() > 0
+
+
+# ---- issue 15: the same value and gradient jitted and not; finite differences; ties and zeros ----
+
+@pytest.fixture(scope="module")
+def short_lengths():
+    """Lengths 10 % short (the self-calibration's case): 18 candidates a frame, two blocks a
+    stage, forbidden transitions and masked candidates."""
+    from gaitjax import BodyModel, default_knowledge
+
+    seq = synthetic_walk("front-right", frames=15)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    it = interpret(obs, BodyModel(seq.body.lengths * 0.9), seq.camera, seq.head,
+                   Settings(solver="dp", knowledge=default_knowledge(length_tol=0.2, rigid_tol=0.1),
+                            refine=RefineSettings(enabled=False)),
+                   neck=seq.joints3d[:, 0])
+    assert it.candidates.size > 9 and np.isinf(it.pair).any() and not it.candidates.mask.all()
+    return it
+
+
+@pytest.mark.parametrize("x64", [True, False])
+def test_jit_and_eager_agree(short_lengths, x64):
+    """``jit(value_and_grad(soft_value))`` with gamma a constant of the trace was -inf with NaN
+    gradients here: the forbidden cost 1e30 / gamma lost ~1e13 to rounding between XLA's two
+    fusions of one log-sum-exp."""
+    it = short_lengths
+    c = it.candidates
+    gamma = 0.05 * it.cost
+    with jax.enable_x64(x64):
+        dtype = jnp.float64 if x64 else jnp.float32
+        unary = jnp.asarray(np.where(c.mask, c.unary, 0.0), dtype)
+        pos = jnp.asarray(c.positions, dtype)
+
+        def value(p, u):
+            return soft_value(p, c.mask, it.pair, u, it.dt, gamma)
+
+        fn = jax.value_and_grad(value, argnums=(0, 1))
+        v0, (gp0, gu0) = fn(pos, unary)
+        v1, (gp1, gu1) = jax.jit(fn)(pos, unary)
+        for x in (v0, v1, gp0, gp1, gu0, gu1):
+            assert x.dtype == dtype and np.all(np.isfinite(np.asarray(x)))
+        rtol = 1e-9 if x64 else 2e-4
+        assert float(v1) == pytest.approx(float(v0), rel=rtol)
+        scale = float(jnp.abs(gp0).max())
+        np.testing.assert_allclose(np.asarray(gp1), np.asarray(gp0), rtol=rtol, atol=rtol * scale)
+        np.testing.assert_allclose(np.asarray(gu1), np.asarray(gu0), rtol=rtol, atol=rtol)
+        # The unary gradient is the marginals: rows sum to 1, zero on masked candidates.
+        np.testing.assert_allclose(np.asarray(gu1).sum(1), 1.0, atol=1e-9 if x64 else 1e-4)
+        assert np.all(np.asarray(gu1)[~c.mask] == 0)
+
+
+def _tiny_instance(seed=0, n=5, m=4):
+    """Random postures with exact ties (candidate 1 duplicates candidate 0 in every frame) and
+    exact zeros (frames 0-1 equal: zero cross-product differences), one forbidden transition
+    per stage and one masked candidate."""
+    rng = np.random.default_rng(seed)
+    pos = rng.normal(size=(n, m, 14, 3)) * 0.3 + np.array([0.0, 0.0, 4.0])
+    pos[:, 1] = pos[:, 0]
+    pos[1] = pos[0]
+    pos[:, :, 1] = pos[:, :, 0] + np.array([0.0, 0.5, 0.0])       # a segment that only translates
+    mask = np.ones((n, m), bool)
+    mask[2, m - 1] = False
+    pair = np.zeros((n - 1, m, m))
+    pair[:, 0, m - 1] = np.inf
+    unary = rng.uniform(0.0, 1.0, size=(n, m))
+    unary[:, 1] = unary[:, 0]
+    unary[3] = 0.0
+    return pos, mask, pair, unary
+
+
+def _brute_soft_value(pos, mask, pair, unary, dt, gamma):
+    """Every path's cost by ``path_cost_np``, then ``-gamma log sum exp(-cost / gamma)`` (numpy)."""
+    import itertools
+
+    from gaitjax._search.costs import path_cost_np
+
+    n, m = mask.shape
+    costs = []
+    for path in itertools.product(range(m), repeat=n):
+        if all(mask[i, k] for i, k in enumerate(path)):
+            costs.append(path_cost_np(pos, path, dt, unary=unary, pair=pair))
+    costs = -np.asarray(costs) / gamma
+    top = costs[np.isfinite(costs)].max()
+    return -gamma * (top + np.log(np.exp(costs - top).sum()))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_tiny_instances_match_enumeration_and_finite_differences(seed):
+    pos, mask, pair, unary = _tiny_instance(seed)
+    dt, gamma = 0.1, 2.0
+    ref = _brute_soft_value(pos, mask, pair, unary, dt, gamma)
+
+    def value(p, u):
+        return soft_value(p, mask, pair, u, dt, gamma)
+
+    v, (gp, gu) = jax.jit(jax.value_and_grad(value, argnums=(0, 1)))(jnp.asarray(pos), jnp.asarray(unary))
+    assert float(v) == pytest.approx(ref, rel=1e-10)
+    assert np.all(np.isfinite(np.asarray(gp))) and np.all(np.isfinite(np.asarray(gu)))
+    gp, gu = np.asarray(gp), np.asarray(gu)
+    np.testing.assert_array_equal(gp[~mask], 0.0)
+    # Central differences in positions (the tied candidates included; away from the exact zeros,
+    # where the norm has a kink and the gradient is the subgradient 0) and in the unaries.
+    rng = np.random.default_rng(seed)
+    h = 1e-6
+    idx = [(3, 0, 5, 0), (3, 1, 5, 0), (4, 2, 9, 1)] + [
+        (int(rng.integers(2, 5)), int(rng.integers(0, 3)), int(rng.integers(2, 14)), int(rng.integers(0, 3)))
+        for _ in range(5)]
+    for i in idx:
+        up, dn = pos.copy(), pos.copy()
+        up[i] += h
+        dn[i] -= h
+        fd = (_brute_soft_value(up, mask, pair, unary, dt, gamma) - _brute_soft_value(dn, mask, pair, unary, dt, gamma)) / (2 * h)
+        assert gp[i] == pytest.approx(fd, rel=1e-5, abs=1e-6 * np.abs(gp).max())
+    for i in [(0, 0), (0, 1), (3, 2), (4, 3)]:
+        up, dn = unary.copy(), unary.copy()
+        up[i] += h
+        dn[i] -= h
+        fd = (_brute_soft_value(pos, mask, pair, up, dt, gamma) - _brute_soft_value(pos, mask, pair, dn, dt, gamma)) / (2 * h)
+        assert gu[i] == pytest.approx(fd, rel=1e-6, abs=1e-9)
+    assert gu[0, 0] == pytest.approx(gu[0, 1], rel=1e-12)           # the exact tie splits evenly
+
+
+def test_no_path_is_inf_and_an_input_error(case):
+    _, _, it = case
+    c = it.candidates
+    pair = np.full_like(it.pair, np.inf)
+    v = soft_value(c.positions, c.mask, pair, np.where(c.mask, c.unary, 0.0), it.dt, 1.0)
+    assert float(v) == np.inf
+    g = jax.grad(lambda u: soft_value(c.positions, c.mask, pair, u, it.dt, 1.0))(jnp.asarray(np.where(c.mask, c.unary, 0.0)))
+    assert np.all(np.asarray(g) == 0)
+    with pytest.raises(InputError, match="no feasible path"):
+        relax(c, pair, it.dt, 1.0)

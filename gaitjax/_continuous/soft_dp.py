@@ -18,8 +18,15 @@ Streaming is as in the exact DP: each stage's triple costs are computed inside t
 (``pair_tensor``, and ``_triple_rows_safe``: ``triple_rows`` with a safe norm, below).
 ``jax.checkpoint`` on the stage and on the block keeps reverse-mode memory at O(frames x M^2) rather than O(frames x M^3).
 
-Forbidden transitions are +inf in the exact DP; here they cost ``FORBIDDEN`` (a huge finite
-number), whose Gibbs weight underflows to exactly 0, so gradients never meet ``inf - inf``.
+Forbidden transitions are +inf here as in the exact DP: their Gibbs weight is exactly 0.  Every
+log-sum-exp is ``_logsumexp_safe``, which is -inf with a zero derivative where all its terms
+are -inf (no allowed predecessor), so gradients never meet ``inf - inf``.  A huge finite
+stand-in (it was ``1e30``) is not safe under ``jit``: XLA may compute a log-sum-exp's
+maximum and its sum of exponentials in two fusions that round ``-tot / gamma`` differently
+(a divide by the constant gamma in one, a multiply by its reciprocal in the other); at
+``1e30 / gamma`` one ulp is ~1e13, ``exp`` of it is +inf, and the soft value was -inf with
+NaN gradients (issue 15; ``tests/test_relax.py``).  With only finite costs and -inf left,
+``x - max(x)`` is exact to a few ulps of the costs.
 Padded or masked candidates get the positions of a real candidate of their frame (never all
 zero).  The triple costs' norms ``|W' - W|`` are exactly zero wherever a segment translates
 without rotating (noise-free data: the trunk), where ``sqrt`` has no derivative; the stage
@@ -50,10 +57,6 @@ from .._model.geometry import tree_positions
 from .._search.costs import pair_tensor, triple_rows
 from .._search.dp import block_size, pad_candidates, pad_to
 
-#: Cost standing in for +inf (a forbidden transition) inside the soft DP.
-FORBIDDEN = 1e30
-
-
 def check_gamma(gamma) -> float:
     """``gamma`` as a positive finite float, else InputError."""
     try:
@@ -83,8 +86,20 @@ def _triple_rows_safe(w0_rows: Float[Array, "17 3 A M"], w1: Float[Array, "17 3 
     return triple_rows(w0_rows, w1, dt, norm=_norm_safe)
 
 
+def _logsumexp_safe(x: Float[Array, "*shape"], axis: int) -> Float[Array, "*rest"]:
+    """``logsumexp`` over ``axis``; -inf, with a zero derivative, where every term is -inf.
+
+    ``jax.nn.logsumexp`` of all -inf is -inf too, but its derivative there is
+    ``exp(-inf - (-inf))``: NaN.  The double ``where`` gives those slices zeros to reduce
+    instead, and discards the result.
+    """
+    ok = jnp.any(x > -jnp.inf, axis=axis)
+    safe = jnp.where(jnp.expand_dims(ok, axis), x, jnp.zeros((), x.dtype))
+    return jnp.where(ok, jax.nn.logsumexp(safe, axis=axis), -jnp.inf)
+
+
 def _softmin(x, gamma, axis):
-    return -gamma * jax.nn.logsumexp(-x / gamma, axis=axis)
+    return -gamma * _logsumexp_safe(-x / gamma, axis=axis)
 
 
 def _stage(V: Float[Array, "M M"], w0: Float[Array, "17 3 M M"], w1: Float[Array, "17 3 M M"],
@@ -100,10 +115,10 @@ def _stage(V: Float[Array, "M M"], w0: Float[Array, "17 3 M M"], w1: Float[Array
         rows = lax.dynamic_slice_in_dim(w0, start, block, axis=2)     # [17, 3, block, M]
         f = _triple_rows_safe(rows, w1, dt)                             # [block, M_b, M_c]
         tot = lax.dynamic_slice_in_dim(V, start, block, axis=0)[:, :, None] + f
-        return jax.nn.logsumexp(-tot / gamma, axis=0)                   # [M_b, M_c]
+        return _logsumexp_safe(-tot / gamma, axis=0)                    # [M_b, M_c]
 
     def body(k, acc):
-        return jnp.logaddexp(acc, part(k))
+        return _logsumexp_safe(jnp.stack([acc, part(k)]), axis=0)
 
     acc = lax.fori_loop(1, nblk, body, part(0)) if nblk > 1 else part(0)
     return -gamma * acc + succ
@@ -112,7 +127,7 @@ def _stage(V: Float[Array, "M M"], w0: Float[Array, "17 3 M M"], w1: Float[Array
 @functools.partial(jax.jit, static_argnames=("block",))
 def _soft_scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"], dt,
                gamma, block: int) -> Float[Array, ""]:
-    """ab [N, 17, 3, M], pair [N-1, M, M] (0 / FORBIDDEN), unary [N, M] -> soft value."""
+    """ab [N, 17, 3, M], pair [N-1, M, M] (0 / +inf), unary [N, M] -> soft value."""
     v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
 
     @jax.checkpoint
@@ -138,7 +153,7 @@ def _fill_masked(x: Float[Array, "N M *rest"], mask: Bool[Array, "N M"]) -> Floa
 
 
 def _kernel_inputs(positions, mask, pair, unary):
-    """Pad M to the block size and switch to the kernel layout and the finite forbidden cost."""
+    """Pad M to the block size and switch to the kernel layout; masked candidates forbidden."""
     n, m = mask.shape
     block = block_size(m)
     mp = pad_to(m, block)
@@ -151,10 +166,9 @@ def _kernel_inputs(positions, mask, pair, unary):
         positions = jnp.concatenate([positions, jnp.repeat(positions[:, :1], extra, axis=1)], axis=1)
         pair, unary = pad_candidates(mp, pair, unary, xp=jnp)
         mask = jnp.pad(mask, ((0, 0), (0, extra)))
-    pair = jnp.where(jnp.isfinite(pair), pair, FORBIDDEN)
-    # Masked candidates are forbidden whatever ``pair`` says.
-    allowed = mask[:-1, :, None] & mask[1:, None, :]
-    pair = jnp.where(allowed, pair, FORBIDDEN)
+    # Masked candidates are forbidden whatever ``pair`` says; so is anything not finite.
+    allowed = mask[:-1, :, None] & mask[1:, None, :] & jnp.isfinite(pair)
+    pair = jnp.where(allowed, pair, jnp.inf)
     ab = segment_vectors(positions)                                      # [N, M, 17, 3]
     ab = jnp.moveaxis(ab, 1, -1)                                         # [N, 17, 3, M]
     return ab, pair, unary, block
@@ -175,7 +189,7 @@ def soft_value(positions: Float[ArrayLike, "N M 14 3"], mask: Bool[ArrayLike, "N
 
     Returns
     -------
-    scalar: ``-gamma log sum_paths exp(-cost / gamma)``; ``>= FORBIDDEN / 2`` means no path.
+    scalar: ``-gamma log sum_paths exp(-cost / gamma)``; +inf means no path.
     """
     gamma = check_gamma(gamma)
     ab, pair, unary, block = _kernel_inputs(positions, mask, pair, unary)
@@ -227,7 +241,7 @@ def relax(candidates, pair: np.ndarray, dt: float, gamma: float) -> SoftResult:
     fn = jax.value_and_grad(lambda u: soft_value(c.positions, c.mask, pair, u, dt, gamma))
     value, marg = fn(unary)
     value = float(value)
-    if not np.isfinite(value) or value >= FORBIDDEN / 2:
+    if not np.isfinite(value):
         raise InputError("soft DP: no feasible path through the biframe graph")
     marg = np.where(c.mask, np.asarray(marg, np.float64), 0.0)
     return SoftResult(
