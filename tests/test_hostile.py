@@ -54,3 +54,28 @@ def test_disk_full_mid_write_leaves_the_earlier_result(tmp_path, monkeypatch):
         write_outputs(tmp_path, {"a.txt": "new a", "b.txt": "new b"})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]
     assert (tmp_path / "a.txt").read_text() == "old a" and (tmp_path / "b.txt").read_text() == "old b"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_read_only_out_is_one_line_and_keeps_the_earlier_result(tmp_path):
+    write_outputs(tmp_path, {"a.txt": "old"})
+    tmp_path.chmod(0o555)
+    try:
+        with pytest.raises(InputError, match=r"cannot write .*a\.txt: Permission denied") as exc:
+            write_outputs(tmp_path, {"a.txt": "new"})
+    finally:
+        tmp_path.chmod(0o755)
+    assert "\n" not in str(exc.value)
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"] and (tmp_path / "a.txt").read_text() == "old"
+
+
+def test_out_that_is_a_file_is_one_line(tmp_path):
+    from gaitjax.cli._common import make_dir
+
+    out = tmp_path / "result"
+    out.write_text("keep")
+    with pytest.raises(InputError, match=r"cannot create output folder .*result"):
+        make_dir(out)
+    with pytest.raises(InputError, match=r"cannot write .*result/x"):
+        write_outputs(out, {"x": "y"})
+    assert out.read_text() == "keep"
