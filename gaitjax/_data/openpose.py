@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import InputError
-from .._model.body import HEAD_POINTS, JOINTS
+from .._model.body import HEAD_POINTS
 from .model_json import read_json
 from .people import Detections, Keypoints, assemble
 
