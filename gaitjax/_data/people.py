@@ -212,6 +212,8 @@ def assemble(frames: list[Detections], files, source: tuple[str, ...], min_confi
         if i is not None:
             kp[f] = frames[f].points[i]
     absent = np.array([i is None for i in chosen])
+    if absent.all():
+        raise InputError(f"{where}: no person detected in any of the {n} frame(s) (first: {frames[0].label})")
     for a, b in _runs(absent):
         if b - a > max_gap:
             raise InputError(f"{frames[a].label}: no person detected (or none that continues the walker's track) "
