@@ -7,6 +7,7 @@ import pytest
 
 from gaitjax import InputError
 from gaitjax._report.output import write_outputs
+from test_bvh import CLEAN as BVH      # the two-frame file the BVH tests start from
 
 
 @pytest.mark.parametrize("umask", [0o022, 0o002, 0o077])
@@ -186,27 +187,6 @@ def test_fuzz_openpose_file(tmp_path, kp, cut, garbage):
         assert arr.shape == (25, 3) and np.all(np.isfinite(arr))
 
 
-BVH = """HIERARCHY
-ROOT hip
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT thigh
-  {
-    OFFSET 0 -10 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 0 -10 0
-    }
-  }
-}
-MOTION
-Frames: 2
-Frame Time: 0.01
-0 90 0 0 0 0 0 0 0
-1 90 0 0 0 0 10 0 0
-"""
 
 
 @pytest.mark.parametrize("old, new", [
