@@ -21,7 +21,7 @@ from ._model.body import JOINTS, BodyModel, HeadModel
 from ._model.camera import Camera
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
 from ._perception.root import torso_consistent_root
-from ._perception.tracks import clean_tracks, pixel_noise
+from ._perception.tracks import clean_tracks, track_sigma
 from ._perception.walker_frame import frame_from_head
 from ._search.astar import AStarResult, astar, heuristic_slack
 from ._search.bounded_dp import bounded_dp
@@ -29,10 +29,6 @@ from ._search.costs import path_cost_np, to_kernel_layout
 from ._search.dp import exact_dp, stage_row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar
 from ._settings import BOUNDED_FROM, CandidateSettings, RefineSettings, SearchSettings, Settings
-
-#: Floor of the estimated pixel noise (px): noise-free tracks still show ~0.2-0.4 px of walking's
-#: own curvature, and a sigma far below that would let the refinement overfit round-off.
-MIN_SIGMA_PX = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,7 +206,7 @@ def _tracks(obs: Observations, settings: RefineSettings):
     observed with full confidence), with where that happened."""
     sigma = settings.pixel_sigma
     if sigma is None:
-        sigma = max(pixel_noise(obs.joints2d, obs.confidence > 0), MIN_SIGMA_PX)
+        sigma = track_sigma(obs.joints2d, obs.confidence > 0)
     if obs.complete:
         return sigma, obs.joints2d, obs.head2d, np.zeros(obs.confidence.shape, bool)
     joints2d, replaced = clean_tracks(obs.joints2d, obs.confidence, sigma)

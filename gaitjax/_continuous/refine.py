@@ -45,7 +45,7 @@ import optimistix as optx
 from .._errors import InputError
 from .._model.body import JOINT_INDEX, JOINTS, SEG_A, SEG_B, SEGMENT_NAMES, BodyModel, HeadModel
 from .._model.camera import Camera
-from .._perception.tracks import pixel_noise
+from .._perception.tracks import track_sigma
 from .._perception.walker_frame import frame_from_posture
 from .._settings import RefineSettings, check_number
 from .refine_problem import HELD, N_JOINTS, Problem, joints_of, solve
@@ -270,7 +270,7 @@ def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, sett
     _check(x, uv, conf, fps)
     use_head = s.head and head is not None and head2d is not None and head_R is not None
     d = _data(uv, conf, head, head2d, head_confidence, head_R, use_head)
-    sigma = s.pixel_sigma if s.pixel_sigma is not None else max(pixel_noise(uv, d.weight > 0), 0.1)
+    sigma = s.pixel_sigma if s.pixel_sigma is not None else track_sigma(uv, d.weight > 0)
     steps, ok, obj = 0, True, (0.0, 0.0)
     for _ in range(s.rounds):
         frame_up, forward = frame_from_posture(x, up)

@@ -50,6 +50,16 @@ def pixel_noise(uv: np.ndarray, valid: np.ndarray | None = None, half: int = NOI
     return float(1.4826 * mad / np.sqrt(gain))
 
 
+#: Floor of the estimated pixel noise (px): noise-free tracks still show ~0.2-0.4 px of walking's
+#: own curvature, and a sigma far below that would let the refinement overfit round-off.
+MIN_SIGMA_PX = 0.1
+
+
+def track_sigma(uv: np.ndarray, valid: np.ndarray | None = None) -> float:
+    """The noise (px) the pipeline weights the tracks by: ``pixel_noise``, at least ``MIN_SIGMA_PX``."""
+    return max(pixel_noise(uv, valid), MIN_SIGMA_PX)
+
+
 def fill_gaps(uv: np.ndarray, bad: np.ndarray) -> np.ndarray:
     """Replace the points marked ``bad [N, K]`` by linear interpolation in time (held at the ends)."""
     out = np.array(uv, dtype=np.float64)
