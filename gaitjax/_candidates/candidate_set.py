@@ -131,17 +131,36 @@ def build_candidates(
     return CandidateSet(positions, labels, mask, unary, fr, tree_index, counts, report, tree_counts, relaxed, truth_out)
 
 
+#: ``_prune`` evaluates the next piece of knowledge on the surviving postures only, gathered per
+#: frame, once the most that survive in a frame is below this share of the postures evaluated.
+COMPACT_BELOW = 0.6
+
+
 def _prune(tree: Tree, knowledge, body: BodyModel, ctx: dict, relax: bool, start: int, report: dict,
            relaxed: dict) -> tuple[np.ndarray, np.ndarray]:
     """Apply the knowledge, in order, to a chunk's tree (frames ``start ..``): the postures
-    that survive the filters ``alive [F, 8192]`` and the summed penalties ``unary [F, 8192]``.
-    Fills ``report`` (postures each filter removed) and ``relaxed`` (frames relaxed)."""
+    that survive the filters ``alive [F, 8192]`` and the summed penalties ``unary [F, 8192]``
+    (0 on dead postures).  Fills ``report`` (postures each filter removed) and ``relaxed``
+    (frames relaxed).  Each piece of knowledge is a function of one posture at a time, so it is
+    evaluated on the survivors of the pieces before it (``COMPACT_BELOW``): the same values at a
+    fraction of the work, since the first filters remove most of the tree."""
     alive = tree.valid.copy()
     unary = np.zeros(alive.shape)
+    rows = np.arange(alive.shape[0])[:, None]
+    idx, pos, res = None, tree.positions, tree.residual      # idx [F, C]: the postures evaluated
     for k in knowledge:
-        v = k.violation(tree.positions, tree.residual, body, ctx)
+        width = alive.shape[1] if idx is None else idx.shape[1]
+        if alive.sum(1).max() < COMPACT_BELOW * width:
+            idx = _survivors(alive)
+            pos, res = tree.positions[rows, idx], tree.residual[rows, idx]
+        vc = k.violation(pos, res, body, ctx)
+        if idx is None:
+            v = vc
+        else:
+            v = np.zeros(alive.shape)
+            v[rows, idx] = vc
         if k.mode != "filter":
-            unary += k.weight * v
+            unary += k.weight * np.where(alive, v, 0.0)
             continue
         bad = alive & (v > 0)
         empty = np.flatnonzero(~(alive & ~bad).any(1))
@@ -159,6 +178,16 @@ def _prune(tree: Tree, knowledge, body: BodyModel, ctx: dict, relax: bool, start
         report[k.name][start:start + len(bad)] = bad.sum(1)
         alive &= ~bad
     return alive, unary
+
+
+def _survivors(alive: np.ndarray) -> np.ndarray:
+    """``int[F, C]``: each frame's surviving posture indices, ``C`` the most in a frame, padded
+    with the frame's first survivor (0 where none survives)."""
+    counts = alive.sum(1)
+    width = max(int(counts.max()), 1)
+    order = np.argsort(~alive, axis=1, kind="stable")[:, :width]   # survivors first, in index order
+    first = order[:, :1]
+    return np.where(np.arange(width)[None, :] < counts[:, None], order, first)
 
 
 def _tree_truth(tree: Tree, alive: np.ndarray, truth: np.ndarray, out: dict, start: int) -> None:

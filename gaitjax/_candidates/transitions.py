@@ -137,7 +137,7 @@ def _blocked_message(j, joint_ok, reach, mask_next, thr, frames) -> str:
 _ANKLES = (JOINT_INDEX["RAK"], JOINT_INDEX["LAK"])
 
 
-def stance_cost(cands: CandidateSet, weight: float, chunk: int = 8) -> np.ndarray:
+def stance_cost(cands: CandidateSet, weight: float) -> np.ndarray:
     """``weight x`` the distance (m) moved between frames j and j+1 by the ankle that moves less:
     ``[N-1, M, M]``, 0 where masked (``with_cost`` keeps the masked pairs forbidden).
 
@@ -148,16 +148,21 @@ def stance_cost(cands: CandidateSet, weight: float, chunk: int = 8) -> np.ndarra
     translation.  Noise-free CMU 07_03 from the front went from 18 to 4.9 mm (oracle 4.6) at
     ``weight = 1000`` (per metre).
     """
-    pos = cands.positions
+    ank = np.moveaxis(cands.positions[:, :, list(_ANKLES)], -1, 0)   # [3, N, M, 2]
     out = np.zeros((cands.frames - 1, cands.size, cands.size))
-    for start in range(0, cands.frames - 1, chunk):
-        stop = min(cands.frames - 1, start + chunk)
-        moved = [np.linalg.norm(pos[start + 1:stop + 1, None, :, a] - pos[start:stop, :, None, a], axis=-1)
-                 for a in _ANKLES]
-        out[start:stop] = weight * np.minimum(*moved)
+    for j in range(cands.frames - 1):            # the real candidates only, not the padding
+        ma, mb = int(cands.counts[j]), int(cands.counts[j + 1])
+        sq = 0.0
+        for x in ank:                            # squared distance, one axis at a time: [ma, mb, 2]
+            d = x[j + 1, None, :mb] - x[j, :ma, None]
+            sq = sq + d * d
+        # the slower ankle: the smaller square, then one square root (sqrt is monotonic)
+        out[j, :ma, :mb] = weight * np.sqrt(np.minimum(sq[..., 0], sq[..., 1]))
     return out
 
 
 def with_cost(pair: np.ndarray, cost: np.ndarray) -> np.ndarray:
     """``pair`` (0 / +inf) with the finite ``cost [N-1, M, M]`` added where a transition is allowed."""
-    return np.where(np.isfinite(pair), pair + cost, np.inf)
+    out = pair + cost
+    out[~np.isfinite(pair)] = np.inf
+    return out

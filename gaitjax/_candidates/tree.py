@@ -42,6 +42,8 @@ def _levels():
 
 
 _LEVELS = _levels()
+# enumerate_tree relies on the slots being numbered level by level from 0
+assert [int(s) for _, _, sl in _LEVELS for s in sl] == list(range(N_LABELLED))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,22 +81,31 @@ def enumerate_tree(
     tree_lengths : float[13]      lengths of ``TREE_EDGES`` (m)
     merge_below : float           FR distance (m) below which the two roots merge into D
     """
+    # The label slots are numbered level by level from the low bits (``_LEVELS``), so the
+    # postures down to a level are the ``2^k`` prefixes ``c & (2^k - 1)`` of the tree index c:
+    # each level's depths are solved once per distinct parent (8, 128, 2048 prefixes, then the
+    # 8192 leaves) and the arrays grow by a gather, not recomputed on the whole tree.
     n = rays.shape[0]
-    pos = np.zeros((n, TREE_SIZE, len(JOINTS), 3))
+    pos = np.zeros((n, 1, len(JOINTS), 3))
     pos[:, :, ROOT] = neck[:, None, :]
-    labels = np.zeros((n, TREE_SIZE, N_LABELLED), dtype=np.int8)
-    fr = np.zeros((n, TREE_SIZE, N_LABELLED))
-    residual = np.zeros((n, TREE_SIZE, N_LABELLED))
-    valid = np.ones((n, TREE_SIZE), dtype=bool)
+    labels = np.zeros((n, 1, N_LABELLED), dtype=np.int8)
+    fr = np.zeros((n, 1, N_LABELLED))
+    residual = np.zeros((n, 1, N_LABELLED))
+    valid = np.ones((n, 1), dtype=bool)
     edge_length = {child: tree_lengths[i] for i, (_, child) in enumerate(TREE_EDGES)}
+    k = 0
     for children, parents, slots in _LEVELS:
-        A = pos[:, :, parents]                                    # [n, C, nj, 3]
+        A = pos[:, :, parents]                                    # [n, P, nj, 3] on the prefixes
         r = rays[:, None, children]                               # [n, 1, nj, 3]
         L = np.array([edge_length[c] for c in children])
         near, far, disc = two_depths(r, A, L)
         dist = 2.0 * np.sqrt(np.maximum(disc, 0.0))
         degenerate = (disc < 0) | (dist < merge_below)
-        bit = _BITS[:, slots]                                     # [C, nj]
+        k_next = k + len(slots)
+        prefix = np.arange(2 ** k_next) & (2 ** k - 1)            # [P'] -> its parent prefix
+        bit = _BITS[: 2 ** k_next, slots]                         # [P', nj]
+        near, far, dist, degenerate, A = (x[:, prefix] for x in (near, far, dist, degenerate, A))
+        pos, labels, fr, residual, valid = (x[:, prefix] for x in (pos, labels, fr, residual, valid))
         t = np.where(degenerate, 0.5 * (near + far), np.where(bit, far, near))
         point = t[..., None] * r
         pos[:, :, children] = point
@@ -102,4 +113,5 @@ def enumerate_tree(
         fr[:, :, slots] = dist
         residual[:, :, slots] = np.where(degenerate, np.linalg.norm(point - A, axis=-1) - L, 0.0)
         valid &= ~np.any(degenerate & bit, axis=-1) & np.all(t > 0, axis=-1)
+        k = k_next
     return Tree(pos, labels, valid, fr, residual)
