@@ -1,0 +1,176 @@
+"""``python -m benchmarks e2e [--quick] [--baseline REV] [--out DIR]``: ``gaitjax reconstruct`` end to end.
+
+What a user waits for: OpenPose JSON of real walking (the CMU walks of ``tests/data/cmu`` seen
+by a virtual camera, ``_e2e_child``) through ``gaitjax reconstruct`` with its defaults: reading,
+head pose, candidates, transitions, the exact DP, the MAP refinement and the files written.
+Each instance runs in a fresh process, twice: ``cold`` (start-up and compilation included) and
+``warm`` (the same process again: what each further frame of a long recording costs).  The
+frame rate that counts is the marginal one, (long - short frames) / (long - short warm seconds),
+so that the fixed costs cancel.
+
+Instances: the three walks front-right, front and side, noise-free, and front-right at 2 px, 60
+frames at 30 fps; 30 frames of each front-right walk for the marginal rate; CMU 07_03 at its
+native 120 fps, 60 and 240 frames; and 1,000 frames at 120 fps, the walk chained forwards and
+backwards.  ``--quick``: one walk, front-right, 30 and 60 frames.
+
+``--baseline REV`` (default: the commit before the issue-13 work, ``BASELINE``) checks that
+revision out into a temporary worktree and runs every instance with it too, side by side (the
+two runs of an instance at once, one core each), so that the ratio is measured under the same
+load.  The benchmark asserts that both find the same optimum (path and cost), and, on the 30-fps
+front-right instances, that it is the full (unbounded) DP's.
+
+Writes ``benchmarks/E2E.md`` and ``benchmarks/e2e.json`` (``--quick``: under ``benchmarks/results/``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+WALKS = ("07_03", "08_08", "16_15")
+#: The last commit before the speed work of issue 13 (the candidate stage by prefixes).
+BASELINE = "ca4f783"
+
+
+def instances(quick: bool) -> list[dict]:
+    base = dict(sigma=0.0, fps=30.0, chain=1, full_check=False)
+    if quick:
+        return [dict(base, walk="07_03", view="front-right", frames=f, group="marginal 30 fps") for f in (30, 60)]
+    out = []
+    for w in WALKS:
+        out.append(dict(base, walk=w, view="front-right", frames=30, group="marginal 30 fps", full_check=True))
+        out.append(dict(base, walk=w, view="front-right", frames=60, group="marginal 30 fps", full_check=True))
+        for v in ("front", "side"):
+            out.append(dict(base, walk=w, view=v, frames=60, group="views"))
+        out.append(dict(base, walk=w, view="front-right", frames=60, sigma=2.0, group="2 px"))
+    out += [dict(base, walk="07_03", view="front-right", fps=120.0, frames=f, group="120 fps") for f in (60, 240)]
+    out.append(dict(base, walk="07_03", view="front-right", fps=120.0, frames=250, chain=4, group="long"))
+    return out
+
+
+def _key(s: dict) -> str:
+    return f"{s['walk']} {s['view']} {s['sigma']:g}px {s['fps']:g}fps {s['frames']}x{s['chain']}"
+
+
+def _run(spec: dict, tree: str, core: int | None) -> dict:
+    cmd = [sys.executable, os.path.join(HERE, "_e2e_child.py"), json.dumps(dict(spec, root=ROOT))]
+    if core is not None and shutil.which("taskset"):
+        cmd = ["taskset", "-c", str(core)] + cmd
+    env = dict(os.environ, PYTHONPATH=tree, GAITJAX_NO_CACHE="1", MPLBACKEND="Agg")
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=tree, env=env)
+    if p.returncode != 0:
+        return {"spec": spec, "error": (p.stderr.strip().splitlines() or ["failed"])[-1]}
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def _check(new: dict, old: dict | None) -> list[str]:
+    """The optimum must not move: the same path and cost as the baseline and the full DP."""
+    bad = []
+    for label, other in (("baseline", old), ("full DP", {"path": new.get("full_path"), "cost": new.get("full_cost")})):
+        if other is None or other.get("path") is None or "error" in new:
+            continue
+        if other["path"] != new["path"] or abs(other["cost"] - new["cost"]) > 1e-9 * max(1.0, abs(new["cost"])):
+            bad.append(f"{_key(new['spec'])}: optimum differs from the {label}'s")
+    return bad
+
+
+def _rate(rs: list[dict], group: str, walk: str | None = None, which: str = "new"):
+    """Marginal frames/s of a group's two lengths (warm runs)."""
+    pts = sorted((r[which]["frames"], r[which]["warm_s"]) for r in rs
+                 if r["spec"]["group"] == group and (walk is None or r["spec"]["walk"] == walk)
+                 and which in r and "warm_s" in r[which])
+    if len(pts) < 2 or pts[-1][1] <= pts[0][1]:
+        return None
+    return (pts[-1][0] - pts[0][0]) / (pts[-1][1] - pts[0][1])
+
+
+def tables(rs: list[dict], baseline: str | None) -> str:
+    from ._util import table
+
+    stages = ("head_pose_s", "candidates_s", "dp_s", "refine_s")
+    rows = []
+    for r in rs:
+        n = r["new"]
+        if "error" in n:
+            rows.append([_key(r["spec"]), "error: " + n["error"][:80]] + [None] * 10)
+            continue
+        t = n["timings"]
+        other = sum(t.get(k, 0.0) for k in stages)
+        old = r.get("old", {})
+        rows.append([_key(r["spec"]), n["m_median"], n["m_max"], n["cold_s"], n["warm_s"], n["frames"] / n["warm_s"]]
+                    + [t.get(k) for k in stages] + [n["warm_s"] - other, n["peak_rss_mb"],
+                                                    old.get("warm_s", None) and old["warm_s"] / n["warm_s"]])
+    md = [table("reconstruct end to end, defaults (exact DP + refinement); seconds; warm = the second run in the process",
+                ["instance", "M median", "M max", "cold s", "warm s", "frames/s (warm)", "head pose", "candidates",
+                 "DP", "refine", "read+write+other", "peak RSS MiB", f"baseline / new (warm)"], rows)]
+    rate_rows = []
+    for group, walk in [("marginal 30 fps", w) for w in WALKS] + [("120 fps", None)]:
+        new, old = _rate(rs, group, walk), _rate(rs, group, walk, "old")
+        if new is not None:
+            rate_rows.append([f"{group} {walk or '07_03'}", new, old, old and new / old])
+    if rate_rows:
+        md.append(table("Marginal frame rate (frames/s, warm): (long - short frames) / (long - short seconds)",
+                        ["instance", "new", f"baseline {baseline}" if baseline else "baseline", "new / baseline"],
+                        rate_rows))
+    return "\n".join(md)
+
+
+def _write(path: str, text: str) -> None:
+    with open(path + ".tmp", "w") as f:
+        f.write(text)
+    os.replace(path + ".tmp", path)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks e2e", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true", help="one walk, 30 and 60 frames")
+    p.add_argument("--baseline", default=BASELINE, help="revision to compare with ('none': no comparison)")
+    p.add_argument("--out", default=None, help="folder for E2E.md and e2e.json")
+    args = p.parse_args(argv)
+    out = args.out or (os.path.join(HERE, "results") if args.quick else HERE)
+    os.makedirs(out, exist_ok=True)
+    from ._util import machine
+
+    specs = instances(args.quick)
+    baseline = None if args.baseline == "none" else args.baseline
+    with tempfile.TemporaryDirectory(prefix="gaitjax-baseline-") as tmp:
+        old_tree = None
+        if baseline:
+            old_tree = os.path.join(tmp, "tree")
+            subprocess.run(["git", "worktree", "add", "--detach", "-q", old_tree, baseline], cwd=ROOT, check=True)
+        try:
+            results, failures, t0 = [], [], time.perf_counter()
+            for i, s in enumerate(specs):
+                with cf.ThreadPoolExecutor(2) as ex:
+                    fut_new = ex.submit(_run, s, ROOT, 0)
+                    fut_old = ex.submit(_run, s, old_tree, 1) if old_tree and s["group"] != "long" else None
+                    r = {"spec": s, "new": fut_new.result()}
+                    if fut_old is not None:
+                        r["old"] = fut_old.result()
+                results.append(r)
+                failures += _check(r["new"], r.get("old"))
+                n = r["new"]
+                print(f"[e2e] {i + 1}/{len(specs)} {_key(s)}: warm {n.get('warm_s', float('nan')):.1f} s"
+                      + (f", baseline {r['old'].get('warm_s', float('nan')):.1f} s" if "old" in r else "")
+                      + f" ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+        finally:
+            if old_tree:
+                subprocess.run(["git", "worktree", "remove", "--force", old_tree], cwd=ROOT, check=False)
+    md = tables(results, baseline)
+    print(md)
+    _write(os.path.join(out, "E2E.md"), f"<!-- python -m benchmarks e2e{' --quick' if args.quick else ''} -->\n\n" + md)
+    _write(os.path.join(out, "e2e.json"), json.dumps({"machine": machine(), "baseline": baseline,
+                                                       "results": results, "failures": failures}, indent=1))
+    for f in failures:
+        print(f"[e2e] FAIL {f}", file=sys.stderr)
+    return 1 if failures else 0
