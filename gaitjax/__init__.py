@@ -29,7 +29,7 @@ from ._candidates.knowledge import Knowledge, default_knowledge
 from ._candidates.transitions import all_pairs, fr_rule, k_nearest
 from ._candidates.tree import Tree, enumerate_tree
 from ._continuous.calibrate import Calibration, calibrate_lengths, length_errors_mm
-from ._continuous.refine import RefineError, RefineResult, refine
+from ._continuous.refine import RefineResult, refine
 from ._continuous.soft_dp import SoftResult, relax, soft_value, soft_value_from_points
 from ._data.bvh import parse_bvh
 from ._data.bvh_joints import BvhJoints, load_bvh_joints
@@ -43,7 +43,7 @@ from ._data.mediapipe import read_mediapipe
 from ._data.openpose import openpose_frames, read_openpose
 from ._data.people import Detections, Keypoints, assemble, track
 from ._data.walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
-from ._errors import InputError, NoCandidateError, NoPathError
+from ._errors import GaitjaxError, InputError, NoCandidateError, NoPathError, RefineError, Result
 from ._metrics import error_budget, evaluate, field_metrics, joint_errors, procrustes_align
 from ._model.body import (
     D, F, HEAD_POINTS, JOINTS, LABELLED_JOINTS, LIMBS, R, SEGMENT_NAMES, SEGMENTS, TREE_EDGES,
@@ -90,7 +90,7 @@ __all__ = [
     # selection
     "Selection", "rule_scores", "select_path", "paths_report",
     # continuous
-    "SoftResult", "relax", "soft_value", "soft_value_from_points", "RefineError", "RefineResult", "refine",
+    "SoftResult", "relax", "soft_value", "soft_value_from_points", "RefineResult", "refine",
     "Calibration", "calibrate_lengths", "length_errors_mm",
     # the pipeline, its settings, evaluation
     "Settings", "CandidateSettings", "SearchSettings", "RuleSettings", "RefineSettings", "Observations",
@@ -104,6 +104,6 @@ __all__ = [
     "estimate_lengths",
     # report
     "plot_sticks",
-    # errors
-    "InputError", "NoCandidateError", "NoPathError",
+    # errors and result codes
+    "GaitjaxError", "InputError", "NoCandidateError", "NoPathError", "RefineError", "Result",
 ]

@@ -42,7 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from .._errors import InputError
+from .._errors import InputError, RefineError, Result
 from .._model.body import JOINT_INDEX, JOINTS, SEG_A, SEG_B, SEGMENT_NAMES, BodyModel, HeadModel
 from .._model.camera import Camera
 from .._perception.tracks import track_sigma
@@ -63,10 +63,6 @@ PAD_TO = 64
 UNRELIABLE_SHARE = 0.5
 
 
-class RefineError(RuntimeError):
-    """The refinement did not converge and ``strict`` was asked for."""
-
-
 @dataclasses.dataclass(frozen=True)
 class RefineResult:
     """Outcome of ``refine``.
@@ -81,6 +77,8 @@ class RefineResult:
     unreliable_frames : list[int]     frames where most observed points lie beyond 3 sigma
     max_length_residual_mm : float    worst |AB| - L of the held segments
     reprojection_rms_px : float       RMS reprojection error of the observed joints
+    result : Result                   ``successful``, or ``not_converged`` (what ``strict`` raises
+                                      ``RefineError`` for)
     """
 
     joints3d: np.ndarray
@@ -94,6 +92,10 @@ class RefineResult:
     unreliable_frames: list
     max_length_residual_mm: float
     reprojection_rms_px: float
+
+    @property
+    def result(self) -> Result:
+        return Result.successful if self.converged else Result.not_converged
 
     def summary(self) -> dict:
         """The JSON ``refine`` block."""

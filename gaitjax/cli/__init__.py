@@ -1,7 +1,9 @@
 """Command-line entry point: ``gaitjax <command> ...``.
 
 Each command lives in its own module exposing ``add_parser(subparsers)`` (which sets
-``func``); errors a user can cause end with one line on stderr and exit status 2.
+``func``); every error gaitjax raises on purpose (``GaitjaxError``: bad input, no candidate, no
+path, a ``--strict`` refinement that did not converge) ends with one line on stderr and exit
+status 2.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ import argparse
 import importlib
 import sys
 
-from .._errors import InputError
+from .._errors import GaitjaxError
 from ._cache import enable_compilation_cache
 
 #: Modules that define commands, in the order ``--help`` lists them.
@@ -35,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     enable_compilation_cache()  # per-user XLA cache: a second run skips compilation
     try:
         return int(args.func(args) or 0)
-    except InputError as exc:
+    except GaitjaxError as exc:
         print(f"gaitjax {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

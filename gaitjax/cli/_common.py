@@ -13,8 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._continuous.refine import RefineError
-from .._errors import InputError
+from .._errors import InputError, RefineError
 from .._pipeline import interpret
 from .._report.output import write_outputs
 
