@@ -61,10 +61,10 @@ from ._perception.walker_frame import frame_from_posture, walker_frame
 from ._pipeline import Interpretation, Observations, interpret
 from ._report.figures import plot_sticks
 from ._search.astar import AStarResult, astar
-from ._search.batch import Batch, batch_exact_dp, pad_batch
-from ._search.bounded_dp import BoundedDPStats, bounded_dp
+from ._search.batch import Batch, BatchDPResult, batch_exact_dp, pad_batch
+from ._search.bounded_dp import BoundedDPResult, BoundedDPStats, bounded_dp
 from ._search.costs import path_cost_np, to_kernel_layout, triple_costs
-from ._search.dp import exact_dp, stage_row_minima
+from ._search.dp import DPResult, exact_dp, stage_row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar, revised_astar_dense
 from ._selection import Selection, paths_report, rule_scores, select_path
 from ._settings import CandidateSettings, RefineSettings, RuleSettings, SearchSettings, Settings
@@ -84,9 +84,9 @@ __all__ = [
     "Tree", "enumerate_tree", "Knowledge", "default_knowledge", "CandidateSet", "build_candidates",
     "all_pairs", "k_nearest", "fr_rule",
     # search
-    "to_kernel_layout", "triple_costs", "path_cost_np", "exact_dp", "stage_row_minima", "BoundedDPStats",
-    "bounded_dp", "Batch", "pad_batch", "batch_exact_dp", "AStarResult", "astar", "RevisedAStarResult",
-    "revised_astar", "revised_astar_dense",
+    "to_kernel_layout", "triple_costs", "path_cost_np", "DPResult", "exact_dp", "stage_row_minima",
+    "BoundedDPStats", "BoundedDPResult", "bounded_dp", "Batch", "pad_batch", "BatchDPResult", "batch_exact_dp",
+    "AStarResult", "astar", "RevisedAStarResult", "revised_astar", "revised_astar_dense",
     # selection
     "Selection", "rule_scores", "select_path", "paths_report",
     # continuous

@@ -66,9 +66,10 @@ def paper_experiment(name: str, view: str, frames: int, ks, n_paths: int, fr_thr
            "exact_cost": float(interp.exact[0]), "astar": [], "revised": None}
     for k in ks:
         pair = k_nearest(c, k)
-        res = astar(c.positions, pair, c.unary, dt, stage_row_minima(ab, pair, c.unary, dt), slack=slack)
-        if res.path is None:
-            raise NoPathError(f"{name} (1,{frames},{k}): no path with k = {k}")
+        try:
+            res = astar(c.positions, pair, c.unary, dt, stage_row_minima(ab, pair, c.unary, dt), slack=slack)
+        except NoPathError as err:
+            raise NoPathError(f"{name} (1,{frames},{k}): {err}") from None
         out["astar"].append({"params": f"(1,{frames},{k})", "k": k, "cost": res.cost, "path": res.path,
                              "nodes_expanded": res.nodes_expanded, "is_true": bool(np.all(res.path == true_path)),
                              "true_allowed": _allows(pair, true_path), "joints": c.positions[idx, res.path]})

@@ -16,7 +16,7 @@ from ._candidates.candidate_set import CandidateSet, build_candidates
 from ._candidates.knowledge import default_knowledge
 from ._candidates.transitions import fr_rule, k_nearest, stance_cost, with_cost
 from ._continuous.refine import RefineResult, refine
-from ._errors import InputError, NoPathError
+from ._errors import InputError
 from ._model.body import JOINTS, BodyModel, HeadModel
 from ._model.camera import Camera
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
@@ -248,10 +248,6 @@ def _transitions(cands: CandidateSet, settings: SearchSettings) -> np.ndarray:
     return pair
 
 
-def _no_path() -> NoPathError:
-    return NoPathError("no path through the biframe graph: every path uses a forbidden transition")
-
-
 def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSettings, timings: dict):
     """The searches ``settings`` asks for, on one biframe graph: ``(exact, astar, revised,
     dp_method)``.  The exact DP's cost is re-evaluated in float64 on its path; the A* and the
@@ -263,19 +259,15 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
         bounded = settings.dp == "bounded" or (settings.dp == "auto" and cands.size >= BOUNDED_FROM)
         dp_method = "bounded" if bounded else "full"
         if bounded:
-            _, path, _ = bounded_dp(ab, pair, cands.unary, dt)
+            _, path, _ = bounded_dp(ab, pair, cands.unary, dt)        # NoPathError if none
         else:
             _, path = exact_dp(ab, pair, cands.unary, dt)
-        if path is None:
-            raise _no_path()
         exact = (path_cost_np(cands.positions, path, dt, cands.unary, pair), path)
         timings["dp_s"] = time.perf_counter() - t0
     if settings.solver in ("astar", "both"):
         t0 = time.perf_counter()
         rowmin = stage_row_minima(ab, pair, cands.unary, dt)
         a_res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=heuristic_slack(0.0))
-        if a_res.path is None:
-            raise _no_path()
         timings["astar_s"] = time.perf_counter() - t0
     if settings.revised:
         t0 = time.perf_counter()

@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from gaitjax import InputError, exact_dp
+from gaitjax import InputError, NoPathError, Result, exact_dp
 from gaitjax._search.batch import batch_exact_dp, pad_batch
 from gaitjax._search.batch import batch_scan as _batch_scan
 
@@ -35,10 +35,15 @@ def test_per_sequence_dt_and_infeasible_sequence():
     dead = list(_seq(rng, 5, 4))
     dead[1] = dead[1].copy()
     dead[1][2] = np.inf
-    costs, paths = batch_exact_dp(pad_batch(seqs + [tuple(dead)], [DT, 2 * DT, DT]))
+    batch = pad_batch(seqs + [tuple(dead)], [DT, 2 * DT, DT])
+    res = batch_exact_dp(batch, throw=False)
+    costs, paths = res
     assert costs[0] == pytest.approx(exact_dp(*seqs[0], DT)[0], rel=1e-12)
     assert costs[1] == pytest.approx(exact_dp(*seqs[1], 2 * DT)[0], rel=1e-12)
-    assert costs[2] == np.inf and paths[2] is None
+    assert costs[2] == np.inf and paths[2].tolist() == [-1] * 5
+    assert res.results == [Result.successful, Result.successful, Result.no_path]
+    with pytest.raises(NoPathError, match=r"sequence 2: .*frame 3 from frame 2"):
+        batch_exact_dp(batch)
 
 
 def test_new_values_and_lengths_do_not_recompile():

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import gaitjax_verify as verify
-from gaitjax import SEGMENTS, exact_dp, path_cost_np, stage_row_minima, to_kernel_layout
+from gaitjax import SEGMENTS, NoPathError, Result, exact_dp, path_cost_np, stage_row_minima, to_kernel_layout
 from gaitjax._search import dp as _dp
 from gaitjax._search.costs import pair_tensor, triple_costs, triple_rows
 from gaitjax._search.dp import block_size, pad_to, prepare
@@ -91,13 +91,15 @@ def test_exact_dp_matches_verify_dp_and_brute_force(n, m):
         assert b_cost == pytest.approx(cost, rel=1e-12) and b_path == tuple(path)
 
 
-def test_exact_dp_infeasible_returns_inf():
+def test_exact_dp_infeasible_raises_or_returns_inf():
     rng = np.random.default_rng(3)
     pos, _, unary = _instance(rng, 5, 4)
     pair = np.zeros((4, 4, 4))
     pair[2] = np.inf
-    cost, path = exact_dp(np.asarray(to_kernel_layout(pos)), pair, unary, DT)
-    assert cost == np.inf and path is None
+    res = exact_dp(np.asarray(to_kernel_layout(pos)), pair, unary, DT, throw=False)
+    assert res.cost == np.inf and res.path.tolist() == [-1] * 5 and res.result is Result.no_path
+    with pytest.raises(NoPathError, match="frame 3 from frame 2"):
+        exact_dp(np.asarray(to_kernel_layout(pos)), pair, unary, DT)
 
 
 def test_stage_row_minima_match_numpy():

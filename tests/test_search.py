@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import gaitjax_verify as verify
-from gaitjax import SEGMENTS, astar, exact_dp, path_cost_np, stage_row_minima, to_kernel_layout
+from gaitjax import SEGMENTS, NoPathError, Result, astar, exact_dp, path_cost_np, stage_row_minima, to_kernel_layout
 
 DT = 1.0 / 30
 
@@ -63,11 +63,15 @@ def test_dp_without_ties_returns_verify_path():
 def test_dp_reports_infeasible():
     pos, mask, allowed, unary, pair = _instance(3, 4, 3, 0.0, 0.0, ties=False)
     pair[1] = np.inf
-    cost, path = exact_dp(np.asarray(to_kernel_layout(pos)), pair, unary, DT)
-    assert cost == np.inf and path is None
+    cost, path = exact_dp(np.asarray(to_kernel_layout(pos)), pair, unary, DT, throw=False)
+    assert cost == np.inf and path.tolist() == [-1] * 4
     ab = np.asarray(to_kernel_layout(pos))
-    res = astar(pos, pair, unary, DT, stage_row_minima(ab, pair, unary, DT))
-    assert res.path is None
+    res = astar(pos, pair, unary, DT, stage_row_minima(ab, pair, unary, DT), throw=False)
+    assert res.cost == np.inf and res.path.tolist() == [-1] * 4 and res.result is Result.no_path
+    with pytest.raises(NoPathError, match="frame 2 from frame 1"):
+        exact_dp(ab, pair, unary, DT)
+    with pytest.raises(NoPathError, match="frame 2 from frame 1"):
+        astar(pos, pair, unary, DT, stage_row_minima(ab, pair, unary, DT))
 
 
 def test_heuristic_is_admissible_and_monotone():

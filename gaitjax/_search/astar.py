@@ -19,8 +19,10 @@ import itertools
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import Result
 from .._model.body import segment_vectors
 from .costs import triple_row_np
+from .failure import failed_path, no_path_error
 
 #: Relative shrink of h when the row minima come from the float32 kernel while g is summed in
 #: float64, so that h stays admissible under the kernel's rounding (``heuristic_slack``).
@@ -29,10 +31,20 @@ FLOAT32_SLACK = 1e-5
 
 @dataclasses.dataclass(frozen=True)
 class AStarResult:
+    """Outcome of ``astar``.
+
+    cost : float              the path's cost (+inf when no path is feasible)
+    path : int64[N]           candidate index per frame (-1 in every frame when none is feasible)
+    nodes_expanded : int      biframe nodes taken from the open list
+    nodes_generated : int     entries pushed on the open list
+    result : Result           ``successful``, or ``no_path`` (``throw=False`` only)
+    """
+
     cost: float
     path: np.ndarray
     nodes_expanded: int
     nodes_generated: int
+    result: Result = Result.successful
 
 
 def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0):
@@ -82,7 +94,7 @@ def heuristic(tables, n: int, i: int, a: int, b: int) -> float:
     return heuristic_row(tables, i, a)[b]
 
 
-def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult:
+def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool = True) -> AStarResult:
     """Run A*.
 
     Parameters
@@ -91,6 +103,13 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult
     pair : float[N-1, M, M]         transitions: +inf forbidden, else the transition's cost (>= 0)
     unary : float[N, M]             unary penalties
     rowmin : float[N-2, M, M]       from ``stage_row_minima`` (same pair and unary)
+    slack : float                   relative shrink of h (``heuristic_slack``)
+    throw : bool                    no feasible path raises ``NoPathError`` (True, the default) or
+                                    returns cost +inf, a path of -1 and ``Result.no_path`` (False)
+
+    Raises
+    ------
+    NoPathError   with ``throw``, when no path is feasible; names the first stage without an edge.
     """
     n, m = positions.shape[:2]
     ab = segment_vectors(positions)                       # [N, M, 17, 3]
@@ -122,7 +141,7 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult
             for k in range(i, 0, -1):
                 a, b = int(parent[k, a, b]), a
                 path.insert(0, a)
-            return AStarResult(float(g), np.array(path), expanded, generated)
+            return AStarResult(float(g), np.array(path, dtype=np.int64), expanded, generated)
         row = triple_row_np(ab[i], ab[i + 1], ab[i + 2], a, b, dt) + pair[i + 1, b] + unary[i + 2]
         g2 = g + row
         better = (g2 < best_g[i + 1, b]) & ~closed[i + 1, b]
@@ -132,4 +151,6 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0) -> AStarResult
             parent[i + 1, b, c] = a
             heapq.heappush(heap, (g2[c] + h_next[c], -(i + 1), next(counter), i + 1, b, int(c), g2[c]))
             generated += 1
-    return AStarResult(np.inf, None, expanded, generated)
+    if throw:
+        raise no_path_error(pair)
+    return AStarResult(np.inf, failed_path(n), expanded, generated, Result.no_path)

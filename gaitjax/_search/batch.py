@@ -10,6 +10,7 @@ program whatever its values, lengths or frame interval.
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import equinox as eqx
 import jax
@@ -18,9 +19,10 @@ import numpy as np
 from jax import lax
 from jaxtyping import Array, Float, Int
 
-from .._errors import InputError
+from .._errors import InputError, Result
 from .costs import stage_tensors
-from .dp import backtrack, block_size, dp_stage, pad_to
+from .dp import DPResult, backtrack, block_size, dp_stage, pad_to
+from .failure import no_path_error
 
 
 class Batch(eqx.Module):
@@ -123,7 +125,23 @@ def batch_scan(batch: Batch, how: str = "map"):
     return lax.map(lambda x: one(*x), args)
 
 
-def batch_exact_dp(batch: Batch, how: str = "map"):
+class BatchDPResult(NamedTuple):
+    """``costs, paths = batch_exact_dp(...)``.
+
+    costs : float64[B]           the optimum per sequence in the kernel's dtype (+inf: none feasible)
+    paths : list of int64[N_i]   candidate indices per real frame (-1 in every frame: none feasible)
+    """
+
+    costs: np.ndarray
+    paths: list
+
+    @property
+    def results(self) -> list[Result]:
+        """The ``Result`` of each sequence (``no_path`` only with ``throw=False``)."""
+        return [DPResult(c, p).result for c, p in zip(self.costs.tolist(), self.paths)]
+
+
+def batch_exact_dp(batch: Batch, how: str = "map", *, throw: bool = True) -> BatchDPResult:
     """Exact optimum of every sequence of a padded batch (see :func:`gaitjax.exact_dp`).
 
     One compiled program for the whole batch.  ``how="vmap"`` vectorises the streamed DP over
@@ -132,10 +150,13 @@ def batch_exact_dp(batch: Batch, how: str = "map"):
     measured 2-3x faster than ``vmap`` and 1.5-2x faster than a Python loop of
     :func:`gaitjax.exact_dp` on the 2-core CPU (``python -m benchmarks``, batch table).
 
+    ``throw`` (as ``exact_dp``): with True (the default) a sequence with no feasible path raises
+    ``NoPathError`` naming the sequence and its stage; with False its cost is +inf, its path -1
+    in every frame and its entry of ``results`` ``Result.no_path``.
+
     Returns
     -------
-    costs : float64[B]            the optimum per sequence in the kernel's dtype (inf if none)
-    paths : list of int64[N_i] or None    candidate indices per real frame
+    BatchDPResult ``(costs, paths)``
     """
     if how not in ("map", "vmap"):
         raise InputError(f"batch_exact_dp: how must be 'map' or 'vmap', got {how!r}")
@@ -143,6 +164,8 @@ def batch_exact_dp(batch: Batch, how: str = "map"):
     costs, paths = [], []
     for s, (m, n) in enumerate(zip(np.asarray(batch.m).tolist(), np.asarray(batch.length).tolist())):
         cost, path = backtrack(v_last[s, :m, :m], back[s, : n - 2])
+        if throw and not np.isfinite(cost):
+            raise no_path_error(np.asarray(batch.pair[s, : n - 1, :m, :m]), f"sequence {s}")
         costs.append(cost)
         paths.append(path)
-    return np.array(costs), paths
+    return BatchDPResult(np.array(costs), paths)

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -26,9 +28,10 @@ import numpy as np
 from jax import lax
 from jaxtyping import Array, Float, Int
 
+from .._errors import Result
 from .._model.body import JOINT_INDEX, SEGMENTS
 from .costs import pair_tensor, triple_rows
-from .dp import backtrack, pad_candidates, pad_to
+from .dp import backtrack, finish, pad_candidates, pad_to
 
 #: Segment groups of the bound: the rigid torso (9 segments: its state is fixed by the labels of
 #: RSH, LSH, PEL, RHP, LHP) and the upper/lower segments of each limb.
@@ -68,6 +71,20 @@ class BoundedDPStats:
     @property
     def fraction(self) -> float:
         return float(self.visited.sum() / max(1, self.full * len(self.visited)))
+
+
+class BoundedDPResult(NamedTuple):
+    """``cost, path, stats = bounded_dp(...)``: ``exact_dp``'s ``(cost, path)`` (+inf and -1 in
+    every frame when no path is feasible) and the ``BoundedDPStats``."""
+
+    cost: float
+    path: np.ndarray
+    stats: BoundedDPStats
+
+    @property
+    def result(self) -> Result:
+        """``Result.successful``, or ``Result.no_path`` (``throw=False`` only)."""
+        return Result.successful if math.isfinite(self.cost) else Result.no_path
 
 
 def group_states(ab: np.ndarray, valid: np.ndarray, group) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -207,13 +224,15 @@ def _scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Fl
 
 
 def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None,
-               block: int = 16) -> tuple[float, np.ndarray | None, BoundedDPStats]:
+               block: int = 16, *, throw: bool = True) -> BoundedDPResult:
     """The exact optimum, as ``exact_dp`` (same arguments, cost and path), by branch and bound.
 
     block : predecessors evaluated at once (M is padded to a multiple of it)
+    throw : as ``exact_dp``: no feasible path raises ``NoPathError`` (True, the default) or
+            returns a cost of +inf and a path of -1 (False)
 
-    Returns ``(cost, path, stats)``: ``exact_dp``'s ``(cost, path)`` and the ``BoundedDPStats``
-    of how much of the triple cube was evaluated.
+    Returns ``BoundedDPResult(cost, path, stats)``: ``exact_dp``'s ``(cost, path)`` and the
+    ``BoundedDPStats`` of how much of the triple cube was evaluated.
     """
     n, _, _, m = ab.shape
     valid = np.zeros((n, m), bool)
@@ -229,5 +248,5 @@ def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, d
         jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype),
         tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),
         dt, block=block)
-    cost, path = backtrack(np.asarray(v_last)[:m, :m], np.asarray(back))
-    return cost, path, BoundedDPStats(np.asarray(visited, np.int64), mp * mp)
+    cost, path = finish(backtrack(np.asarray(v_last)[:m, :m], np.asarray(back)), pair[:, :m, :m], throw)
+    return BoundedDPResult(cost, path, BoundedDPStats(np.asarray(visited, np.int64), mp * mp))

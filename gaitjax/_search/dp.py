@@ -11,6 +11,8 @@ back-pointers ``[N-2, M, M]`` (int32) are kept.  Ties go to the smallest predece
 from __future__ import annotations
 
 import functools
+import math
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -18,7 +20,9 @@ import numpy as np
 from jax import lax
 from jaxtyping import Array, Float
 
+from .._errors import Result
 from .costs import stage_tensors, triple_rows_plane
+from .failure import failed_path, no_path_error
 
 #: Elements (floats) of one block of the fused triple-cost computation.  A block's
 #: ``[block, M, M]`` costs are written once and read once by the running minimum, so they
@@ -125,7 +129,24 @@ def prepare(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dtype=None):
     return jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype), block
 
 
-def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None):
+class DPResult(NamedTuple):
+    """The exact optimum: ``cost, path = exact_dp(...)``.
+
+    cost : float      the optimum's value in the kernel's dtype; +inf when no path is feasible
+    path : int64[N]   candidate index per frame; -1 in every frame when no path is feasible
+    """
+
+    cost: float
+    path: np.ndarray
+
+    @property
+    def result(self) -> Result:
+        """``Result.successful``, or ``Result.no_path`` (``throw=False`` only)."""
+        return Result.successful if math.isfinite(self.cost) else Result.no_path
+
+
+def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None, *,
+             throw: bool = True) -> DPResult:
     """The exact optimum.
 
     Parameters
@@ -135,34 +156,48 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dty
     unary : float[N, M]       per-candidate penalties (finite)
     dt : float                seconds between frames
     dtype : the kernel's float type; default jax's default float (float32 unless x64 is on)
+    throw : bool              how to report that no path is feasible: raise ``NoPathError`` (True,
+                              the default) or return ``DPResult(inf, [-1] * N)`` (False)
 
     Returns
     -------
-    (cost, path) : the optimum's value in the kernel's dtype and ``int[N]`` candidate indices.
-    ``cost`` is inf (and path None) if no path is feasible.
+    DPResult ``(cost, path)``: the optimum's value in the kernel's dtype and ``int64[N]``
+    candidate indices; ``.result`` says whether a path was found.
+
+    Raises
+    ------
+    NoPathError   with ``throw``, when no path is feasible; names the first stage without an edge.
     """
     m = ab.shape[-1]
     ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
     v_last, back, _ = streamed_dp(ab_j, pair_j, unary_j, dt, block=block)
-    return backtrack(np.asarray(v_last)[:m, :m], np.asarray(back))
+    return finish(backtrack(np.asarray(v_last)[:m, :m], np.asarray(back)), pair, throw)
 
 
-def backtrack(v_last: np.ndarray, back: np.ndarray):
-    """(cost, path) from the last stage's values ``[M, M]`` and back-pointers ``[N-2, M, M]``."""
+def finish(res: DPResult, pair, throw: bool, who: str = "") -> DPResult:
+    """``res`` unless it found no path and ``throw``: then the ``NoPathError`` for ``pair``."""
+    if throw and not res.result.ok:
+        raise no_path_error(pair, who)
+    return res
+
+
+def backtrack(v_last: np.ndarray, back: np.ndarray) -> DPResult:
+    """``DPResult(cost, path)`` from the last stage's values ``[M, M]`` and back-pointers
+    ``[N-2, M, M]``; ``(inf, [-1] * N)`` when every value is infinite."""
     m = v_last.shape[0]
+    n = back.shape[0] + 2
     flat = int(np.argmin(v_last))
     cost = float(v_last.flat[flat])
     if not np.isfinite(cost):
-        return np.inf, None
+        return DPResult(np.inf, failed_path(n))
     b, c = divmod(flat, m)
-    n = back.shape[0] + 2
     path = np.zeros(n, dtype=np.int64)
     path[-2:] = b, c
     for i in range(n - 3, -1, -1):
         a = int(back[i, b, c])
         path[i] = a
         b, c = a, b
-    return cost, path
+    return DPResult(cost, path)
 
 
 def stage_row_minima(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None) -> np.ndarray:

@@ -37,11 +37,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .._errors import InputError, NoPathError
+from .._errors import InputError, Result
 from .._model.body import segment_vectors
 from .._settings import check_limits
 from .astar import heuristic_row, heuristic_tables
 from .costs import triple_row_np
+from .failure import no_path_error, no_path_error_dense
 
 #: In delta mode (no ``n``), the most paths returned before refusing (the count can be
 #: exponential in the number of frames).
@@ -57,6 +58,9 @@ class RevisedAStarResult:
     nodes_expanded : int       partial paths taken from the open list and expanded
     nodes_generated : int      entries pushed on the open list
     distinct_nodes : int       distinct biframe nodes expanded at least once
+    result : Result            ``successful``; with ``throw=False`` also ``no_path`` (P = 0:
+                               ``costs [0]``, ``paths [0, N]``) or ``max_paths_reached`` (delta
+                               mode: the ``MAX_PATHS`` cheapest of more paths within delta)
     """
 
     costs: np.ndarray
@@ -64,18 +68,21 @@ class RevisedAStarResult:
     nodes_expanded: int
     nodes_generated: int
     distinct_nodes: int
+    result: Result = Result.successful
 
     def __len__(self) -> int:
         return len(self.costs)
 
 
 def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: np.ndarray,
-            n: int | None, delta: float | None, slack: float) -> RevisedAStarResult:
+            n: int | None, delta: float | None, slack: float, throw: bool,
+            no_path: Callable[[], Exception]) -> RevisedAStarResult:
     """The revised A* on a biframe graph given by callbacks.
 
     row(i, a, b) -> float64[M]: cost of the edge (i, a, b) -> (i+1, b, c) for every c (+inf
     where forbidden), for the S = N-2 triple stages i = 0..S-1; ``g0 [M, M]`` the start cost of
-    node (0, a, b) (+inf where forbidden); ``rowmin [S, M, M]`` = ``min_c row(i, a, b)[c]``.
+    node (0, a, b) (+inf where forbidden); ``rowmin [S, M, M]`` = ``min_c row(i, a, b)[c]``;
+    ``no_path()`` the error to raise (with ``throw``) when there is no path.
     """
     s, m = rowmin.shape[0], rowmin.shape[1]
     tables = heuristic_tables(rowmin, slack)          # h(i, b, c) = heuristic_row(tables, i, b)[c]
@@ -92,7 +99,7 @@ def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: 
     generated = len(heap)
     expanded = 0
     costs, paths = [], []
-    best = None
+    best, result = None, Result.successful
     while heap:
         f, g, path = heapq.heappop(heap)
         if best is not None and delta is not None and f > best + delta:
@@ -105,8 +112,12 @@ def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: 
             if n is not None and len(costs) >= n:
                 break
             if n is None and len(costs) > MAX_PATHS:
-                raise InputError(f"more than {MAX_PATHS} paths lie within delta = {delta:g} of the "
-                                 "optimum; give a smaller delta or a number of paths n")
+                if throw:
+                    raise InputError(f"more than {MAX_PATHS} paths lie within delta = {delta:g} of the "
+                                     "optimum; give a smaller delta or a number of paths n")
+                del costs[MAX_PATHS:], paths[MAX_PATHS:]
+                result = Result.max_paths_reached
+                break
             continue
         a, b = path[-2], path[-1]
         if n is not None:
@@ -123,13 +134,16 @@ def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: 
             heapq.heappush(heap, (float(f2[c]), float(g2[c]), path + (c,)))
         generated += int(ok.sum())
     if not costs:
-        raise NoPathError("no path through the biframe graph: every path uses a forbidden transition")
+        if throw:
+            raise no_path()
+        return RevisedAStarResult(np.zeros(0), np.zeros((0, s + 2), dtype=np.int64), expanded, generated,
+                                  int(np.count_nonzero(times)), Result.no_path)
     return RevisedAStarResult(np.array(costs, dtype=np.float64), np.array(paths, dtype=np.int64),
-                              expanded, generated, int(np.count_nonzero(times)))
+                              expanded, generated, int(np.count_nonzero(times)), result)
 
 
 def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
-                  delta: float | None = None, slack: float = 0.0) -> RevisedAStarResult:
+                  delta: float | None = None, slack: float = 0.0, *, throw: bool = True) -> RevisedAStarResult:
     """Revised A* on candidate postures (the form the pipeline uses).
 
     Parameters
@@ -142,13 +156,18 @@ def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
     n : int >= 1, optional           return the best n paths
     delta : float >= 0, optional     return every path within delta of the optimum
     slack : float                    relative shrink of h (1e-5 when rowmin is float32)
+    throw : bool                     how a search that ends short is reported: raise (True, the
+                                     default) or return with ``result`` set (False; see
+                                     ``RevisedAStarResult``)
 
     The path cost is ``u_0(a) + u_1(b) + sum_i [f_i + P_{i+1} + u_{i+2}]``, as in
     :func:`gaitjax.astar`.
 
     Raises
     ------
-    InputError   bad n or delta; NoPathError when no path is feasible.
+    InputError   bad n or delta, whatever ``throw``; with ``throw``, more than ``MAX_PATHS``
+                 paths within delta.
+    NoPathError  with ``throw``, when no path is feasible; names the first stage without an edge.
     """
     n, delta = check_limits(n, delta)
     positions = np.asarray(positions, dtype=np.float64)
@@ -160,14 +179,17 @@ def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
         return triple_row_np(ab[i], ab[i + 1], ab[i + 2], a, b, dt) + pair[i + 1, b] + unary[i + 2]
 
     g0 = unary[0][:, None] + unary[1][None, :] + pair[0]
-    return _search(row, g0, np.asarray(rowmin, dtype=np.float64), n, delta, slack)
+    return _search(row, g0, np.asarray(rowmin, dtype=np.float64), n, delta, slack, throw,
+                   lambda: no_path_error(pair))
 
 
-def revised_astar_dense(C, n: int | None = None, delta: float | None = None) -> RevisedAStarResult:
+def revised_astar_dense(C, n: int | None = None, delta: float | None = None, *,
+                        throw: bool = True) -> RevisedAStarResult:
     """Revised A* on a dense cost tensor ``C [N-2, M, M, M]`` (the layout of :mod:`gaitjax_verify`).
 
     A path costs ``0.0 + C[0, x0, x1, x2] + C[1, x1, x2, x3] + ...`` (left to right); +inf
-    forbids a triple.  Costs must be non-negative (the tie-order argument needs it).
+    forbids a triple.  Costs must be non-negative (the tie-order argument needs it).  ``throw``
+    as in :func:`revised_astar`.
     """
     n, delta = check_limits(n, delta)
     C = np.asarray(C, dtype=np.float64)
@@ -176,4 +198,5 @@ def revised_astar_dense(C, n: int | None = None, delta: float | None = None) -> 
     if np.isnan(C).any() or (C < 0).any():
         raise InputError("C must hold non-negative costs or +inf (no NaN, no negative values)")
     m = C.shape[1]
-    return _search(lambda i, a, b: C[i, a, b], np.zeros((m, m)), C.min(axis=3), n, delta, 0.0)
+    return _search(lambda i, a, b: C[i, a, b], np.zeros((m, m)), C.min(axis=3), n, delta, 0.0, throw,
+                   lambda: no_path_error_dense(C))
