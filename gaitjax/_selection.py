@@ -31,6 +31,7 @@ import dataclasses
 
 import numpy as np
 
+from ._errors import InputError
 from ._model.body import JOINT_INDEX as J
 from ._model.frames import flexion_deg, path_walking_frame
 from ._model.geometry import unit
@@ -118,7 +119,7 @@ def select_path(paths, costs=None, forward: np.ndarray | None = None,
     """
     paths = list(paths)
     if not paths:
-        raise ValueError("select_path needs at least one path")
+        raise InputError("select_path needs at least one path")
     tol = {"rule3": settings.rule3_tol, "rule4": settings.rule4_tol, "rule5": settings.rule5_tol}
     scores = [rule_scores(p, forward, settings) for p in paths]
     passed = [{r: s[r] <= tol[r] for r in RULES} for s in scores]

@@ -84,6 +84,16 @@ def check_number(name: str, value, *, positive: bool = False, what: str = "a {} 
     return v
 
 
+def _is_int(v) -> bool:
+    """An integer value (an int, or a float without a fraction), not a bool."""
+    if isinstance(v, (bool, np.bool_)):
+        return False
+    try:
+        return math.isfinite(v) and int(v) == v
+    except (TypeError, ValueError):
+        return False
+
+
 def check_limits(n, delta):
     """Validate the revised A*'s ``n`` (int >= 1 or None) and ``delta`` (finite >= 0 or None);
     one must be given.  Returns them as (int, float)."""
@@ -132,8 +142,7 @@ class CandidateSettings:
                         "(torso), or the head pose's as it is (pnp)", flag="--root")
 
     def __post_init__(self):
-        if not np.isfinite(self.merge_below) or self.merge_below < 0:
-            raise InputError(f"merge_below must be a non-negative number of metres, got {self.merge_below}")
+        check_number("merge_below", self.merge_below, what="a {} number of metres")
         _check_choices(self)
 
 
@@ -210,6 +219,12 @@ class RuleSettings:
     vertical_tol: float = 20.0
     still_deg: float = 0.25
 
+    def __post_init__(self):
+        for name in ("rule3_tol", "rule4_tol", "rule5_tol"):       # the excess is divided by them
+            object.__setattr__(self, name, check_number(name, getattr(self, name), positive=True))
+        for name in ("knee_tol", "clear_deg", "vertical_tol", "still_deg"):
+            object.__setattr__(self, name, check_number(name, getattr(self, name)))
+
 
 @dataclasses.dataclass(frozen=True)
 class RefineSettings:
@@ -262,7 +277,7 @@ class RefineSettings:
             object.__setattr__(self, name, check_number(name, getattr(self, name), positive=True))
         for name, lo in (("rounds", 1), ("max_steps", 1), ("window", 8), ("overlap", 0)):
             v = getattr(self, name)
-            if isinstance(v, bool) or int(v) != v or v < lo:
+            if not _is_int(v) or v < lo:
                 raise InputError(f"refine: {name} must be an integer >= {lo}, got {v!r}")
         if self.overlap >= self.window // 2:
             raise InputError(f"refine: overlap ({self.overlap}) must be under half the window ({self.window})")

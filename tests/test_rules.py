@@ -84,7 +84,7 @@ def test_select_path_without_a_passing_path_takes_the_fewest_failures():
     big = RuleSettings(rule3_tol=1e-9)               # nobody passes rule 3 now
     sel = select_path([knee, seq.joints3d], settings=big)
     assert sel.index == 1 and "no path passes" in sel.reason
-    with pytest.raises(ValueError):
+    with pytest.raises(InputError, match="at least one path"):
         select_path([])
 
 

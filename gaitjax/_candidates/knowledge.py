@@ -26,6 +26,7 @@ from .._model.body import BodyModel
 from .._model.body import JOINT_INDEX as J
 from .._model.frames import flexion_deg, swing_deg, torso_frame, torso_unit
 from .._model.walker_priors import WalkerPriors, walker_residuals
+from .._settings import check_number
 
 
 @dataclasses.dataclass(frozen=True)
@@ -236,11 +237,11 @@ def default_knowledge(
     """
     if rules not in ("filter", "penalty", "both", "off", "real", "walker"):
         raise InputError(f"rules must be 'filter', 'penalty', 'both', 'off', 'real' or 'walker', got {rules!r}")
-    for name, v in (("rigid_tol", rigid_tol), ("length_tol", length_tol),
-                    ("hyperextension_deg", hyperextension_deg), ("dead_band_deg", dead_band_deg),
-                    ("penalty_band_deg", penalty_band_deg), ("rule_weight", rule_weight)):
-        if not np.isfinite(v) or v < 0:
-            raise InputError(f"{name} must be a non-negative number, got {v}")
+    rigid_tol, length_tol, hyperextension_deg, dead_band_deg, penalty_band_deg, rule_weight = (
+        check_number(name, v) for name, v in (
+            ("rigid_tol", rigid_tol), ("length_tol", length_tol), ("hyperextension_deg", hyperextension_deg),
+            ("dead_band_deg", dead_band_deg), ("penalty_band_deg", penalty_band_deg),
+            ("rule_weight", rule_weight)))
     out = [
         Knowledge("segment_length", _segment_length, length_tol, "m"),
         Knowledge("rigid_torso", _rigid([("RSH", "LSH"), ("RSH", "PEL"), ("LSH", "PEL")]), rigid_tol, "m"),
