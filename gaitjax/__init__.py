@@ -22,6 +22,10 @@ One public namespace over private stage subpackages, in the order the data flows
 ``interpret`` (``_pipeline``) ties the stages together under one ``Settings`` (``_settings``);
 ``evaluate`` (``_metrics``) measures a result against the truth; ``gaitjax.cli`` is the command
 line.  docs/design.md describes the method and the conventions.
+
+Failure (docs/design.md, "Failure"): every error raised on purpose is a ``GaitjaxError``, bad
+input an ``InputError``; each search takes ``throw=True`` and, with ``throw=False``, returns
+its result object with a ``Result`` code, a cost of +inf and a path of -1 instead of raising.
 """
 
 from ._candidates.candidate_set import CandidateSet, build_candidates
