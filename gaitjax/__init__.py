@@ -22,6 +22,10 @@ One public namespace over private stage subpackages, in the order the data flows
 ``interpret`` (``_pipeline``) ties the stages together under one ``Settings`` (``_settings``);
 ``evaluate`` (``_metrics``) measures a result against the truth; ``gaitjax.cli`` is the command
 line.  docs/design.md describes the method and the conventions.
+
+Failure (docs/design.md, "Failure"): every error raised on purpose is a ``GaitjaxError``, bad
+input an ``InputError``; each search takes ``throw=True`` and, with ``throw=False``, returns
+its result object with a ``Result`` code, a cost of +inf and a path of -1 instead of raising.
 """
 
 from ._candidates.candidate_set import CandidateSet, build_candidates
@@ -29,7 +33,7 @@ from ._candidates.knowledge import Knowledge, default_knowledge
 from ._candidates.transitions import all_pairs, fr_rule, k_nearest
 from ._candidates.tree import Tree, enumerate_tree
 from ._continuous.calibrate import Calibration, calibrate_lengths, length_errors_mm
-from ._continuous.refine import RefineError, RefineResult, refine
+from ._continuous.refine import RefineResult, refine
 from ._continuous.soft_dp import SoftResult, relax, soft_value, soft_value_from_points
 from ._data.bvh import parse_bvh
 from ._data.bvh_joints import BvhJoints, load_bvh_joints
@@ -43,7 +47,7 @@ from ._data.mediapipe import read_mediapipe
 from ._data.openpose import openpose_frames, read_openpose
 from ._data.people import Detections, Keypoints, assemble, track
 from ._data.walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
-from ._errors import InputError, NoCandidateError, NoPathError
+from ._errors import GaitjaxError, InputError, NoCandidateError, NoPathError, RefineError, Result
 from ._metrics import error_budget, evaluate, field_metrics, joint_errors, procrustes_align
 from ._model.body import (
     D, F, HEAD_POINTS, JOINTS, LABELLED_JOINTS, LIMBS, R, SEGMENT_NAMES, SEGMENTS, TREE_EDGES,
@@ -61,10 +65,10 @@ from ._perception.walker_frame import frame_from_posture, walker_frame
 from ._pipeline import Interpretation, Observations, interpret
 from ._report.figures import plot_sticks
 from ._search.astar import AStarResult, astar
-from ._search.batch import Batch, batch_exact_dp, pad_batch
-from ._search.bounded_dp import BoundedDPStats, bounded_dp
+from ._search.batch import Batch, BatchDPResult, batch_exact_dp, pad_batch
+from ._search.bounded_dp import BoundedDPResult, BoundedDPStats, bounded_dp
 from ._search.costs import path_cost_np, to_kernel_layout, triple_costs
-from ._search.dp import exact_dp, stage_row_minima
+from ._search.dp import DPResult, exact_dp, stage_row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar, revised_astar_dense
 from ._selection import Selection, paths_report, rule_scores, select_path
 from ._settings import CandidateSettings, RefineSettings, RuleSettings, SearchSettings, Settings
@@ -84,13 +88,13 @@ __all__ = [
     "Tree", "enumerate_tree", "Knowledge", "default_knowledge", "CandidateSet", "build_candidates",
     "all_pairs", "k_nearest", "fr_rule",
     # search
-    "to_kernel_layout", "triple_costs", "path_cost_np", "exact_dp", "stage_row_minima", "BoundedDPStats",
-    "bounded_dp", "Batch", "pad_batch", "batch_exact_dp", "AStarResult", "astar", "RevisedAStarResult",
-    "revised_astar", "revised_astar_dense",
+    "to_kernel_layout", "triple_costs", "path_cost_np", "DPResult", "exact_dp", "stage_row_minima",
+    "BoundedDPStats", "BoundedDPResult", "bounded_dp", "Batch", "pad_batch", "BatchDPResult", "batch_exact_dp",
+    "AStarResult", "astar", "RevisedAStarResult", "revised_astar", "revised_astar_dense",
     # selection
     "Selection", "rule_scores", "select_path", "paths_report",
     # continuous
-    "SoftResult", "relax", "soft_value", "soft_value_from_points", "RefineError", "RefineResult", "refine",
+    "SoftResult", "relax", "soft_value", "soft_value_from_points", "RefineResult", "refine",
     "Calibration", "calibrate_lengths", "length_errors_mm",
     # the pipeline, its settings, evaluation
     "Settings", "CandidateSettings", "SearchSettings", "RuleSettings", "RefineSettings", "Observations",
@@ -104,6 +108,6 @@ __all__ = [
     "estimate_lengths",
     # report
     "plot_sticks",
-    # errors
-    "InputError", "NoCandidateError", "NoPathError",
+    # errors and result codes
+    "GaitjaxError", "InputError", "NoCandidateError", "NoPathError", "RefineError", "Result",
 ]
