@@ -299,3 +299,119 @@ def test_no_path_is_inf_and_an_input_error(case):
     assert np.all(np.asarray(g) == 0)
     with pytest.raises(InputError, match="no feasible path"):
         relax(c, pair, it.dt, 1.0)
+
+
+# ---- issue 15, part 2: memory.  The custom reverse mode of the stages against plain autodiff
+# of the formulation it replaced, and the compiled program's temporary memory. ----
+
+def _kernel_instance(seed, n=6, m=12, forbid=0.2, masked=2, dtype=np.float64):
+    """Kernel-layout inputs with forbidden transitions, masked candidates and an exact tie."""
+    from gaitjax._continuous.soft_dp import _kernel_inputs
+
+    rng = np.random.default_rng(seed)
+    pos = rng.normal(size=(n, m, 14, 3)) * 0.3 + np.array([0.0, 0.0, 4.0])
+    pos[:, 1] = pos[:, 0]                                          # candidates 0 and 1 tie
+    mask = np.ones((n, m), bool)
+    for k in range(masked):
+        mask[1 + k % (n - 1), m - 1 - k] = False
+    pair = np.where(rng.random((n - 1, m, m)) < forbid, np.inf, 0.0)
+    pair[:, 0, :] = 0.0                                            # always a path
+    pair[:, :, 0] = 0.0
+    unary = rng.uniform(0.0, 1.0, size=(n, m))
+    unary[:, 1] = unary[:, 0]
+    ab, pair, unary, _ = _kernel_inputs(pos.astype(dtype), mask, pair.astype(dtype), unary.astype(dtype))
+    return ab, pair, unary
+
+
+@pytest.mark.parametrize("seed, block", [(0, 1), (1, 3), (2, 12)])
+def test_custom_reverse_mode_equals_plain_autodiff(seed, block):
+    """Value and gradient (segment vectors, transitions, unaries) of ``_soft_scan`` equal those of
+    ``_soft_scan_autodiff``, JAX's reverse mode through checkpointed stages, to 1e-9 in float64:
+    12 candidates in 12, 4 and 1 blocks a stage, forbidden transitions, masked candidates, ties."""
+    from gaitjax._continuous.soft_dp import _soft_scan, _soft_scan_autodiff
+
+    ab, pair, unary = _kernel_instance(seed)
+    dt, gamma = jnp.asarray(0.1), jnp.asarray(3.0)
+    fn = lambda scan: jax.value_and_grad(lambda a, p, u: scan(a, p, u, dt, gamma, block=block), argnums=(0, 1, 2))
+    v_new, g_new = fn(_soft_scan)(ab, pair, unary)
+    v_old, g_old = fn(_soft_scan_autodiff)(ab, pair, unary)
+    assert np.isfinite(float(v_new)) and float(v_new) == pytest.approx(float(v_old), rel=1e-12)
+    for new, old in zip(g_new, g_old):
+        new, old = np.asarray(new), np.asarray(old)
+        assert np.all(np.isfinite(new))
+        np.testing.assert_allclose(new, old, rtol=1e-9, atol=1e-9 * np.abs(old).max())
+    assert np.abs(np.asarray(g_new[0])).max() > 0
+
+
+def test_custom_reverse_mode_in_dt_and_gamma():
+    """All transitions allowed (the old formulation's gamma derivative is NaN where a state has no
+    allowed predecessor): d/d dt and d/d gamma against autodiff and central differences."""
+    from gaitjax._continuous.soft_dp import _soft_scan, _soft_scan_autodiff
+
+    ab, pair, unary = _kernel_instance(2, forbid=0.0, masked=0)
+    assert np.all(np.isfinite(np.asarray(pair)))
+
+    def value(scan, dt, gamma):
+        return scan(ab, pair, unary, dt, gamma, block=4)
+
+    dt, gamma = 0.1, 3.0
+    g_new = jax.grad(lambda d, g: value(_soft_scan, d, g), argnums=(0, 1))(jnp.asarray(dt), jnp.asarray(gamma))
+    g_old = jax.grad(lambda d, g: value(_soft_scan_autodiff, d, g), argnums=(0, 1))(jnp.asarray(dt), jnp.asarray(gamma))
+    h = 1e-6
+    fd_dt = (float(value(_soft_scan, dt + h, gamma)) - float(value(_soft_scan, dt - h, gamma))) / (2 * h)
+    fd_gamma = (float(value(_soft_scan, dt, gamma + h)) - float(value(_soft_scan, dt, gamma - h))) / (2 * h)
+    for new, old, fd in zip(g_new, g_old, (fd_dt, fd_gamma)):
+        assert float(new) == pytest.approx(float(old), rel=1e-9)
+        assert float(new) == pytest.approx(fd, rel=1e-6)
+
+
+def test_custom_reverse_mode_matches_finite_differences_in_positions():
+    """Through the public ``soft_value``: central differences in a few coordinates, and the
+    unary gradient (the marginals) sums to 1 per frame, 0 on masked candidates."""
+    rng = np.random.default_rng(3)
+    n, m = 5, 9
+    pos = rng.normal(size=(n, m, 14, 3)) * 0.3 + np.array([0.0, 0.0, 4.0])
+    mask = np.ones((n, m), bool)
+    mask[2, 4] = False
+    pair = np.where(rng.random((n - 1, m, m)) < 0.2, np.inf, 0.0)
+    pair[:, 0, :] = pair[:, :, 0] = 0.0
+    unary = rng.uniform(0.0, 1.0, size=(n, m))
+    dt, gamma = 0.1, 2.0
+
+    def value(p, u):
+        return soft_value(p, mask, pair, u, dt, gamma)
+
+    gp, gu = (np.asarray(g) for g in jax.grad(value, argnums=(0, 1))(jnp.asarray(pos), jnp.asarray(unary)))
+    np.testing.assert_allclose(gu.sum(1), 1.0, atol=1e-12)
+    assert np.all(gu[~mask] == 0) and np.all(gp[~mask] == 0)
+    h = 1e-6
+    for i in [(0, 0, 3, 0), (2, 1, 7, 2), (4, 8, 13, 1), (1, 5, 9, 0)]:
+        up, dn = pos.copy(), pos.copy()
+        up[i] += h
+        dn[i] -= h
+        fd = (float(value(up, unary)) - float(value(dn, unary))) / (2 * h)
+        assert gp[i] == pytest.approx(fd, rel=1e-6, abs=1e-8 * np.abs(gp).max())
+
+
+def test_reverse_mode_memory_is_bounded():
+    """Compile only: the temporary memory XLA assigns to ``jit(grad(soft value))`` at N = 20
+    frames, M = 120 candidates (18 a block), float32, is within ``soft_value``'s bound
+    ``(N + 160 + 8 block) M^2 + 153 N M`` floats (19.2 MiB here; about 14 MiB measured).  The
+    formulation before issue 15 needed 170 MiB: XLA kept pair-tensor-sized buffers of every stage."""
+    from gaitjax._continuous.soft_dp import _soft_scan
+    from gaitjax._search.dp import block_size
+
+    n, m = 20, 120
+    block = block_size(m)
+    f32 = jnp.float32
+    shapes = (jax.ShapeDtypeStruct((n, 17, 3, m), f32), jax.ShapeDtypeStruct((n - 1, m, m), f32),
+              jax.ShapeDtypeStruct((n, m), f32))
+
+    def value(ab, pair, unary):
+        return _soft_scan(ab, pair, unary, jnp.asarray(0.033, f32), jnp.asarray(1.0, f32), block=block)
+
+    compiled = jax.jit(jax.grad(value, argnums=(0, 2))).lower(*shapes).compile()
+    stats = compiled.memory_analysis()
+    assert stats is not None
+    bound = ((n + 160 + 8 * block) * m * m + 153 * n * m) * 4
+    assert stats.temp_size_in_bytes <= bound, (stats.temp_size_in_bytes / 2**20, bound / 2**20)
