@@ -23,9 +23,9 @@ per-stage residual); the backward pass walks the stages in reverse, rebuilds ``V
 ``L_{i-1}``, recomputes the soft-min weights ``p = exp(-(V_i + f_i) / gamma - L_i)`` a block of
 rows at a time and accumulates the cotangents of ``V_i``, of the three frames' segment vectors,
 of the transitions and unaries, ``dt`` and ``gamma`` (``_stage_bwd``).  JAX's own reverse mode
-through checkpointed stages (``_soft_scan_autodiff``, kept as the reference) held about
-``50 N M^2`` floats: XLA kept pair-tensor-sized buffers of every stage for the backward pass,
-12.6 GB at N = 60, M = 1000 in float32.  The bound now is in ``soft_value``'s docstring.
+through checkpointed stages (``_soft_scan_autodiff``, kept as the reference) held 50-80
+``N M^2`` floats: XLA kept pair-tensor-sized buffers of every stage for the backward pass,
+17.4 GiB at N = 60, M = 1000 in float32.  The bound now is in ``soft_value``'s docstring.
 
 Forbidden transitions are +inf here as in the exact DP: their Gibbs weight is exactly 0.  Every
 log-sum-exp is ``_logsumexp_safe``, which is -inf with a zero derivative where all its terms
@@ -323,7 +323,7 @@ def _soft_scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unar
 
 
 # ---- the plain-autodiff formulation this module used before issue 15 (reference for the tests
-# and the benchmarks: same value and gradient, but XLA kept about 50 N M^2 floats for reverse mode) ----
+# and the benchmarks: same value and gradient, but XLA kept 50-80 N M^2 floats for reverse mode) ----
 
 def _stage_autodiff(V, w0, w1, succ, dt, gamma, block: int):
     nblk = V.shape[0] // block
