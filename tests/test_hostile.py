@@ -199,13 +199,18 @@ def test_bvh_rows(old, new):
     one_line_input_error(parse_bvh, BVH.replace(old, new), "walk.bvh", names=["walk.bvh"])
 
 
-def test_bvh_with_0_frames_parses_as_a_skeleton():
+def test_bvh_with_0_frames_parses_as_a_skeleton(tmp_path):
     """The reader accepts ``Frames: 0`` (a skeleton without motion); rejecting it is the
-    consumer's job (``load_bvh_joints``: "N frames requested but the file has 0") -- not yet a
-    row of this matrix."""
+    consumer's job: ``load_bvh_joints`` says so in one line (``evaluate``'s row in
+    tests/test_hostile_cli.py)."""
+    from gaitjax._data.bvh_joints import load_bvh_joints
+
     cut = BVH.index("Frames: 2")
     bvh = parse_bvh(BVH[:cut] + "Frames: 0\nFrame Time: 0.01\n", "walk.bvh")
     assert bvh.motion.shape == (0, 9)
+    path = tmp_path / "walk.bvh"
+    path.write_text(BVH[:cut] + "Frames: 0\nFrame Time: 0.01\n")
+    one_line_input_error(load_bvh_joints, path, names=[path, "Frames: 0"])
 
 
 @settings(max_examples=FUZZ, deadline=None)

@@ -191,6 +191,8 @@ def load_bvh_joints(path, joint_map: str | Mapping[str, str] = "cmu-daz",
     """
     bvh = parse_bvh(path)
     src = os.fspath(path)
+    if bvh.motion.shape[0] == 0:  # a skeleton without motion parses, but there is nothing to load
+        raise InputError(f"{src}: 'Frames: 0', the file has a skeleton but no motion")
     jmap = _joint_map(joint_map, bvh, src)
     scale = _metres_per_unit(units)
     fps, where, exact = _sample_frames(bvh, fps, start_frame, frames, src)
