@@ -1,7 +1,5 @@
 """``python -m gaitjax.cli``: the same as the ``gaitjax`` command."""
 
-import sys
+from . import entry
 
-from . import main
-
-sys.exit(main())
+entry()
