@@ -17,9 +17,12 @@ An interrupted ``reconstruct`` (SIGINT, SIGTERM, SIGHUP) exits with 128 + the si
 
 ``GAITJAX_HOSTILE_LONG=1`` runs the long profile: 200 load runs (on 8 inputs, 4 at a time)
 instead of 5 (on one input, 3 at a time) and 15 interrupts instead of 5;
-``GAITJAX_HOSTILE_RUNS=N`` sets the number of load runs. The runs share a private XLA compilation cache (``GAITJAX_CACHE_DIR`` under
-the session's tmp folder): the user's cache is not touched, and a run takes about 10 s instead
-of 25 s of compilation.
+``GAITJAX_HOSTILE_RUNS=N`` sets the number of load runs.
+
+The runs share a private XLA compilation cache (``GAITJAX_CACHE_DIR`` under the session's tmp
+folder) instead of ``GAITJAX_NO_CACHE=1``: the user's cache is not touched either, and a run
+takes about 10 s of CPU instead of 25 s of compilation. The default profile is about 140 s of
+CPU (6.5 min of wall time on one core of a machine at load average 5).
 """
 
 from __future__ import annotations
