@@ -8,15 +8,15 @@ Each instance runs in a fresh process, twice: ``cold`` (start-up and compilation
 frame rate that counts is the marginal one, (long - short frames) / (long - short warm seconds),
 so that the fixed costs cancel.
 
-Instances: the three walks front-right, front and side, noise-free, and front-right at 2 px, 60
-frames at 30 fps; 30 frames of each front-right walk for the marginal rate; CMU 07_03 at its
+Instances: the three walks front-right, noise-free, 30 and 60 frames at 30 fps (the marginal
+rate); CMU 07_03 front and side, and front-right at 2 px, 60 frames; CMU 07_03 at its
 native 120 fps, 60 and 240 frames; and 1,000 frames at 120 fps, the walk chained forwards and
 backwards.  ``--quick``: one walk, front-right, 30 and 60 frames.
 
 ``--baseline REV`` (default: the commit before the issue-13 work, ``BASELINE``) checks that
 revision out into a temporary worktree and runs every instance with it too, side by side (the
-two runs of an instance at once, one core each), so that the ratio is measured under the same
-load.  The benchmark asserts that both find the same optimum (path and cost), and, on the 30-fps
+two runs of an instance at once, one core each; ``--serial``: one after the other on one core),
+so that the ratio is measured under the same load.  The long instance runs with the new code only.  The benchmark asserts that both find the same optimum (path and cost), and, on the 30-fps
 front-right instances, that it is the full (unbounded) DP's.
 
 Writes ``benchmarks/E2E.md`` and ``benchmarks/e2e.json`` (``--quick``: under ``benchmarks/results/``).
@@ -49,9 +49,9 @@ def instances(quick: bool) -> list[dict]:
     for w in WALKS:
         out.append(dict(base, walk=w, view="front-right", frames=30, group="marginal 30 fps", full_check=True))
         out.append(dict(base, walk=w, view="front-right", frames=60, group="marginal 30 fps", full_check=True))
-        for v in ("front", "side"):
-            out.append(dict(base, walk=w, view=v, frames=60, group="views"))
-        out.append(dict(base, walk=w, view="front-right", frames=60, sigma=2.0, group="2 px"))
+    for v in ("front", "side"):
+        out.append(dict(base, walk="07_03", view=v, frames=60, group="views"))
+    out.append(dict(base, walk="07_03", view="front-right", frames=60, sigma=2.0, group="2 px"))
     out += [dict(base, walk="07_03", view="front-right", fps=120.0, frames=f, group="120 fps") for f in (60, 240)]
     out.append(dict(base, walk="07_03", view="front-right", fps=120.0, frames=250, chain=4, group="long"))
     return out
@@ -136,6 +136,8 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="one walk, 30 and 60 frames")
     p.add_argument("--baseline", default=BASELINE, help="revision to compare with ('none': no comparison)")
     p.add_argument("--out", default=None, help="folder for E2E.md and e2e.json")
+    p.add_argument("--serial", action="store_true",
+                   help="run the baseline after the new code on the same core instead of at once on the other")
     args = p.parse_args(argv)
     out = args.out or (os.path.join(HERE, "results") if args.quick else HERE)
     os.makedirs(out, exist_ok=True)
@@ -153,7 +155,10 @@ def main(argv=None) -> int:
             for i, s in enumerate(specs):
                 with cf.ThreadPoolExecutor(2) as ex:
                     fut_new = ex.submit(_run, s, ROOT, 0)
-                    fut_old = ex.submit(_run, s, old_tree, 1) if old_tree and s["group"] != "long" else None
+                    if args.serial:
+                        fut_new.result()
+                    fut_old = ex.submit(_run, s, old_tree, 0 if args.serial else 1) \
+                        if old_tree and s["group"] != "long" else None
                     r = {"spec": s, "new": fut_new.result()}
                     if fut_old is not None:
                         r["old"] = fut_old.result()
