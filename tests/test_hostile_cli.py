@@ -50,6 +50,31 @@ from gaitjax._data.walker import synthetic_walk
 from gaitjax._model.body import SEGMENT_NAMES
 
 LONG = os.environ.get("GAITJAX_HOSTILE_LONG") == "1"
+#: The signals the interrupt tests send.  A shell that starts a job in the background (``&``,
+#: ``nohup``) sets SIGINT (and SIGHUP) to be ignored, and the CLI rightly keeps an ignored
+#: signal ignored; so the tests give these signals their default disposition themselves.
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def default_signals() -> None:
+    """``preexec_fn`` of the interrupted subprocesses: the default action for ``SIGNALS``."""
+    for s in SIGNALS:
+        signal.signal(s, signal.SIG_DFL)
+
+
+@pytest.fixture(autouse=True)
+def _python_default_signals():
+    """Python's own defaults for ``SIGNALS`` during each test (KeyboardInterrupt for SIGINT),
+    whatever this process inherited; restored afterwards."""
+    old = {s: signal.getsignal(s) for s in SIGNALS}
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    for s in SIGNALS[1:]:
+        signal.signal(s, signal.SIG_DFL)
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, signal.SIG_DFL if h is None else h)
 DATA = Path(__file__).parent / "data"
 CMU = DATA / "07_03_short.bvh"
 #: The folder that holds the gaitjax package under test (a checkout or site-packages).
@@ -384,7 +409,8 @@ def test_interrupt_leaves_out_as_it_was(work, walker45, earlier, signame, delay)
     search, refinement, all compiling)."""
     before = snapshot(earlier)
     proc = subprocess.Popen([sys.executable, "-m", "gaitjax.cli", *recon_args(walker45, earlier)],
-                            env=work.env, cwd=work.root, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            env=work.env, cwd=work.root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=default_signals)
     err = bytearray()
 
     def read_stderr():
