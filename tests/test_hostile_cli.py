@@ -56,16 +56,12 @@ LONG = os.environ.get("GAITJAX_HOSTILE_LONG") == "1"
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
-def default_signals() -> None:
-    """``preexec_fn`` of the interrupted subprocesses: the default action for ``SIGNALS``."""
-    for s in SIGNALS:
-        signal.signal(s, signal.SIG_DFL)
-
-
 @pytest.fixture(autouse=True)
 def _python_default_signals():
     """Python's own defaults for ``SIGNALS`` during each test (KeyboardInterrupt for SIGINT),
-    whatever this process inherited; restored afterwards."""
+    whatever this process inherited; restored afterwards.  A subprocess inherits them: exec
+    keeps SIG_DFL and resets a handler to SIG_DFL, where an ignored signal would stay ignored
+    (a ``preexec_fn`` instead would make subprocess fork a multithreaded JAX process)."""
     old = {s: signal.getsignal(s) for s in SIGNALS}
     signal.signal(signal.SIGINT, signal.default_int_handler)
     for s in SIGNALS[1:]:
@@ -409,8 +405,7 @@ def test_interrupt_leaves_out_as_it_was(work, walker45, earlier, signame, delay)
     search, refinement, all compiling)."""
     before = snapshot(earlier)
     proc = subprocess.Popen([sys.executable, "-m", "gaitjax.cli", *recon_args(walker45, earlier)],
-                            env=work.env, cwd=work.root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=default_signals)
+                            env=work.env, cwd=work.root, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     err = bytearray()
 
     def read_stderr():
