@@ -32,11 +32,15 @@ def test_height_alone_gives_lengths_near_the_truth(walk):
     h = stature(path)
     rms = lambda body: 1000 * np.sqrt(np.mean((body.lengths - seq.body.lengths) ** 2))
     est = estimate_lengths(seq.joints2d, seq.camera, h)
-    assert rms(est) < 16.0, rms(est)                         # measured 15.2 / 12.6 mm
+    assert rms(est) < 16.0, rms(est)                         # measured 15.5 / 11.8 mm
     assert rms(est) < 0.4 * rms(BodyModel.default(h))        # default proportions: 48.6 mm
     # the legs, where the reach bound is tight, within 2.5 cm each
     for name in ("RHP-RKN", "RKN-RAK"):
         assert abs(est.as_dict()[name] - seq.body.as_dict()[name]) < 0.025
+    # the scale: thigh + shank, which carry the height, within 0.8 % (measured +0.59 / +0.63 %;
+    # scaled by torso + thigh + shank, whose neck end the rig puts 5 cm higher: -1.5 / -1.0 %)
+    leg = lambda b: b.as_dict()["RHP-RKN"] + b.as_dict()["RKN-RAK"]  # noqa: E731
+    assert abs(leg(est) / leg(seq.body) - 1.0) < 0.008, leg(est) / leg(seq.body)
 
 
 def test_a_height_out_of_range_is_an_error():

@@ -17,8 +17,13 @@ times their foreshortening.  The estimate:
    bound cannot see: the hip half-width (horizontal, rarely parallel to the image); the shoulder
    half-width is the hips' times the median ratio of the projected shoulder and hip lines, which
    are foreshortened alike;
-5. the scale from the height: torso + thigh + shank take the same fraction of the height as in
-   the prior (the head above the neck and the ankle above the floor are not observed).
+5. the scale from the height: thigh + shank take the prior's fraction of the height (0.491, hip
+   joint to ankle joint).  The leg and not the torso: hip and ankle joints sit in the same place
+   for every detector and rig, the torso's ends do not (the OpenPose neck, COCO's shoulder
+   midpoint and a mocap rig's neck joint differ by 5 cm; on the CMU rig NCK-PEL is 0.324 of the
+   height against the prior's 0.29, its thigh + shank 0.488 against 0.491).  Scaling by torso +
+   thigh + shank made the absolute MPJPE of the CMU walks at 2 px 159, 190 and 314 mm, against
+   80, 129 and 252 mm by the leg alone (the same person's rig in all three).
 
 Returns a ``BodyModel`` (metres).  At least ``MIN_FRAMES`` frames with the torso and the segment
 seen are needed; a segment seen less is taken from the prior.
@@ -92,7 +97,7 @@ def estimate_lengths(joints2d: np.ndarray, camera: Camera, height: float) -> Bod
     if ok.sum() >= MIN_FRAMES:
         q[names.index("NCK-RSH")] = q[names.index("NCK-LSH")] = prior[names.index("PEL-RHP")] * float(np.median(sh[ok] / hp[ok]))
     f = _TREE_FRACTIONS
-    chain = f["NCK-PEL"] + 0.5 * (f["RHP-RKN"] + f["LHP-LKN"]) + 0.5 * (f["RKN-RAK"] + f["LKN-LAK"])
+    leg = 0.5 * (f["RHP-RKN"] + f["LHP-LKN"]) + 0.5 * (f["RKN-RAK"] + f["LKN-LAK"])
     qi = lambda n: q[names.index(n)]
-    torso = height * chain / (1.0 + 0.5 * (qi("RHP-RKN") + qi("LHP-LKN")) + 0.5 * (qi("RKN-RAK") + qi("LKN-LAK")))
+    torso = height * leg / (0.5 * (qi("RHP-RKN") + qi("LHP-LKN")) + 0.5 * (qi("RKN-RAK") + qi("LKN-LAK")))
     return BodyModel.from_tree_lengths(dict(zip(names, (float(v) for v in q * torso))))
