@@ -55,6 +55,7 @@ from ._model.body import (
 )
 from ._model.camera import Camera, Intrinsics
 from ._model.distortion import Distortion, distort_pixels, undistort_pixels
+from ._model.floor import Floor
 from ._model.frames import flexion_deg, sagittal_angles, swing_deg, torso_frame
 from ._model.geometry import angular_displacement_np, positions_for_labels, tree_positions, two_depths
 from ._model.walker_priors import WalkerPriors, walker_residuals
@@ -78,7 +79,7 @@ __version__ = "0.1.0"
 __all__ = [
     # the body, the camera, the geometry
     "D", "F", "R", "HEAD_POINTS", "JOINTS", "LABELLED_JOINTS", "LIMBS", "SEGMENTS", "SEGMENT_NAMES",
-    "TREE_EDGES", "BodyModel", "HeadModel", "Camera", "Intrinsics", "segment_vectors", "two_depths",
+    "TREE_EDGES", "BodyModel", "HeadModel", "Camera", "Intrinsics", "Floor", "segment_vectors", "two_depths",
     "positions_for_labels", "tree_positions", "angular_displacement_np", "torso_frame", "swing_deg",
     "flexion_deg", "sagittal_angles",
     # perception

@@ -15,12 +15,13 @@ from .._data.formats import FORMATS, detect, read_keypoints
 from .._data.model_json import read_head_model, read_segments
 from .._errors import InputError
 from .._model.distortion import undistort_pixels
+from .._model.floor import Floor
 from .._perception.lengths import estimate_lengths
 from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, HeadModel
 from .._model.frames import sagittal_angles
 from .._pipeline import Observations
 from .._report.reconstruction import angles_png, reconstruction_png
-from ._common import Run, add_output_flags, int_at_least, log, nonneg_float, positive_float
+from ._common import Run, add_output_flags, float_where, int_at_least, log, nonneg_float, positive_float
 from ._continuous import add_continuous_flags, continuous_outputs
 from ._options import INTERPRET, REFINE, ROOT, add_flags, settings_from
 
@@ -36,7 +37,8 @@ def add_parser(sub) -> None:
         "a COCO keypoint results file or MediaPipe Pose landmarks; --format auto tells which), choose and "
         "track the walker, undistort the points with the camera's OpenCV distortion, and recover the 3-D "
         "joints (camera frame, metres) for the person's segment lengths. Writes joints3d.csv, joints3d.npz, "
-        "result.json, reconstruction.png and angles.png under --out, only after everything is computed.",
+        "result.json, reconstruction.png and angles.png under --out (and joints3d_floor.csv with --camera-height), "
+        "only after everything is computed.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("keypoints", metavar="PATH", help="keypoints: a folder (OpenPose, MMPose per image) or a file "
@@ -52,6 +54,17 @@ def add_parser(sub) -> None:
                    help='intrinsics: {"fx", "fy", "cx", "cy"} (px) JSON, or OpenCV camera_matrix + dist_coeffs '
                    "(k1 k2 p1 p2 k3) as JSON or YAML (cv2.FileStorage's too); the points are undistorted first")
     p.add_argument("--fps", type=positive_float, required=True, help="frame rate of the sequence")
+    floor = p.add_mutually_exclusive_group()
+    floor.add_argument("--pitch", type=float_where(lambda v: abs(v) < 80, "degrees in (-80, 80)"), default=None,
+                       metavar="DEG", help="the camera looks this far below the horizontal, without roll: up is "
+                       "known (else estimated from the walk)")
+    floor.add_argument("--floor-normal", nargs=3, type=float, default=None, metavar=("NX", "NY", "NZ"),
+                       help="the floor's normal in the camera frame (x right, y down, z forward), pointing up; "
+                       "for a rolled camera, instead of --pitch")
+    p.add_argument("--camera-height", type=positive_float, default=None, metavar="M",
+                   help="camera centre's height above the floor (m; needs --pitch or --floor-normal): adds "
+                   "joints3d_floor.csv (floor frame: y up, heights above the floor) and the ankles' height "
+                   "above the floor to result.json, a check of the scale")
     body = p.add_mutually_exclusive_group(required=True)
     body.add_argument("--segments", metavar="FILE.json", default=None,
                       help='segment lengths {"A-B": metres} for all 17 segments (e.g. "NCK-RSH")')
@@ -133,6 +146,38 @@ def _inputs(args):
     return camera, distortion, body, head, kp
 
 
+def _floor(args) -> Floor | None:
+    """The floor the options give, or None."""
+    if args.camera_height is not None and args.pitch is None and args.floor_normal is None:
+        raise InputError("--camera-height needs the camera's orientation: give --pitch or --floor-normal")
+    if args.pitch is not None:
+        return Floor.from_pitch(args.pitch, args.camera_height)
+    if args.floor_normal is not None:
+        return Floor.from_normal(args.floor_normal, args.camera_height)
+    return None
+
+
+#: The lower ankle's median height above the floor (m) outside which the scale looks wrong.
+ANKLE_HEIGHT_RANGE = (-0.05, 0.25)
+
+
+def floor_report(floor: Floor, joints3d: np.ndarray, quiet: bool) -> dict:
+    """``result.json``'s ``floor``: the floor and the lower ankle's height above it per frame
+    (median, 10th and 90th percentiles, m).  One camera sees no metres, so a height far from the
+    ankle's 5-12 cm says the lengths or the camera height are off; it is logged."""
+    out = floor.as_dict()
+    if floor.height is None:
+        return out
+    ankles = floor.heights(joints3d[:, [JOINTS.index("RAK"), JOINTS.index("LAK")]]).min(-1)
+    med, lo, hi = (float(v) for v in np.percentile(ankles, [50, 10, 90]))
+    out["lower_ankle_height_m"] = {"median": round(med, 4), "p10": round(lo, 4), "p90": round(hi, 4)}
+    if not ANKLE_HEIGHT_RANGE[0] <= med <= ANKLE_HEIGHT_RANGE[1]:
+        log(f"warning: the lower ankle sits {med:.3f} m above the floor (median over frames), not near 0.05-0.12 m: "
+            "the segment lengths or --camera-height may be off (a 1 % error in the lengths moves the walker "
+            "1 % nearer or further)", quiet)
+    return out
+
+
 def _result(args, obs, interp, kp, camera, distortion, body) -> dict:
     """The reconstruction's JSON (without the refinement and the timings)."""
     c = interp.candidates
@@ -169,10 +214,13 @@ def _result(args, obs, interp, kp, camera, distortion, body) -> dict:
 def run(args) -> int:
     run_ = Run(args, "gaitjax-recon")
     settings = settings_from(args, "reconstruct", FLAGS)
+    floor = _floor(args)
     camera, distortion, body, head, kp = _inputs(args)
     obs = Observations(kp.joints2d, kp.head2d, args.fps, kp.confidence, kp.head_confidence)
-    interp = run_.interpret(obs, body, camera, head, settings)
+    interp = run_.interpret(obs, body, camera, head, settings, up=None if floor is None else floor.up)
     result = _result(args, obs, interp, kp, camera, distortion, body)
+    if floor is not None:
+        result["floor"] = floor_report(floor, interp.best, args.quiet or args.json)
     extra, arrays = continuous_outputs(args, interp)
     result.update(extra)
     run_.stamp(result, interp.timings)
@@ -189,6 +237,8 @@ def run(args) -> int:
     }
     if "joints3d_discrete" in arrays:
         files["joints3d_discrete.csv"] = joints_csv(arrays["joints3d_discrete"])
+    if floor is not None and floor.height is not None:
+        files["joints3d_floor.csv"] = joints_csv(floor.to_floor(interp.best))
     c = interp.candidates
     text = [f"{obs.frames} frames, candidates per frame: median {int(np.median(c.counts))}, max {int(c.counts.max())}",
             f"cost {interp.cost:.4f} ({args.solver}); head-pose rms {result['head_pose_rms_px']:.2f} px; "
@@ -199,5 +249,6 @@ def run(args) -> int:
                     f"{len(r.unreliable_frames)} unreliable frame(s)" + (f" {r.unreliable_frames}" if r.unreliable_frames else ""))
     text.append(f"wrote {run_.out}/joints3d.csv (the {'refined' if interp.refined is not None else 'discrete'} answer), "
                 "joints3d.npz, result.json, reconstruction.png, angles.png"
-                + (", joints3d_discrete.csv" if "joints3d_discrete" in arrays else ""))
+                + (", joints3d_discrete.csv" if "joints3d_discrete" in arrays else "")
+                + (", joints3d_floor.csv (floor frame)" if "joints3d_floor.csv" in files else ""))
     return run_.finish(result, files, text)
