@@ -48,7 +48,7 @@ def paper_experiment(name: str, view: str, frames: int, ks, n_paths: int, fr_thr
     """Run one experiment; returns the numbers of its tables (and the arrays of its figures).
 
     ks : the k of the A* runs (Table I);  n_paths : paths of the revised A*;  fr_threshold : the
-    FR rule's threshold (m);  progress : called with the frames done while candidates are built.
+    FR rule's threshold (m);  progress : as ``interpret``'s (``_progress``).
     The searches' heuristic slack is ``heuristic_slack(1e-9)``.
     """
     seq = synthetic_walk(view, frames=frames, noise_px=noise_px, seed=seed)

@@ -23,12 +23,20 @@ from ._perception.headpose import HeadPose, estimate_head_pose, walking_directio
 from ._perception.root import torso_consistent_root
 from ._perception.tracks import clean_tracks, track_sigma
 from ._perception.walker_frame import frame_from_head
+from ._progress import stage
 from ._search.astar import AStarResult, astar, heuristic_slack
 from ._search.bounded_dp import bounded_dp
 from ._search.costs import path_cost_np, to_kernel_layout
 from ._search.dp import exact_dp, stage_row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar
 from ._settings import BOUNDED_FROM, CandidateSettings, RefineSettings, SearchSettings, Settings
+
+
+#: Frames x candidates^2 from which the exact DP reports each stage as it runs (about 10 s of
+#: DP on two cores).  Below it the DP's bar moves once, at the end: its host callback keeps the
+#: compiled DP out of the persistent compilation cache (JAX 0.10), which costs a short run more
+#: start-up than the bar is worth.
+DP_PROGRESS_WORK = 2e7
 
 
 @dataclasses.dataclass(frozen=True)
@@ -161,6 +169,8 @@ def interpret(
     frame (``walker_frame``), the candidates and their knowledge, the transitions, the search, and
     the continuous refinement (``settings.refine.enabled``; ``Interpretation.best``).
 
+    ``progress``: a callable told the frames the candidate stage has done, or an object whose
+    ``stage(name, total)`` also reports the exact DP and the refinement (``_progress``).
     ``neck`` (float[frames, 3], m) replaces the head-pose estimate of the root when given (an
     oracle, to separate head-pose error from the rest); ``truth`` (float[frames, 14, 3])
     adds the evaluation fields to the candidate set; ``up`` (float[3], camera frame) is a known
@@ -176,12 +186,13 @@ def interpret(
 
     t0 = time.perf_counter()
     walker = frame if settings.candidates.walking_rules == "walker" and settings.candidates.knowledge is None else None
-    cands = _candidates(rays, neck, body, settings.candidates, walking_direction(pose), truth, progress, walker)
+    cands = _candidates(rays, neck, body, settings.candidates, walking_direction(pose), truth,
+                        stage(progress, "candidates", obs.frames), walker)
     pair = _transitions(cands, settings.search)
     timings["candidates_s"] = time.perf_counter() - t0
 
     dt = 1.0 / obs.fps
-    exact, a_res, revised, dp_method = _search(cands, pair, dt, settings.search, timings)
+    exact, a_res, revised, dp_method = _search(cands, pair, dt, settings.search, timings, progress)
     cost, path = exact if exact is not None else (a_res.cost, a_res.path)
     frames = np.arange(obs.frames)
     joints3d = cands.positions[frames, path]
@@ -190,7 +201,8 @@ def interpret(
         t0 = time.perf_counter()
         refined = refine(joints3d, obs.joints2d, body, camera, obs.fps,
                          dataclasses.replace(settings.refine, pixel_sigma=sigma), confidence=obs.confidence,
-                         head=head, head2d=obs.head2d, head_confidence=obs.head_confidence, head_R=pose.R, up=up)
+                         head=head, head2d=obs.head2d, head_confidence=obs.head_confidence, head_R=pose.R, up=up,
+                         progress=stage(progress, "refinement", settings.refine.rounds * obs.frames))
         timings["refine_s"] = time.perf_counter() - t0
     return Interpretation(
         joints3d=joints3d, path=np.asarray(path), labels=cands.labels[frames, path],
@@ -248,7 +260,8 @@ def _transitions(cands: CandidateSet, settings: SearchSettings) -> np.ndarray:
     return pair
 
 
-def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSettings, timings: dict):
+def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSettings, timings: dict,
+            progress=None):
     """The searches ``settings`` asks for, on one biframe graph: ``(exact, astar, revised,
     dp_method)``.  The exact DP's cost is re-evaluated in float64 on its path; the A* and the
     revised A* share one computation of the row minima."""
@@ -258,10 +271,15 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
         t0 = time.perf_counter()
         bounded = settings.dp == "bounded" or (settings.dp == "auto" and cands.size >= BOUNDED_FROM)
         dp_method = "bounded" if bounded else "full"
+        n, m = cands.positions.shape[:2]
+        tick = stage(progress, f"exact DP ({dp_method})", n - 2)
+        live = tick if n * m * m >= DP_PROGRESS_WORK else None
         if bounded:
-            _, path, _ = bounded_dp(ab, pair, cands.unary, dt)        # NoPathError if none
+            _, path, _ = bounded_dp(ab, pair, cands.unary, dt, progress=live)        # NoPathError if none
         else:
-            _, path = exact_dp(ab, pair, cands.unary, dt)
+            _, path = exact_dp(ab, pair, cands.unary, dt, progress=live)
+        if tick is not None and live is None:
+            tick(n - 2)
         exact = (path_cost_np(cands.positions, path, dt, cands.unary, pair), path)
         timings["dp_s"] = time.perf_counter() - t0
     if settings.solver in ("astar", "both"):

@@ -209,8 +209,10 @@ def _problem(a: int, b: int, size: int, d: _Data, body: BodyModel, camera: Camer
 
 
 
-def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: RefineSettings, use_head: bool):
-    """One round: every window solved from ``x``; ``(x, steps, converged, objectives)``."""
+def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: RefineSettings, use_head: bool,
+                   progress=None):
+    """One round: every window solved from ``x``; ``(x, steps, converged, objectives)``.
+    ``progress(n)``: called after each window with the frames it took the round to."""
     n = x.shape[0]
     speed = _walking_speed(x, fps)
     parts, steps, ok, obj = [], 0, True, (0.0, 0.0)
@@ -225,6 +227,8 @@ def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: Refine
         if not (np.isfinite(o1) and o1 <= o0 and np.isfinite(xw).all()):
             xw, o1 = x[a:b], o0                      # a failed solve keeps its start
         parts.append((a, b, xw))
+        if progress is not None:
+            progress(b - max(a, parts[-2][1] if len(parts) > 1 else 0))
         steps += int(k)
         ok &= bool(result == optx.RESULTS.successful)
         obj = (o0, o1)
@@ -233,7 +237,7 @@ def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: Refine
 
 def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, settings: RefineSettings | None = None,
            *, confidence=None, head: HeadModel | None = None, head2d=None, head_confidence=None, head_R=None,
-           up=None, **overrides) -> RefineResult:
+           up=None, progress=None, **overrides) -> RefineResult:
     """MAP refinement of a discrete path (see the module docstring).
 
     Parameters
@@ -248,6 +252,8 @@ def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, sett
         ``Interpretation.head_pose.R``); without them the head is left out of the fit
     up : float[3], optional          a known up direction (camera frame), e.g. from the camera's
         pitch; else estimated each round (``walker_frame``)
+    progress : callable(n), optional  called as the windows are solved, with the frames done
+        since its last call (``rounds * N`` in all)
 
     Returns
     -------
@@ -276,7 +282,7 @@ def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, sett
     steps, ok, obj = 0, True, (0.0, 0.0)
     for _ in range(s.rounds):
         frame_up, forward = frame_from_posture(x, up)
-        x, k, ok, obj = _solve_windows(x, d, body, camera, fps, sigma, frame_up, forward, s, use_head)
+        x, k, ok, obj = _solve_windows(x, d, body, camera, fps, sigma, frame_up, forward, s, use_head, progress)
         steps += k                                   # an earlier round's frame is provisional: the last
         #                                              round's convergence is the one that counts
     if not ok:

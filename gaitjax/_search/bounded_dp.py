@@ -28,6 +28,7 @@ import numpy as np
 from jax import lax
 from jaxtyping import Array, Float, Int
 
+from .. import _progress
 from .._errors import Result
 from .._model.body import JOINT_INDEX, SEGMENTS
 from .costs import pair_tensor, triple_rows
@@ -203,33 +204,39 @@ def _stage_bound(tables, maps_mid, maps_next):
     return out
 
 
-@functools.partial(jax.jit, static_argnames=("block",))
+@functools.partial(jax.jit, static_argnames=("block", "report"))
 def _scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"],
-          tables: tuple, maps: tuple, dt, block: int) -> tuple[Float[Array, "M M"], Int[Array, "N-2 M M"], Array]:
+          tables: tuple, maps: tuple, dt, block: int,
+          report: bool = False) -> tuple[Float[Array, "M M"], Int[Array, "N-2 M M"], Array]:
     """ab [N, 17, 3, M], pair [N-1, M, M], unary [N, M], group tables [N-2, U, U] and maps
-    [N, M] (tuples, one per group) -> (V_last, back, rows visited per stage)."""
+    [N, M] (tuples, one per group) -> (V_last, back, rows visited per stage).  ``report``: as
+    ``dp.streamed_dp``'s."""
     v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
     m = ab.shape[-1]
 
     def step(carry, xs):
         V, ab_prev, ab_mid = carry
-        ab_next, pair_next, unary_next, tabs, mid, nxt = xs
+        i, ab_next, pair_next, unary_next, tabs, mid, nxt = xs
         bound = _stage_bound(tabs, mid, nxt) if tabs else jnp.zeros((m, m), V.dtype)
         V, arg, visited = _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block)
+        if report:
+            jax.debug.callback(_progress.tick, i, V[0, 0])
         return (V, ab_mid, ab_next), (arg, visited)
 
-    xs = (ab[2:], pair[1:], unary[2:], tables, tuple(mp[1:-1] for mp in maps), tuple(mp[2:] for mp in maps))
+    xs = (jnp.arange(ab.shape[0] - 2), ab[2:], pair[1:], unary[2:], tables, tuple(mp[1:-1] for mp in maps),
+          tuple(mp[2:] for mp in maps))
     (v_last, _, _), (back, visited) = lax.scan(step, (v0, ab[0], ab[1]), xs)
     return v_last, back, visited
 
 
 def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None,
-               block: int = 16, *, throw: bool = True) -> BoundedDPResult:
+               block: int = 16, *, throw: bool = True, progress=None) -> BoundedDPResult:
     """The exact optimum, as ``exact_dp`` (same arguments, cost and path), by branch and bound.
 
     block : predecessors evaluated at once (M is padded to a multiple of it)
     throw : as ``exact_dp``: no feasible path raises ``NoPathError`` (True, the default) or
             returns a cost of +inf and a path of -1 (False)
+    progress : as ``exact_dp``'s: called with the stages done, as the scan runs
 
     Returns ``BoundedDPResult(cost, path, stats)``: ``exact_dp``'s ``(cost, path)`` and the
     ``BoundedDPStats`` of how much of the triple cube was evaluated.
@@ -244,9 +251,11 @@ def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, d
     if mp != m:
         ab, pair, unary = pad_candidates(mp, pair, unary, ab)
         maps = [np.pad(x, ((0, 0), (0, mp - m))) for x in maps]
-    v_last, back, visited = _scan(
-        jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype),
-        tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),
-        dt, block=block)
-    cost, path = finish(backtrack(np.asarray(v_last)[:m, :m], np.asarray(back)), pair[:, :m, :m], throw)
+    with _progress.reporting(progress):
+        v_last, back, visited = _scan(
+            jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype),
+            tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),
+            dt, block=block, report=progress is not None)
+        v_last, back, visited = np.asarray(v_last), np.asarray(back), np.asarray(visited)
+    cost, path = finish(backtrack(v_last[:m, :m], back), pair[:, :m, :m], throw)
     return BoundedDPResult(cost, path, BoundedDPStats(np.asarray(visited, np.int64), mp * mp))

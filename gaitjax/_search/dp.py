@@ -20,6 +20,7 @@ import numpy as np
 from jax import lax
 from jaxtyping import Array, Float
 
+from .. import _progress
 from .._errors import Result
 from .costs import stage_tensors, triple_rows_plane
 from .failure import failed_path, no_path_error
@@ -100,21 +101,25 @@ def dp_stage(V: Float[Array, "M M"], w0: Float[Array, "17 2 M M"], w1: Float[Arr
     return best + succ, arg, rowmin
 
 
-@functools.partial(jax.jit, static_argnames=("block", "with_rowmin"))
+@functools.partial(jax.jit, static_argnames=("block", "with_rowmin", "report"))
 def streamed_dp(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"], dt,
-                block: int, with_rowmin: bool = False):
+                block: int, with_rowmin: bool = False, report: bool = False):
     """The whole streamed DP (``M`` a multiple of ``block``; see ``prepare``): pair costs (+inf: forbidden)
-    -> ``(V_last [M, M], back int32[N-2, M, M], rowmin [N-2, M, M] or [N-2, 1, 1])``."""
+    -> ``(V_last [M, M], back int32[N-2, M, M], rowmin [N-2, M, M] or [N-2, 1, 1])``.  ``report``:
+    each stage done calls ``_progress.tick`` (a host callback; see ``_progress.reporting``)."""
     v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
 
     def step(carry, xs):
         V, ab_prev, ab_mid = carry
-        ab_next, pair_next, unary_next = xs
+        i, ab_next, pair_next, unary_next = xs
         w0, w1 = stage_tensors(ab_prev, ab_mid, ab_next)
         V, arg, rowmin = dp_stage(V, w0, w1, pair_next, unary_next, dt, block, with_rowmin)
+        if report:
+            jax.debug.callback(_progress.tick, i, V[0, 0])    # after the stage: V is its result
         return (V, ab_mid, ab_next), (arg, rowmin)
 
-    (v_last, _, _), (back, rowmin) = lax.scan(step, (v0, ab[0], ab[1]), (ab[2:], pair[1:], unary[2:]))
+    stages = jnp.arange(ab.shape[0] - 2)
+    (v_last, _, _), (back, rowmin) = lax.scan(step, (v0, ab[0], ab[1]), (stages, ab[2:], pair[1:], unary[2:]))
     return v_last, back, rowmin
 
 
@@ -146,7 +151,7 @@ class DPResult(NamedTuple):
 
 
 def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None, *,
-             throw: bool = True) -> DPResult:
+             throw: bool = True, progress=None) -> DPResult:
     """The exact optimum.
 
     Parameters
@@ -158,6 +163,8 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dty
     dtype : the kernel's float type; default jax's default float (float32 unless x64 is on)
     throw : bool              how to report that no path is feasible: raise ``NoPathError`` (True,
                               the default) or return ``DPResult(inf, [-1] * N)`` (False)
+    progress : callable(n), optional   called with the number of stages (frames 2..N-1) done
+                              since its last call, as the scan runs
 
     Returns
     -------
@@ -170,8 +177,10 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dty
     """
     m = ab.shape[-1]
     ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
-    v_last, back, _ = streamed_dp(ab_j, pair_j, unary_j, dt, block=block)
-    return finish(backtrack(np.asarray(v_last)[:m, :m], np.asarray(back)), pair, throw)
+    with _progress.reporting(progress):
+        v_last, back, _ = streamed_dp(ab_j, pair_j, unary_j, dt, block=block, report=progress is not None)
+        v_last, back = np.asarray(v_last), np.asarray(back)
+    return finish(backtrack(v_last[:m, :m], back), pair, throw)
 
 
 def finish(res: DPResult, pair, throw: bool, who: str = "") -> DPResult:

@@ -91,14 +91,25 @@ def make_dir(path: Path) -> Path:
 
 
 class Progress:
-    """A tqdm bar on stderr, or nothing with ``quiet``."""
+    """A tqdm bar on stderr (frames/s and the time left), or nothing with ``quiet``.
 
-    def __init__(self, total: int, desc: str, quiet: bool):
-        self.bar = None
-        if not quiet:
+    ``Progress(total, desc, quiet)`` opens one bar, which ``progress(n)`` moves on;
+    ``stage(name, total)`` (``_progress.stage``'s protocol) closes the bar of the stage before
+    and opens the next one, so the candidates, the exact DP and the refinement each get theirs;
+    ``prefix`` goes before every stage's name."""
+
+    def __init__(self, total: int | None, desc: str, quiet: bool, prefix: str = ""):
+        self.bar, self.quiet, self.prefix = None, quiet, prefix
+        if total is not None:
+            self.stage(desc, total)
+
+    def stage(self, name: str, total: int):
+        self.close()
+        if not self.quiet:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, desc=desc, file=sys.stderr, leave=False, unit="frame")
+            self.bar = tqdm(total=total, desc=self.prefix + name, file=sys.stderr, leave=False, unit="frame")
+        return self
 
     def __call__(self, n: int) -> None:
         if self.bar is not None:
@@ -107,6 +118,7 @@ class Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+            self.bar = None
 
 
 def log(msg: str, quiet: bool = False) -> None:
@@ -139,7 +151,7 @@ class Run:
 
     def interpret(self, obs, body, camera, head, settings, **kw):
         """``interpret(obs, body, camera, head, settings, **kw)`` with a progress bar on stderr."""
-        bar = Progress(obs.frames, "candidates", self.args.quiet)
+        bar = Progress(None, "", self.args.quiet)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", RuntimeWarning)
             try:

@@ -56,7 +56,7 @@ def run(args) -> int:
     exps = []
     for name, view, frames, ks in EXPERIMENTS:
         log(f"{name}: {view} camera, {frames} frames", quiet)
-        bar = Progress(frames, f"{name} candidates", quiet)
+        bar = Progress(None, "", quiet, prefix=f"{name} ")
         try:
             exps.append(paper_experiment(name, view, frames, ks, search.paths, search.fr_threshold,
                                          args.noise_px, args.seed, progress=bar))

@@ -1,0 +1,77 @@
+"""Progress of the long stages (``_progress``): every stage reports all its units, as it runs,
+and listening changes no result."""
+
+import numpy as np
+import pytest
+
+import gaitjax._pipeline as pipeline
+from gaitjax._continuous.refine import refine
+from gaitjax._data.walker import synthetic_walk
+from gaitjax._pipeline import Observations, interpret
+from gaitjax._search.bounded_dp import bounded_dp
+from gaitjax._search.dp import exact_dp
+from gaitjax._settings import Settings
+
+
+class Record:
+    """A ``stage(name, total)`` listener that keeps every increment."""
+
+    def __init__(self):
+        self.stages = []
+
+    def stage(self, name, total):
+        self.stages.append((name, total, []))
+        return self
+
+    def __call__(self, n):
+        self.stages[-1][2].append(n)
+
+
+def _instance(n=14, m=12, seed=0):
+    rng = np.random.default_rng(seed)
+    ab = rng.normal(size=(n, 17, 3, m))
+    pair = np.where(rng.random((n - 1, m, m)) < 0.3, np.inf, 0.0)
+    pair[:, :, 0] = 0.0                                   # every candidate has a way on
+    return ab, pair, rng.random((n, m))
+
+
+@pytest.mark.parametrize("search", [exact_dp, bounded_dp])
+def test_the_dp_reports_every_stage_as_it_runs_and_finds_the_same_optimum(search):
+    ab, pair, unary = _instance()
+    got = []
+    with_bar = search(ab, pair, unary, 1 / 30, progress=got.append)
+    without = search(ab, pair, unary, 1 / 30)
+    assert sum(got) == ab.shape[0] - 2 and len(got) > 1 and all(k > 0 for k in got)
+    assert with_bar[0] == without[0]
+    np.testing.assert_array_equal(with_bar[1], without[1])
+
+
+def test_the_refinement_reports_rounds_times_frames_window_by_window():
+    seq = synthetic_walk("front-right", frames=50)
+    got = []
+    kw = dict(window=24, overlap=6, rounds=2)
+    a = refine(seq.joints3d, seq.joints2d, seq.body, seq.camera, seq.fps, progress=got.append, **kw)
+    b = refine(seq.joints3d, seq.joints2d, seq.body, seq.camera, seq.fps, **kw)
+    assert sum(got) == 2 * 50 and len(got) == 2 * 3           # three windows a round
+    np.testing.assert_array_equal(a.joints3d, b.joints3d)
+
+
+@pytest.mark.parametrize("live", [False, True])
+def test_interpret_opens_one_stage_each_and_a_bare_callable_hears_the_candidates(monkeypatch, live):
+    if live:                                   # the DP's host callback, which long runs get
+        monkeypatch.setattr(pipeline, "DP_PROGRESS_WORK", 0)
+    seq = synthetic_walk("front-right", frames=20)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    rec = Record()
+    a = interpret(obs, seq.body, seq.camera, seq.head, Settings(), progress=rec)
+    names = [s[0] for s in rec.stages]
+    assert names == ["candidates", f"exact DP ({a.dp_method})", "refinement"]
+    for name, total, steps in rec.stages:
+        assert sum(steps) == total, name
+    assert [s[1] for s in rec.stages] == [20, 18, Settings().refine.rounds * 20]
+    assert (len(rec.stages[1][2]) > 1) == live                 # as it runs, or once at the end
+    bare = []
+    b = interpret(obs, seq.body, seq.camera, seq.head, Settings(), progress=bare.append)
+    assert sum(bare) == 20
+    np.testing.assert_array_equal(a.path, b.path)
+    np.testing.assert_array_equal(a.best, b.best)
