@@ -11,7 +11,7 @@ from _keypoint_files import (
 )
 from gaitjax._data.formats import detect, read_keypoints
 from gaitjax._data.openpose import BODY25_HEAD, BODY25_JOINTS
-from gaitjax._data.people import track, Detections
+from gaitjax._data.people import _link, track, Detections
 from gaitjax._errors import InputError
 
 FRAMES = 12
@@ -143,6 +143,74 @@ def test_tracking_follows_motion_not_order():
               for f in range(10)]
     chosen = track(frames, "centre", centre=(300.0, 300.0))
     assert [frames[f].points[c][0, 0] for f, c in enumerate(chosen)] == list(left[:, 0, 0])
+
+
+def _with_bystander(tmp_path, name, j, h, bj, bh, present, first=True):
+    """An OpenPose folder of the walker ``j, h`` (NaN frames: not listed) and a bystander ``bj, bh``
+    in the frames ``present``, listed first there when ``first``."""
+    other = _body25(bj, bh)
+    extra = [[{"person_id": [-1], "pose_keypoints_2d": [float(v) for v in other[f].ravel()]}] if f in present
+             else [] for f in range(len(j))]
+    folder = write_openpose(tmp_path / name, np.nan_to_num(j), np.nan_to_num(h), extra,
+                            [int(first and f in present) for f in range(len(j))])
+    for f in np.flatnonzero(np.isnan(j).all((1, 2))):            # the walker not detected there
+        p = sorted(folder.iterdir())[f]
+        doc = json.loads(p.read_text())
+        doc["people"] = doc["people"][:1] if f in present else []
+        p.write_text(json.dumps(doc))
+    return folder
+
+
+def test_a_bystander_larger_in_the_first_frame_who_then_leaves_is_not_the_walker(tmp_path):
+    j, h = walker()
+    bj, bh = walker(seed=1, scale=1.4, shift=(-220.0, 20.0))         # nearer the camera, frames 0-2 only
+    folder = _with_bystander(tmp_path, "op", j, h, bj, bh, present=(0, 1, 2))
+    kp = read_keypoints(folder)
+    np.testing.assert_array_equal(kp.joints2d, j)
+    assert kp.people == 2 and kp.bridged == []
+    # nearer the image centre too, but for a quarter of the frames: not a candidate for centre
+    np.testing.assert_array_equal(read_keypoints(folder, person="centre", centre=(bj[0, 7, 0], 300.0)).joints2d, j)
+
+
+def test_a_bystander_present_for_a_few_frames_is_not_the_walker(tmp_path):
+    # mid-sequence, larger and centred: presence counts with size, and centre needs coverage
+    j, h = walker()
+    bj, bh = walker(seed=1, scale=1.4, shift=(-220.0, 20.0))
+    folder = _with_bystander(tmp_path, "mid", j, h, bj, bh, present=(4, 5, 6, 7))
+    np.testing.assert_array_equal(read_keypoints(folder).joints2d, j)
+    np.testing.assert_array_equal(read_keypoints(folder, person="centre", centre=(bj[5, 7, 0], 300.0)).joints2d, j)
+    # the walker enters at frame 2 (a gap, bridged) while a bystander passes in frames 0-3
+    j[:2] = h[:2] = np.nan
+    folder = _with_bystander(tmp_path, "early", j, h, bj, bh, present=(0, 1, 2, 3))
+    for person in ("largest", "centre"):
+        kp = read_keypoints(folder, person=person, centre=(bj[0, 7, 0], 300.0))
+        assert np.isnan(kp.joints2d[:2]).all(), person
+        np.testing.assert_array_equal(kp.joints2d[2:], j[2:], err_msg=person)
+
+
+def test_two_people_crossing_keep_their_tracks():
+    # equal size, one 4 px lower, walking towards each other at 8 px a frame: they cross at frame 7.5,
+    # where without the velocity each would be nearer the other's last position than their own
+    t = np.arange(16.0)
+    def person(x0, vx, dy):
+        pts = np.zeros((16, 19, 3))
+        pts[..., 0] = x0 + vx * t[:, None] + np.linspace(-20, 20, 19)
+        pts[..., 1] = 300 + dy + np.linspace(-80, 80, 19)
+        pts[..., 2] = 1.0
+        return pts
+    a, b = person(300, 8, 0), person(420, -8, 4)
+    swap = np.random.default_rng(0).integers(0, 2, 16).astype(bool)
+    frames = [Detections(np.stack([b[f], a[f]] if swap[f] else [a[f], b[f]]), (None, None), f"frame {f}")
+              for f in range(16)]
+    ok = [np.ones((2, 19), bool)] * 16
+    from gaitjax._data.people import _boxes
+    tids = np.array(_link(frames, ok, [_boxes(d.points, m) for d, m in zip(frames, ok)], max_gap=2))
+    tids[swap] = tids[swap][:, ::-1]                                      # back to (a, b) order
+    assert (tids[:, 0] == tids[0, 0]).all() and (tids[:, 1] == tids[0, 1]).all() and tids[0, 0] != tids[0, 1]
+    b[12:] = 0.0                                                          # b leaves at frame 12
+    frames = [Detections(np.stack([a[f], b[f]]), (None, None), f"frame {f}") for f in range(16)]
+    chosen = track(frames, "largest")
+    assert chosen == [0] * 16
 
 
 def test_format_errors(tmp_path):

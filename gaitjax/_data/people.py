@@ -11,19 +11,25 @@ Choosing and tracking
 
 - an integer: the person whose ``person_id`` (OpenPose ``person_id``, MMPose ``track_id`` /
   ``instance_id``, COCO ``track_id`` / ``person_id``) equals it, in every frame; no tracking;
-- ``"largest"`` (default): the largest person (diagonal of the box around their confident
-  points) of the first frame with anyone in it, then tracked;
-- ``"centre"``: the person whose box centre is closest to the image centre (the camera's
-  principal point) in that first frame, then tracked.
+- ``"largest"`` (default): the track with the largest sum, over its frames, of the box diagonal
+  (the box around the person's confident points), so that both presence and size count;
+- ``"centre"``: among the tracks covering at least half as many frames as the longest one, the
+  one whose box centre is closest, in the median over its frames, to the image centre (the
+  camera's principal point).
 
 When no frame lists more than one person, that person is the walker wherever listed (no
-tracking).  Otherwise tracking goes forward frame by frame.  The track's position is predicted at constant velocity
-from its last two detections; each person of the next frame scores the median distance of their
-confident points from the prediction, over the track's size (the box diagonal), plus one minus
-the overlap (IoU) of the two boxes.  The best scoring person continues the track when their
-distance is below ``MAX_JUMP`` track sizes; otherwise the walker is absent from that frame.  The
-order of ``people[]`` therefore never matters.
+tracking).  Otherwise everybody is tracked over all frames first and the walker's track is then
+chosen as a whole.  Each track's position is predicted at constant velocity from its last two
+detections (its box moved by the points' median step); a person of the next frame scores the
+median distance of their confident points from the prediction, over the track's size (the box
+diagonal), plus one minus the overlap (IoU) of their box with the predicted one.  Each frame's
+people and live tracks are matched one to one, best score first, a pair only when the distance
+is below ``MAX_JUMP`` track sizes; a person left over starts a new track.  A track survives an
+absence of up to ``max_gap`` frames.  The order of ``people[]`` therefore never matters; a
+walker who is away longer than that comes back as another track (give their id to follow them).
 
+Gaps
+----
 A frame without the walker is a gap of all their points: bridged (NaN, confidence 0, filled by
 the pipeline) when at most ``max_gap`` frames long, an error otherwise.
 """
@@ -118,9 +124,10 @@ def _diag(box: np.ndarray) -> np.ndarray:
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Overlap of box ``a [4]`` with boxes ``b [P, 4]``."""
-    w = np.clip(np.minimum(a[2], b[:, 2]) - np.maximum(a[0], b[:, 0]), 0, None)
-    h = np.clip(np.minimum(a[3], b[:, 3]) - np.maximum(a[1], b[:, 1]), 0, None)
+    """``float[T, P]``: overlap of boxes ``a [T, 4]`` with boxes ``b [P, 4]``."""
+    a, b = a[:, None], b[None]
+    w = np.clip(np.minimum(a[..., 2], b[..., 2]) - np.maximum(a[..., 0], b[..., 0]), 0, None)
+    h = np.clip(np.minimum(a[..., 3], b[..., 3]) - np.maximum(a[..., 1], b[..., 1]), 0, None)
     inter = w * h
     area = lambda x: (x[..., 2] - x[..., 0]) * (x[..., 3] - x[..., 1])
     return np.nan_to_num(inter / np.maximum(area(a) + area(b) - inter, 1e-9))
@@ -136,51 +143,85 @@ def _by_id(frames: list[Detections], person: int) -> list[int | None]:
     return [d.ids.index(person) if person in d.ids else None for d in frames]
 
 
+def _link(frames: list[Detections], ok: list[np.ndarray], boxes: list[np.ndarray], max_gap: int) -> list[np.ndarray]:
+    """Tracks over all frames: ``int[people]`` per frame, each person's track number (-1 for a
+    person without a confident point), as the module says."""
+    n_pts = len(POINTS)
+    last_f = np.zeros(0, dtype=np.int64)             # per track: the frame of its last detection
+    prev_f = np.zeros(0, dtype=np.int64)             # ... and of the one before (long ago if none)
+    last = np.zeros((0, n_pts, 2))                   # its last detection's points (NaN: not confident)
+    prev = np.zeros((0, n_pts, 2))
+    box = np.zeros((0, 4))
+    out = []
+    for f, d in enumerate(frames):
+        cand = np.where(ok[f][..., None], d.points[..., :2], np.nan)            # [P, 19, 2]
+        valid = np.isfinite(boxes[f]).all(-1)
+        tid = np.full(len(d.ids), -1, dtype=np.int64)
+        live = np.flatnonzero(f - last_f <= max_gap + 1)
+        if live.size and valid.any():
+            vel = np.where((prev_f[live] == last_f[live] - 1)[:, None, None], np.nan_to_num(last[live] - prev[live]), 0.0)
+            step = vel * (f - last_f[live])[:, None, None]
+            pred = last[live] + step                                            # [L, 19, 2]
+            with _quiet():
+                shift = np.nan_to_num(np.nanmedian(np.where(np.isnan(pred), np.nan, step), axis=1))
+            moved = box[live] + np.concatenate([shift, shift], axis=-1)         # the box predicted too
+            size = np.maximum(_diag(box[live]), 1.0)
+            with _quiet():
+                dist = np.nanmedian(np.hypot(*(cand[None] - pred[:, None]).transpose(3, 0, 1, 2)), axis=-1)
+            dist = np.where(np.isfinite(dist), dist / size[:, None], np.inf)     # [L, P]
+            score = np.where((dist < MAX_JUMP) & valid[None], dist + 1.0 - _iou(moved, np.nan_to_num(boxes[f])),
+                             np.inf)
+            while np.isfinite(score).any():                                     # at most min(L, P) times
+                i, j = np.unravel_index(np.argmin(score), score.shape)
+                tid[j] = live[i]
+                score[i, :] = score[:, j] = np.inf
+        new = np.flatnonzero(valid & (tid < 0))
+        tid[new] = len(last_f) + np.arange(new.size)
+        last_f = np.concatenate([last_f, np.full(new.size, f)])
+        prev_f = np.concatenate([prev_f, np.full(new.size, -(max_gap + 3))])
+        last = np.concatenate([last, cand[new]])
+        prev = np.concatenate([prev, cand[new]])
+        box = np.concatenate([box, boxes[f][new]])
+        seen = np.flatnonzero(tid >= 0)
+        t = tid[seen]
+        linked = t[last_f[t] < f]                                               # continued, not new
+        prev_f[linked], prev[linked] = last_f[linked], last[linked]
+        last_f[t], last[t], box[t] = f, cand[seen], boxes[f][seen]
+        out.append(tid)
+    return out
+
+
 def track(frames: list[Detections], person="largest", min_confidence: float = 0.1,
-          centre: tuple[float, float] | None = None) -> list[int | None]:
-    """The walker's index in each frame's people (None where absent), as the module says."""
+          centre: tuple[float, float] | None = None, max_gap: int = 10) -> list[int | None]:
+    """The walker's index in each frame's people (None where absent), as the module says; a
+    track survives ``max_gap`` frames without a detection."""
     if not isinstance(person, str):
         return _by_id(frames, int(person))
     if person not in PERSON_RULES:
         raise InputError(f"--person {person!r} names nobody: give a person id or one of {', '.join(PERSON_RULES)}")
     if max(len(d.ids) for d in frames) <= 1:          # nobody to choose between: no tracking
         return [0 if len(d.ids) else None for d in frames]
+    if person == "centre" and centre is None:
+        raise InputError("--person centre needs the image centre (the camera's cx, cy)")
     ok = [(d.points[..., 2] >= min_confidence) & (d.points[..., 2] > 0) for d in frames]
     boxes = [_boxes(d.points, m) for d, m in zip(frames, ok)]
-    start = next((f for f, b in enumerate(boxes) if np.isfinite(b).all(-1).any()), None)
-    if start is None:
+    tids = _link(frames, ok, boxes, max_gap)
+    t = np.concatenate(tids)
+    b = np.concatenate(boxes)[t >= 0]
+    t = t[t >= 0]
+    if not t.size:
         raise InputError("no person detected in any frame")
-    b = boxes[start]
+    n = int(t.max()) + 1
     if person == "largest":
-        seed = int(np.nanargmax(np.where(np.isfinite(b).all(-1), _diag(b), -1.0)))
+        walker = int(np.argmax(np.bincount(t, weights=_diag(b), minlength=n)))
     else:
-        if centre is None:
-            raise InputError("--person centre needs the image centre (the camera's cx, cy)")
-        mid = 0.5 * (b[:, :2] + b[:, 2:])
-        seed = int(np.nanargmin(np.where(np.isfinite(b).all(-1), np.hypot(*(mid - np.asarray(centre)).T), np.inf)))
-    chosen: list[int | None] = [None] * len(frames)
-    chosen[start] = seed
-    history = [(start, frames[start].points[seed], ok[start][seed], boxes[start][seed])]
-    for f in range(start + 1, len(frames)):
-        if not len(frames[f].ids):
-            continue
-        t1, p1, m1, b1 = history[-1]
-        pred = np.where(m1[:, None], p1[:, :2], np.nan)
-        if len(history) > 1 and history[-2][0] == t1 - 1:
-            t0, p0, m0, _ = history[-2]
-            vel = np.where((m0 & m1)[:, None], p1[:, :2] - p0[:, :2], 0.0)
-            pred = pred + vel * (f - t1)
-        size = max(float(_diag(b1)), 1.0)
-        cand = np.where(ok[f][..., None], frames[f].points[..., :2], np.nan)        # [P, 19, 2]
-        with _quiet():
-            dist = np.nanmedian(np.hypot(*(cand - pred[None]).transpose(2, 0, 1)), axis=1) / size
-        dist = np.where(np.isfinite(dist), dist, np.inf)
-        score = dist + 1.0 - _iou(b1, np.nan_to_num(boxes[f]))
-        best = int(np.argmin(score))
-        if dist[best] < MAX_JUMP:
-            chosen[f] = best
-            history.append((f, frames[f].points[best], ok[f][best], boxes[f][best]))
-    return chosen
+        far = np.hypot(*(0.5 * (b[:, :2] + b[:, 2:]) - np.asarray(centre, dtype=np.float64)).T)
+        cover = np.bincount(t, minlength=n)
+        order = np.lexsort((far, t))                                            # by track, then distance
+        at = np.concatenate([[0], np.cumsum(cover)])
+        median = 0.5 * (far[order][at[:-1] + (cover - 1) // 2] + far[order][at[:-1] + cover // 2])
+        walker = int(np.argmin(np.where(2 * cover >= cover.max(), median, np.inf)))
+    return [int(np.flatnonzero(x == walker)[0]) if (x == walker).any() else None for x in tids]
 
 
 def assemble(frames: list[Detections], files, source: tuple[str, ...], min_confidence: float = 0.1,
@@ -205,7 +246,7 @@ def assemble(frames: list[Detections], files, source: tuple[str, ...], min_confi
             p, k = (int(i) for i in np.argwhere((c < 0) | (c > 1))[0])
             raise InputError(f"{d.label}: person {p} point {POINTS[k]} ({source[k]}) has confidence {c[p, k]:g}, "
                              "not in [0, 1]")
-    chosen = track(frames, person, min_confidence, centre)
+    chosen = track(frames, person, min_confidence, centre, max_gap)
     n = len(frames)
     kp = np.zeros((n, len(POINTS), 3))
     for f, i in enumerate(chosen):

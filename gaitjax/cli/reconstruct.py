@@ -44,8 +44,11 @@ def add_parser(sub) -> None:
     p.add_argument("--format", default="auto", choices=("auto",) + FORMATS,
                    help="keypoint format; auto detects it from the JSON's structure and says what it found")
     p.add_argument("--person", default="largest", type=_person,
-                   help="which person is the walker: a person/track id from the files, 'largest' or 'centre' "
-                   "(closest to the image centre) in the first frame, then tracked across frames")
+                   help="which person is the walker: a person/track id from the files (no tracking), or, "
+                   "after tracking everybody over all frames, 'largest' (the track with the largest sum of "
+                   "box diagonals over its frames: presence and size) or 'centre' (the track closest to "
+                   "the image centre in the median, among those covering at least half as many frames as "
+                   "the longest)")
     p.add_argument("--image-size", nargs=2, type=positive_float, default=None, metavar=("WIDTH", "HEIGHT"),
                    help="image size (px) for MediaPipe landmarks normalised to [0, 1]")
     p.add_argument("--camera", required=True, metavar="FILE",
