@@ -66,7 +66,7 @@ def test_neck_and_pelvis_take_the_smaller_confidence_and_a_dropped_point_is_a_ga
     assert {"joint": "LHP", "first_frame": 5, "last_frame": 5, "frames": 1} in out.bridged
 
 
-def test_a_frame_without_anyone_is_a_gap_and_a_long_one_an_error_naming_the_image(tmp_path):
+def test_a_frame_without_anyone_is_a_gap_and_a_long_absence_a_split(tmp_path):
     j, h = walker()
     path = write_coco_results(tmp_path / "r.json", j, h, first_image_id=100)
     rows = json.loads(path.read_text())
@@ -74,7 +74,30 @@ def test_a_frame_without_anyone_is_a_gap_and_a_long_one_an_error_naming_the_imag
     kp = read_keypoints(path, "coco", max_gap=2)
     assert kp.joints2d.shape[0] == FRAMES and np.isnan(kp.joints2d[4:6]).all()
     assert {"joint": "RAK", "first_frame": 4, "last_frame": 5, "frames": 2} in kp.bridged
-    with pytest.raises(InputError, match=r"image_id 104\): no person detected .* 2 frame\(s\)"):
+    assert kp.segments == ((0, FRAMES),) and kp.kept == (True,)
+    # longer than --max-gap: a split, here into two stretches too short to reconstruct
+    with pytest.raises(InputError, match=r"image_id 104\): no person detected .* 2 frame\(s\) from here, longer than "
+                       r"the --max-gap of 1; every stretch with the walker is shorter than 10 frames \(frames 0-3, "
+                       r"6-11\): nothing"):
+        read_keypoints(path, "coco", max_gap=1)
+    # 30 frames, the walker away in 10-11 and 17-18: segments 0-9 (kept), 12-16 (too short), 19-29 (kept)
+    j, h = walker(frames=30)
+    path = write_coco_results(tmp_path / "r30.json", j, h)
+    rows = json.loads(path.read_text())
+    path.write_text(json.dumps([r for r in rows if r["image_id"] - 1 not in (10, 11, 17, 18)]))
+    kp = read_keypoints(path, "coco", max_gap=1)
+    assert kp.segments == ((0, 10), (12, 17), (19, 30)) and kp.kept == (True, False, True) and kp.bridged == []
+    assert np.isnan(kp.joints2d[[10, 11, 17, 18]]).all()
+    np.testing.assert_array_equal(kp.joints2d[12:17], j[12:17])          # as detected, not reconstructed
+    # a point missing longer than --max-gap is still an error, but only inside a kept segment
+    for f in range(12, 16):
+        rows[f]["keypoints"][3 * 16 + 2] = 0.0                          # right ankle, frames 12-15
+    path.write_text(json.dumps([r for r in rows if r["image_id"] - 1 not in (10, 11, 17, 18)]))
+    assert read_keypoints(path, "coco", max_gap=1).kept == (True, False, True)
+    for f in range(20, 22):
+        rows[f]["keypoints"][3 * 16 + 2] = 0.0                          # and frames 20-21
+    path.write_text(json.dumps([r for r in rows if r["image_id"] - 1 not in (10, 11, 17, 18)]))
+    with pytest.raises(InputError, match=r"image_id 21\): joint RAK .* missing for 2 frames"):
         read_keypoints(path, "coco", max_gap=1)
 
 

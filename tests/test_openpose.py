@@ -132,12 +132,14 @@ def test_bad_keypoint_files(tmp_path):
     folder = write(tmp_path / "kp", j, h)
     f0 = sorted(folder.iterdir())[0]
     edit(f0, lambda d: d.__setitem__("people", []))
-    # a frame without anyone is a gap of all the walker's points (issue 14), an error past --max-gap
+    # a frame without anyone is a gap of all the walker's points (issue 14); past --max-gap the
+    # walker's segment starts after it
     kp = read_openpose(folder)
     assert np.isnan(kp.joints2d[0]).all() and (kp.confidence[0] == 0).all()
     assert {"joint": "RWR", "first_frame": 0, "last_frame": 0, "frames": 1} in kp.bridged
-    with pytest.raises(InputError, match=r"frame_000000000000_keypoints.json\): no person detected .*--max-gap of 0"):
-        read_openpose(folder, max_gap=0)
+    assert kp.segments == ((0, FRAMES),)
+    kp = read_openpose(folder, max_gap=0)
+    assert kp.segments == ((1, FRAMES),) and kp.kept == (True,) and kp.bridged == []
     edit(f0, lambda d: d.__setitem__("people", [{"pose_keypoints_2d": [1.0] * 54}]))
     with pytest.raises(InputError, match=r"has 54 numbers, expected 75"):
         read_keypoint_file(f0)

@@ -28,10 +28,14 @@ is below ``MAX_JUMP`` track sizes; a person left over starts a new track.  A tra
 absence of up to ``max_gap`` frames.  The order of ``people[]`` therefore never matters; a
 walker who is away longer than that comes back as another track (give their id to follow them).
 
-Gaps
-----
+Gaps and segments
+-----------------
 A frame without the walker is a gap of all their points: bridged (NaN, confidence 0, filled by
-the pipeline) when at most ``max_gap`` frames long, an error otherwise.
+the pipeline) when at most ``max_gap`` frames long.  A longer absence splits the sequence into
+``Keypoints.segments``, to be reconstructed separately; nothing is made up for the frames
+between.  When there are several, a segment shorter than ``MIN_SEGMENT_FRAMES`` is not kept
+(``Keypoints.kept``); a lone segment is kept from ``MIN_FRAMES`` (the pipeline's minimum).  A point (not the whole walker)
+missing for more than ``max_gap`` frames of a kept segment, or in all of it, is an error.
 """
 
 from __future__ import annotations
@@ -49,6 +53,10 @@ POINTS: tuple[str, ...] = JOINTS + HEAD_POINTS[1:]
 HEAD_INDEX: tuple[int, ...] = (0,) + tuple(range(len(JOINTS), len(POINTS)))
 #: A person further than this many of the track's sizes from its prediction does not continue it.
 MAX_JUMP = 0.5
+#: When the walker's absences split a sequence, segments shorter than this (frames) are not kept.
+MIN_SEGMENT_FRAMES = 10
+#: The fewest frames the pipeline reconstructs (its cost is an acceleration): a lone segment's minimum.
+MIN_FRAMES = 3
 #: ``person`` choices by rule (an integer is a person_id).
 PERSON_RULES = ("largest", "centre")
 
@@ -66,6 +74,9 @@ class Keypoints:
     head_confidence : float64[frames, 6]
     format : str                        the reader that made it (``"openpose"``, ``"coco"``, ...)
     people : int                        the most people any frame listed
+    segments : tuple of (int, int)      half-open frame ranges where the walker is present (absences
+                                        up to ``max_gap`` inside); default: all frames.  Outside the
+                                        kept ones the points are as detected, unchecked
     """
 
     joints2d: np.ndarray
@@ -76,6 +87,16 @@ class Keypoints:
     head_confidence: np.ndarray | None = None
     format: str = "openpose"
     people: int = 1
+    segments: tuple = ()
+
+    def __post_init__(self):
+        if not self.segments:
+            object.__setattr__(self, "segments", ((0, int(self.joints2d.shape[0])),))
+
+    @property
+    def kept(self) -> tuple[bool, ...]:
+        """Per segment: to be reconstructed (``MIN_SEGMENT_FRAMES`` long; ``MIN_FRAMES`` if the only one)."""
+        return _kept(self.segments)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,6 +112,10 @@ class Detections:
     points: np.ndarray
     ids: tuple
     label: str
+
+
+def _kept(segments) -> tuple[bool, ...]:
+    return tuple(b - a >= (MIN_FRAMES if len(segments) == 1 else MIN_SEGMENT_FRAMES) for a, b in segments)
 
 
 def _runs(flags: np.ndarray):
@@ -235,8 +260,9 @@ def assemble(frames: list[Detections], files, source: tuple[str, ...], min_confi
     Raises
     ------
     InputError
-        A confidence outside [0, 1]; the walker absent for more than ``max_gap`` frames; a point
-        missing for more than ``max_gap`` frames or in every frame; ``person`` naming nobody.
+        A confidence outside [0, 1]; the walker in no frame, or only in segments too short to
+        keep; a point missing for more than ``max_gap`` frames of a kept segment or in all of it;
+        ``person`` naming nobody.
     """
     if int(max_gap) != max_gap or max_gap < 0:
         raise InputError(f"max_gap must be a non-negative integer, got {max_gap}")
@@ -255,27 +281,42 @@ def assemble(frames: list[Detections], files, source: tuple[str, ...], min_confi
     absent = np.array([i is None for i in chosen])
     if absent.all():
         raise InputError(f"{where}: no person detected in any of the {n} frame(s) (first: {frames[0].label})")
-    for a, b in _runs(absent):
-        if b - a > max_gap:
-            raise InputError(f"{frames[a].label}: no person detected (or none that continues the walker's track) "
-                             f"for {b - a} frame(s) from here, longer than the --max-gap of {max_gap}")
+    away = [(int(a), int(b)) for a, b in _runs(absent) if b - a > max_gap]
+    cuts = [0] + [x for r in away for x in r] + [n]
+    segments = tuple((a, b) for a, b in zip(cuts[::2], cuts[1::2]) if b > a)
+    kept = _kept(segments)
+    if not any(kept):
+        a, b = away[0]
+        span = lambda a, b: f"{a}-{b - 1}" if b - a > 1 else f"{a}"
+        raise InputError(f"{frames[a].label}: no person detected (or none that continues the walker's track) for "
+                         f"{b - a} frame(s) from here" + (f" and {len(away) - 1} more such absence(s)" if len(away) > 1
+                                                         else "")
+                         + f", longer than the --max-gap of {max_gap}; every stretch with the walker is shorter than "
+                         f"{MIN_FRAMES if len(segments) == 1 else MIN_SEGMENT_FRAMES} frames (frames "
+                         + ", ".join(span(a, b) for a, b in segments[:6]) + (" ..." if len(segments) > 6 else "")
+                         + "): nothing to reconstruct")
     missing = (kp[..., 2] < min_confidence) | (kp == 0.0).all(-1) | absent[:, None]
     bridged = []
     names = [j if k < len(JOINTS) else f"head:{j}" for k, j in enumerate(POINTS)]
-    for k, name in enumerate(names):
-        what = f"{'head point ' + name[5:] if name.startswith('head:') else 'joint ' + name} ({source[k]})"
-        if missing[:, k].all():
-            raise InputError(f"{where}: {what} is missing in every frame")
-        for a, b in _runs(missing[:, k]):
-            if b - a > max_gap:
-                raise InputError(f"{frames[a].label}: {what} is missing for {b - a} frames, longer "
-                                 f"than the --max-gap of {max_gap}")
-            bridged.append({"joint": name, "first_frame": int(a), "last_frame": int(b - 1), "frames": int(b - a)})
+    for (a0, b0), keep in zip(segments, kept):
+        if not keep:
+            continue
+        part = "" if len(segments) == 1 else f" of frames {a0}-{b0 - 1}"
+        for k, name in enumerate(names):
+            what = f"{'head point ' + name[5:] if name.startswith('head:') else 'joint ' + name} ({source[k]})"
+            if missing[a0:b0, k].all():
+                raise InputError(f"{where}: {what} is missing in every frame{part}")
+            for a, b in _runs(missing[a0:b0, k]):
+                a, b = a + a0, b + a0
+                if b - a > max_gap:
+                    raise InputError(f"{frames[a].label}: {what} is missing for {b - a} frames, longer "
+                                     f"than the --max-gap of {max_gap}")
+                bridged.append({"joint": name, "first_frame": int(a), "last_frame": int(b - 1), "frames": int(b - a)})
     uv = np.where(missing[..., None], np.nan, kp[..., :2])
     conf = np.where(missing, 0.0, kp[..., 2])
     j, h = list(range(len(JOINTS))), list(HEAD_INDEX)
     return Keypoints(uv[:, j], uv[:, h], tuple(str(p) for p in files), bridged, conf[:, j], conf[:, h], fmt,
-                     max((len(d.ids) for d in frames), default=0))
+                     max((len(d.ids) for d in frames), default=0), segments)
 
 
 def midpoint(points: np.ndarray, a: int, b: int) -> np.ndarray:
