@@ -171,3 +171,62 @@ def test_bad_inputs_are_one_line_errors_with_nothing_written(export, capsys):
     _expect_error(no_seg + ["--height", "3.1"], capsys, out, "--height 3.1", "0.5", "2.5")
     _expect_error(base + ["--person", "4"], capsys, out, "--person 4", "no person ids")
     _expect_error(base + ["--person", "tallest"], capsys, out, "--person 'tallest' names nobody")
+
+
+@pytest.fixture(scope="module")
+def long_export(tmp_path_factory):
+    """evaluate's OpenPose export of 31 CMU frames and the reconstruct command for it."""
+    tmp = tmp_path_factory.mktemp("split")
+    argv = ["evaluate", str(CMU), "--view", "front-right", "--frames", "31", "--solver", "dp", "--quiet",
+            "--json", "--out", str(tmp / "eval"), "--export-openpose", str(tmp / "export")]
+    import contextlib
+    import io
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(argv) == 0
+    cmd = json.loads(buf.getvalue())["reconstruct_command"].split()[1:]
+    return tmp, tmp / "export", cmd
+
+
+def _frames_of(exp, folder, keep, away=()):
+    """A copy of the export's files ``keep`` (frame numbers), nobody detected in those ``away``."""
+    folder.mkdir()
+    for f, src in enumerate(sorted((exp / "keypoints").iterdir())):
+        if f in keep:
+            doc = json.loads(src.read_text())
+            if f in away:
+                doc["people"] = []
+            (folder / src.name).write_text(json.dumps(doc))
+    return folder
+
+
+def test_a_long_absence_splits_the_walk_into_segments_reconstructed_alone(long_export, capsys):
+    tmp, exp, cmd = long_export
+    # the walker in 0-9, away 10-12, back for 13-17 (too short), away 18-20, back for 21-30
+    folder = _frames_of(exp, tmp / "split", range(31), away=(10, 11, 12, 18, 19, 20))
+    result, joints = reconstruct(long_export, capsys, folder, "rec_split", "--max-gap", "2")
+    assert result["frames"] == 31 and joints.shape == (31, 14, 3)
+    segs = [{k: s[k] for k in ("first_frame", "last_frame", "frames", "reconstructed")} for s in result["segments"]]
+    assert segs == [{"first_frame": 0, "last_frame": 9, "frames": 10, "reconstructed": True},
+                    {"first_frame": 13, "last_frame": 17, "frames": 5, "reconstructed": False},
+                    {"first_frame": 21, "last_frame": 30, "frames": 10, "reconstructed": True}]
+    assert "shorter than 10 frames" in result["segments"][1]["why"] and result["segments"][1]["cost"] is None
+    gone = np.r_[10:21]
+    assert np.isnan(joints[gone]).all() and np.isfinite(np.delete(joints, gone, 0)).all()
+    assert result["labels"][12] == "-" * 13 and result["path"][15] == -1 and result["candidates_per_frame"][19] == 0
+    assert result["sagittal_angles_deg"]["right_knee"][14] is None
+    csv = (tmp / "rec_split" / "joints3d.csv").read_text().splitlines()
+    assert csv[1 + 14 * 11].startswith("11,NCK,nan,nan,nan")
+    cost = 0.0
+    for k, (a, b) in enumerate(((0, 10), (21, 31))):
+        alone, part = reconstruct(long_export, capsys, _frames_of(exp, tmp / f"seg{a}", range(a, b)), f"rec_seg{a}")
+        np.testing.assert_allclose(joints[a:b], part, atol=1e-9, rtol=0)
+        assert result["segments"][2 * k]["cost"] == alone["cost"]
+        assert result["labels"][a:b] == alone["labels"] and result["path"][a:b] == alone["path"]
+        cost += alone["cost"]
+    assert result["cost"] == pytest.approx(cost, rel=1e-12)
+    # nothing but short stretches: one line, exit 2, nothing written
+    short = _frames_of(exp, tmp / "short", range(13), away=(5, 6, 7))
+    _expect_error([cmd[0], str(short)] + cmd[2:] + ["--quiet", "--max-gap", "2"], capsys, tmp / "fail_short",
+                  "frame_000000000005_keypoints.json", "no person", "3 frame(s)", "shorter than 10 frames",
+                  "frames 0-4, 8-12")

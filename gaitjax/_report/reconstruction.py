@@ -12,8 +12,10 @@ from .figures import plot_sticks, png, pyplot
 
 def reconstruction_png(joints3d: np.ndarray, title: str, every: int | None = None) -> bytes:
     """Two panels: the recovered postures as the camera sees them (x right, y up on screen)
-    and from the side (walking direction right, up up), as PNG bytes."""
+    and from the side (walking direction right, up up), as PNG bytes.  Frames with NaN joints
+    (not reconstructed) are left out."""
     plt = pyplot()
+    joints3d = joints3d[np.isfinite(joints3d).all((1, 2))]
     n = joints3d.shape[0]
     every = every or max(1, n // 12)
     fwd, up = travel_axes(joints3d)
@@ -37,7 +39,8 @@ def reconstruction_png(joints3d: np.ndarray, title: str, every: int | None = Non
 
 
 def angles_png(joints3d: np.ndarray, fps: float, title: str, truth: np.ndarray | None = None) -> bytes:
-    """Sagittal knee and hip flexion over time (two panels), optionally with the truth."""
+    """Sagittal knee and hip flexion over time (two panels), optionally with the truth; frames
+    with NaN joints (not reconstructed) are gaps in the curves."""
     plt = pyplot()
     t = np.arange(joints3d.shape[0]) / fps
     ang = sagittal_angles(joints3d)

@@ -12,6 +12,7 @@ import numpy as np
 
 from .._data.camera_file import read_camera_file
 from .._data.formats import FORMATS, detect, read_keypoints
+from .._data.people import MIN_SEGMENT_FRAMES
 from .._data.model_json import read_head_model, read_segments
 from .._errors import InputError
 from .._model.distortion import undistort_pixels
@@ -21,7 +22,7 @@ from .._model.frames import sagittal_angles
 from .._pipeline import Observations
 from .._report.reconstruction import angles_png, reconstruction_png
 from ._common import Run, add_output_flags, int_at_least, log, nonneg_float, positive_float
-from ._continuous import add_continuous_flags, continuous_outputs
+from ._continuous import add_continuous_flags, combine_continuous, continuous_outputs
 from ._options import INTERPRET, REFINE, ROOT, add_flags, settings_from
 
 #: The settings this command's flags set.
@@ -36,7 +37,8 @@ def add_parser(sub) -> None:
         "a COCO keypoint results file or MediaPipe Pose landmarks; --format auto tells which), choose and "
         "track the walker, undistort the points with the camera's OpenCV distortion, and recover the 3-D "
         "joints (camera frame, metres) for the person's segment lengths. Writes joints3d.csv, joints3d.npz, "
-        "result.json, reconstruction.png and angles.png under --out, only after everything is computed.",
+        "result.json, reconstruction.png and angles.png under --out, only after everything is computed; "
+        "frames outside the reconstructed segments (the walker away for longer than --max-gap) are NaN.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("keypoints", metavar="PATH", help="keypoints: a folder (OpenPose, MMPose per image) or a file "
@@ -69,7 +71,9 @@ def add_parser(sub) -> None:
                    "confidence")
     p.add_argument("--max-gap", type=int_at_least(0), default=10,
                    help="longest gap (frames) of a keypoint, at the ends of the sequence too, that the fit fills; "
-                   "a longer one is an error")
+                   "a longer one is an error. The walker away for longer splits the sequence into segments "
+                   f"reconstructed separately (NaN between; segments under {MIN_SEGMENT_FRAMES} frames are "
+                   "reported, not reconstructed)")
     add_flags(p, "reconstruct", ROOT)
     add_flags(p, "reconstruct", INTERPRET)
     add_output_flags(p, "gaitjax-recon")
@@ -124,8 +128,18 @@ def _inputs(args):
     if not distortion.is_zero:
         kp = dataclasses.replace(kp, joints2d=undistort_pixels(kp.joints2d, camera, distortion),
                                  head2d=undistort_pixels(kp.head2d, camera, distortion))
-    body = read_segments(args.segments) if args.segments is not None else estimate_lengths(kp.joints2d, camera,
-                                                                                           args.height)
+    seen = np.concatenate([kp.joints2d[a:b] for (a, b), keep in zip(kp.segments, kp.kept) if keep])
+    body = read_segments(args.segments) if args.segments is not None else estimate_lengths(seen, camera, args.height)
+    quiet = args.quiet or args.json
+    n = kp.joints2d.shape[0]
+    for (a, b), (c, d) in zip([(0, 0)] + list(kp.segments), list(kp.segments) + [(n, n)]):
+        if c > b:
+            log(f"the walker is away from frames {b}-{c - 1} ({c - b} frames, longer than the --max-gap of "
+                f"{args.max_gap}): " + ("the sequence splits there" if 0 < b and c < n else "not reconstructed"), quiet)
+    for (a, b), keep in zip(kp.segments, kp.kept):
+        if not keep:
+            log(f"frames {a}-{b - 1}: {b - a} frame(s) with the walker, fewer than {MIN_SEGMENT_FRAMES}: "
+                "not reconstructed", quiet)
     if kp.bridged:
         per: dict = {}
         for b in kp.bridged:
@@ -169,38 +183,109 @@ def _result(args, obs, interp, kp, camera, distortion, body) -> dict:
     return result
 
 
+def _combine(parts, n: int) -> dict:
+    """The result over all ``n`` frames from ``[(start, stop, result)]`` of the segments
+    reconstructed: per-frame lists padded ("-" labels, path -1, no candidates, null angles),
+    costs summed, the noise and head-pose rms weighted by frames."""
+    first = parts[0][2]
+    out = dict(first)
+    def pad(key, fill, get=lambda r, k: r[k]):
+        return [x for piece in _pieces(parts, n, fill, lambda r: get(r, key)) for x in piece]
+
+    one = len(parts) == 1
+    w = [b - a for a, b, _ in parts]
+    mean = lambda key: first[key] if one else float(np.dot([r[key] for _, _, r in parts], w) / sum(w))
+    out.update({
+        "frames": n, "cost": first["cost"] if one else sum(r["cost"] for _, _, r in parts),
+        "labels": pad("labels", "-" * len(LABELLED_JOINTS)), "path": pad("path", -1),
+        "candidates_per_frame": pad("candidates_per_frame", 0),
+        "tree_postures_per_frame": pad("tree_postures_per_frame", 0),
+        "filter_report": {k: pad(k, 0, lambda r, k: r["filter_report"][k]) for k in first["filter_report"]},
+        "pixel_sigma_px": mean("pixel_sigma_px"), "head_pose_rms_px": mean("head_pose_rms_px"),
+        "sagittal_angles_deg": {k: pad(k, None, lambda r, k: r["sagittal_angles_deg"][k])
+                                for k in first["sagittal_angles_deg"]},
+    })
+    if "exact_cost" in first and not one:
+        out["exact_cost"] = sum(r["exact_cost"] for _, _, r in parts)
+    if "astar" in first and not one:
+        out["astar"] = {k: sum(r["astar"][k] for _, _, r in parts) for k in first["astar"]}
+    return out
+
+
+def _pieces(parts, n: int, fill, get) -> list[list]:
+    """``get(result)`` of each segment with ``[fill] * frames`` for the frames between."""
+    out, at = [], 0
+    for a, b, r in parts:
+        out += [[fill] * (a - at), list(get(r))]
+        at = b
+    return out + [[fill] * (n - at)]
+
+
+def _padded(parts, n: int, get, fill=np.nan) -> np.ndarray:
+    """``get(interp)`` of each segment in an array over all frames, ``fill`` between."""
+    x0 = np.asarray(get(parts[0][2]))
+    x = np.full((n,) + x0.shape[1:], fill, dtype=x0.dtype)
+    for a, b, interp in parts:
+        x[a:b] = get(interp)
+    return x
+
+
 def run(args) -> int:
     run_ = Run(args, "gaitjax-recon")
     settings = settings_from(args, "reconstruct", FLAGS)
     camera, distortion, body, head, kp = _inputs(args)
-    obs = Observations(kp.joints2d, kp.head2d, args.fps, kp.confidence, kp.head_confidence)
-    interp = run_.interpret(obs, body, camera, head, settings)
-    result = _result(args, obs, interp, kp, camera, distortion, body)
-    extra, arrays = continuous_outputs(args, interp)
+    n = kp.joints2d.shape[0]
+    done, results, continuous = [], [], []
+    for (a, b), keep in zip(kp.segments, kp.kept):
+        if not keep:
+            continue
+        obs = Observations(kp.joints2d[a:b], kp.head2d[a:b], args.fps, kp.confidence[a:b], kp.head_confidence[a:b])
+        interp = run_.interpret(obs, body, camera, head, settings)
+        extra, arrays = continuous_outputs(args, interp)
+        done.append((a, b, interp))
+        results.append((a, b, _result(args, obs, interp, kp, camera, distortion, body)))
+        continuous.append((a, b, extra, arrays))
+    result = _combine(results, n)
+    extra, arrays = combine_continuous(continuous, n)
     result.update(extra)
-    run_.stamp(result, interp.timings)
+    costs = {(a, b): i.cost for a, b, i in done}
+    result["segments"] = [
+        {"first_frame": a, "last_frame": b - 1, "frames": b - a, "cost": float(costs[a, b]) if keep else None,
+         "reconstructed": keep} | ({} if keep else {"why": f"shorter than {MIN_SEGMENT_FRAMES} frames"})
+        for (a, b), keep in zip(kp.segments, kp.kept)]
+    timings: dict = {}
+    for _, _, i in done:
+        for k, v in i.timings.items():
+            timings[k] = timings.get(k, 0.0) + v
+    run_.stamp(result, timings)
 
-    title = f"{os.path.basename(os.path.normpath(args.keypoints))}: {obs.frames} frames at {args.fps:g} fps"
+    best = _padded(done, n, lambda i: i.best)
+    labels, path = _padded(done, n, lambda i: i.labels, -1), _padded(done, n, lambda i: i.path, -1)
+    cost = result["cost"]
+    split = "" if len(kp.segments) == 1 and kp.segments[0] == (0, n) else \
+        f", {len(done)} segment(s) of {sum(b - a for a, b, _ in done)} reconstructed"
+    title = f"{os.path.basename(os.path.normpath(args.keypoints))}: {n} frames at {args.fps:g} fps{split}"
     buf = io.BytesIO()
-    np.savez(buf, joints3d=interp.best, joints=np.array(JOINTS), labels=interp.labels, path=interp.path,
-             cost=interp.cost, fps=args.fps, **arrays)
+    np.savez(buf, joints3d=best, joints=np.array(JOINTS), labels=labels, path=path, cost=cost, fps=args.fps, **arrays)
     files = {
-        "joints3d.csv": joints_csv(interp.best),
+        "joints3d.csv": joints_csv(best),
         "joints3d.npz": buf.getvalue(),
-        "reconstruction.png": reconstruction_png(interp.best, title),
-        "angles.png": angles_png(interp.best, args.fps, f"Sagittal joint angles, {title}"),
+        "reconstruction.png": reconstruction_png(best, title),
+        "angles.png": angles_png(best, args.fps, f"Sagittal joint angles, {title}"),
     }
     if "joints3d_discrete" in arrays:
         files["joints3d_discrete.csv"] = joints_csv(arrays["joints3d_discrete"])
-    c = interp.candidates
-    text = [f"{obs.frames} frames, candidates per frame: median {int(np.median(c.counts))}, max {int(c.counts.max())}",
-            f"cost {interp.cost:.4f} ({args.solver}); head-pose rms {result['head_pose_rms_px']:.2f} px; "
-            f"{len(kp.bridged)} gap(s) filled; pixel noise {interp.pixel_sigma:.2f} px"]
-    if interp.refined is not None:
-        r = interp.refined
-        text.append(f"refined: reprojection rms {r.reprojection_rms_px:.2f} px, {r.iterations} steps, "
-                    f"{len(r.unreliable_frames)} unreliable frame(s)" + (f" {r.unreliable_frames}" if r.unreliable_frames else ""))
-    text.append(f"wrote {run_.out}/joints3d.csv (the {'refined' if interp.refined is not None else 'discrete'} answer), "
+    counts = np.concatenate([i.candidates.counts for _, _, i in done])
+    refined = [i.refined for _, _, i in done if i.refined is not None]
+    text = [f"{n} frames{split}, candidates per frame: median {int(np.median(counts))}, max {int(counts.max())}",
+            f"cost {cost:.4f} ({args.solver}); head-pose rms {result['head_pose_rms_px']:.2f} px; "
+            f"{len(kp.bridged)} gap(s) filled; pixel noise {result['pixel_sigma_px']:.2f} px"]
+    if refined:
+        r = result["refine"]
+        text.append(f"refined: reprojection rms {r['reprojection_rms_px']:.2f} px, {r['iterations']} steps, "
+                    f"{len(r['unreliable_frames'])} unreliable frame(s)"
+                    + (f" {r['unreliable_frames']}" if r["unreliable_frames"] else ""))
+    text.append(f"wrote {run_.out}/joints3d.csv (the {'refined' if refined else 'discrete'} answer), "
                 "joints3d.npz, result.json, reconstruction.png, angles.png"
                 + (", joints3d_discrete.csv" if "joints3d_discrete" in arrays else ""))
     return run_.finish(result, files, text)
