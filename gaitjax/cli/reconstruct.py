@@ -16,7 +16,6 @@ from .._data.people import MIN_SEGMENT_FRAMES
 from .._data.model_json import read_head_model, read_segments
 from .._errors import InputError
 from .._model.distortion import undistort_pixels
-from .._model.floor import Floor
 from .._perception.lengths import estimate_lengths
 from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, HeadModel
 from .._model.frames import sagittal_angles
@@ -24,6 +23,8 @@ from .._pipeline import Observations
 from .._report.reconstruction import angles_png, reconstruction_png
 from ._common import Run, add_output_flags, float_where, int_at_least, log, nonneg_float, positive_float
 from ._continuous import add_continuous_flags, combine_continuous, continuous_outputs
+from ._floor import floor_from, floor_report
+from ._segments import combine, padded
 from ._options import INTERPRET, REFINE, ROOT, add_flags, settings_from
 
 #: The settings this command's flags set.
@@ -163,38 +164,6 @@ def _inputs(args):
     return camera, distortion, body, head, kp
 
 
-def _floor(args) -> Floor | None:
-    """The floor the options give, or None."""
-    if args.camera_height is not None and args.pitch is None and args.floor_normal is None:
-        raise InputError("--camera-height needs the camera's orientation: give --pitch or --floor-normal")
-    if args.pitch is not None:
-        return Floor.from_pitch(args.pitch, args.camera_height)
-    if args.floor_normal is not None:
-        return Floor.from_normal(args.floor_normal, args.camera_height)
-    return None
-
-
-#: The lower ankle's median height above the floor (m) outside which the scale looks wrong.
-ANKLE_HEIGHT_RANGE = (-0.05, 0.25)
-
-
-def floor_report(floor: Floor, joints3d: np.ndarray, quiet: bool) -> dict:
-    """``result.json``'s ``floor``: the floor and the lower ankle's height above it per frame
-    (median, 10th and 90th percentiles over the reconstructed frames, m).  One camera sees no metres, so a height far from the
-    ankle's 5-12 cm says the lengths or the camera height are off; it is logged."""
-    out = floor.as_dict()
-    if floor.height is None:
-        return out
-    ankles = floor.heights(joints3d[:, [JOINTS.index("RAK"), JOINTS.index("LAK")]]).min(-1)
-    med, lo, hi = (float(v) for v in np.nanpercentile(ankles, [50, 10, 90]))   # NaN: between segments
-    out["lower_ankle_height_m"] = {"median": round(med, 4), "p10": round(lo, 4), "p90": round(hi, 4)}
-    if not ANKLE_HEIGHT_RANGE[0] <= med <= ANKLE_HEIGHT_RANGE[1]:
-        log(f"warning: the lower ankle sits {med:.3f} m above the floor (median over frames), not near 0.05-0.12 m: "
-            "the segment lengths or --camera-height may be off (a 1 % error in the lengths moves the walker "
-            "1 % nearer or further)", quiet)
-    return out
-
-
 def _result(args, obs, interp, kp, camera, distortion, body) -> dict:
     """The reconstruction's JSON (without the refinement and the timings)."""
     c = interp.candidates
@@ -228,57 +197,10 @@ def _result(args, obs, interp, kp, camera, distortion, body) -> dict:
     return result
 
 
-def _combine(parts, n: int) -> dict:
-    """The result over all ``n`` frames from ``[(start, stop, result)]`` of the segments
-    reconstructed: per-frame lists padded ("-" labels, path -1, no candidates, null angles),
-    costs summed, the noise and head-pose rms weighted by frames."""
-    first = parts[0][2]
-    out = dict(first)
-    def pad(key, fill, get=lambda r, k: r[k]):
-        return [x for piece in _pieces(parts, n, fill, lambda r: get(r, key)) for x in piece]
-
-    one = len(parts) == 1
-    w = [b - a for a, b, _ in parts]
-    mean = lambda key: first[key] if one else float(np.dot([r[key] for _, _, r in parts], w) / sum(w))
-    out.update({
-        "frames": n, "cost": first["cost"] if one else sum(r["cost"] for _, _, r in parts),
-        "labels": pad("labels", "-" * len(LABELLED_JOINTS)), "path": pad("path", -1),
-        "candidates_per_frame": pad("candidates_per_frame", 0),
-        "tree_postures_per_frame": pad("tree_postures_per_frame", 0),
-        "filter_report": {k: pad(k, 0, lambda r, k: r["filter_report"][k]) for k in first["filter_report"]},
-        "pixel_sigma_px": mean("pixel_sigma_px"), "head_pose_rms_px": mean("head_pose_rms_px"),
-        "sagittal_angles_deg": {k: pad(k, None, lambda r, k: r["sagittal_angles_deg"][k])
-                                for k in first["sagittal_angles_deg"]},
-    })
-    if "exact_cost" in first and not one:
-        out["exact_cost"] = sum(r["exact_cost"] for _, _, r in parts)
-    if "astar" in first and not one:
-        out["astar"] = {k: sum(r["astar"][k] for _, _, r in parts) for k in first["astar"]}
-    return out
-
-
-def _pieces(parts, n: int, fill, get) -> list[list]:
-    """``get(result)`` of each segment with ``[fill] * frames`` for the frames between."""
-    out, at = [], 0
-    for a, b, r in parts:
-        out += [[fill] * (a - at), list(get(r))]
-        at = b
-    return out + [[fill] * (n - at)]
-
-
-def _padded(parts, n: int, get, fill=np.nan) -> np.ndarray:
-    """``get(interp)`` of each segment in an array over all frames, ``fill`` between."""
-    x0 = np.asarray(get(parts[0][2]))
-    x = np.full((n,) + x0.shape[1:], fill, dtype=x0.dtype)
-    for a, b, interp in parts:
-        x[a:b] = get(interp)
-    return x
-
-
 def run(args) -> int:
     run_ = Run(args, "gaitjax-recon")
     settings = settings_from(args, "reconstruct", FLAGS)
-    floor = _floor(args)
+    floor = floor_from(args)
     camera, distortion, body, head, kp = _inputs(args)
     n = kp.joints2d.shape[0]
     done, results, continuous = [], [], []
@@ -291,7 +213,7 @@ def run(args) -> int:
         done.append((a, b, interp))
         results.append((a, b, _result(args, obs, interp, kp, camera, distortion, body)))
         continuous.append((a, b, extra, arrays))
-    result = _combine(results, n)
+    result = combine(results, n)
     extra, arrays = combine_continuous(continuous, n)
     result.update(extra)
     costs = {(a, b): i.cost for a, b, i in done}
@@ -305,8 +227,8 @@ def run(args) -> int:
             timings[k] = timings.get(k, 0.0) + v
     run_.stamp(result, timings)
 
-    best = _padded(done, n, lambda i: i.best)
-    labels, path = _padded(done, n, lambda i: i.labels, -1), _padded(done, n, lambda i: i.path, -1)
+    best = padded(done, n, lambda i: i.best)
+    labels, path = padded(done, n, lambda i: i.labels, -1), padded(done, n, lambda i: i.path, -1)
     if floor is not None:
         result["floor"] = floor_report(floor, best, args.quiet or args.json)
     cost = result["cost"]
