@@ -11,7 +11,7 @@ from gaitjax._data.mocap import mocap_sequence
 from gaitjax._errors import InputError
 from gaitjax._model.body import BodyModel
 from gaitjax._model.camera import Camera
-from gaitjax._perception.lengths import estimate_lengths
+from gaitjax._perception.lengths import estimate_lengths, smoothing_window
 
 CMU = pathlib.Path(__file__).parent / "data" / "cmu"
 
@@ -41,6 +41,22 @@ def test_height_alone_gives_lengths_near_the_truth(walk):
     # scaled by torso + thigh + shank, whose neck end the rig puts 5 cm higher: -1.5 / -1.0 %)
     leg = lambda b: b.as_dict()["RHP-RKN"] + b.as_dict()["RKN-RAK"]  # noqa: E731
     assert abs(leg(est) / leg(seq.body) - 1.0) < 0.008, leg(est) / leg(seq.body)
+
+
+@pytest.mark.parametrize("walk", ["07_03", "08_08"])
+def test_at_5px_the_lengths_are_smoothed_before_the_reach_bound(walk):
+    path = CMU / f"{walk}.bvh"
+    bvh = load_bvh_joints(path, "cmu-daz", units="cm", fps=30.0, start_frame=10)
+    seq, _ = mocap_sequence(bvh, "front-right", distance=5.0, height=1.2, focal_px=1000.0, noise_px=5.0, seed=0)
+    rms = lambda body: 1000 * np.sqrt(np.mean((body.lengths - seq.body.lengths) ** 2))  # noqa: E731
+    est = estimate_lengths(seq.joints2d, seq.camera, stature(path))       # the noise estimated: ~5.1 px
+    assert rms(est) < 16.0, rms(est)                          # measured 14.6 / 12.7 mm
+    raw = estimate_lengths(seq.joints2d, seq.camera, stature(path), pixel_sigma=0.0)   # no smoothing
+    assert rms(raw) > rms(est) + 2.0, (rms(raw), rms(est))    # 17.9 / 18.2 mm
+
+
+def test_smoothing_window_by_noise():
+    assert [smoothing_window(s) for s in (0.0, 2.9, 3.0, 4.4, 4.5, 20.0)] == [1, 1, 3, 3, 5, 5]
 
 
 def test_a_height_out_of_range_is_an_error():

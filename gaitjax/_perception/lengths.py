@@ -5,9 +5,9 @@ about the same depth, so the ratio of two projected lengths is the ratio of the 
 times their foreshortening.  The estimate:
 
 1. per frame, each of the 13 tree segments' projected length in normalised image units
-   ``|x_B - x_A|`` (pixels / focal length), divided by the torso's (NCK-PEL, upright when
-   walking, so near parallel to the image plane), smoothed by a running median over
-   ``TORSO_WINDOW`` frames;
+   ``|x_B - x_A|`` (pixels / focal length), from 3 px of estimated noise a running median over a
+   few frames (``SMOOTHING``), divided by the torso's (NCK-PEL, upright when walking, so near
+   parallel to the image plane), smoothed by a running median over ``TORSO_WINDOW`` frames;
 2. the *reach bound*: a segment's projected length never exceeds its true length, and reaches
    it when the segment passes parallel to the image plane (a thigh or a shank at mid-stance, an
    arm hanging); a high percentile (``REACH_PERCENTILE``) of the ratio over all frames, not the
@@ -38,6 +38,7 @@ import numpy as np
 from .._errors import InputError
 from .._model.body import _TREE_FRACTIONS, JOINT_INDEX, SEGMENT_NAMES, BodyModel
 from .._model.camera import Camera
+from .tracks import track_sigma
 
 REACH_PERCENTILE = 97.0
 TORSO_WINDOW = 9
@@ -46,6 +47,12 @@ MIN_FRAMES = 10
 SEEN = ("RSH-REB", "LSH-LEB", "REB-RWR", "LEB-LWR", "RHP-RKN", "LHP-LKN", "RKN-RAK", "LKN-LAK")
 PAIRS = (("RSH-REB", "LSH-LEB"), ("REB-RWR", "LEB-LWR"), ("RHP-RKN", "LHP-LKN"), ("RKN-RAK", "LKN-LAK"))
 HEIGHT_RANGE = (0.5, 2.5)
+#: ``(noise below this many px, running-median window)``: a high percentile of noisy lengths
+#: overshoots (2 px on a 74 px thigh spreads it by 4 %), smoothing flattens the true peak.
+#: Measured on the CMU walks (front-right, 63 frames, length RMS mean over the three, window
+#: 1 / 3 / 5): 1 px 16.7 / 17.8 / 18.1 mm, 2 px 15.3 / 15.9 / 16.5, 3 px 15.6 / 14.8 / 15.1,
+#: 4 px 17.9 / 14.7 / 15.0, 5 px 21.5 / 16.0 / 15.5, 8 px 35.9 / 24.8 / 23.2.
+SMOOTHING = ((3.0, 1), (4.5, 3), (np.inf, 5))
 
 
 def _running_median(x: np.ndarray, window: int) -> np.ndarray:
@@ -58,28 +65,41 @@ def _running_median(x: np.ndarray, window: int) -> np.ndarray:
         return np.nanmedian(win, axis=-1)
 
 
-def projected_ratios(joints2d: np.ndarray, camera: Camera) -> np.ndarray:
-    """``float[N, 13]``: each tree segment's projected length over the smoothed torso's, per
-    frame (NaN where a point is missing)."""
+def smoothing_window(pixel_sigma: float) -> int:
+    """Frames of the running median each projected length gets before the reach bound, for
+    2-D noise of ``pixel_sigma`` px (``SMOOTHING``)."""
+    return next(w for upto, w in SMOOTHING if pixel_sigma < upto)
+
+
+def projected_ratios(joints2d: np.ndarray, camera: Camera, window: int = 1) -> np.ndarray:
+    """``float[N, 13]``: each tree segment's projected length (over ``window`` frames, a running
+    median) over the smoothed torso's, per frame (NaN where a point is missing)."""
     uv = np.asarray(joints2d, dtype=np.float64)
     xy = (uv - [camera.cx, camera.cy]) / [camera.fx, camera.fy]
     names = SEGMENT_NAMES[:13]
     a = [JOINT_INDEX[n.split("-")[0]] for n in names]
     b = [JOINT_INDEX[n.split("-")[1]] for n in names]
     p = np.linalg.norm(xy[:, b] - xy[:, a], axis=-1)                    # [N, 13]
+    if window > 1:
+        p = np.stack([_running_median(p[:, k], window) for k in range(p.shape[1])], axis=1)
     torso = _running_median(p[:, names.index("NCK-PEL")], TORSO_WINDOW)
     return p / torso[:, None]
 
 
-def estimate_lengths(joints2d: np.ndarray, camera: Camera, height: float) -> BodyModel:
+def estimate_lengths(joints2d: np.ndarray, camera: Camera, height: float,
+                     pixel_sigma: float | None = None) -> BodyModel:
     """Segment lengths (m) of a person of ``height`` m from their 2-D joints ``[N, 14, 2]`` (px,
-    undistorted, NaN where missing), as the module says."""
+    undistorted, NaN where missing), as the module says.  ``pixel_sigma``: the points' noise
+    (px), which sets the smoothing (``SMOOTHING``); default: estimated (``track_sigma``)."""
     if not np.isfinite(height) or not HEIGHT_RANGE[0] <= height <= HEIGHT_RANGE[1]:
         raise InputError(f"height {height:g} m: a person's height in metres, between {HEIGHT_RANGE[0]} and "
                          f"{HEIGHT_RANGE[1]}")
     names = list(SEGMENT_NAMES[:13])
     prior = np.array([_TREE_FRACTIONS[n] for n in names]) / _TREE_FRACTIONS["NCK-PEL"]
-    ratios = projected_ratios(joints2d, camera)
+    if pixel_sigma is None:
+        uv = np.asarray(joints2d, dtype=np.float64)
+        pixel_sigma = track_sigma(uv, np.isfinite(uv).all(-1))
+    ratios = projected_ratios(joints2d, camera, smoothing_window(pixel_sigma))
     q = prior.copy()
     for n in SEEN:
         r = ratios[:, names.index(n)]
