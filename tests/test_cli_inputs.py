@@ -19,11 +19,10 @@ CMU = pathlib.Path(__file__).parent / "data" / "07_03_short.bvh"
 FRAMES = 4
 
 
-@pytest.fixture(scope="module")
-def export(tmp_path_factory):
-    """evaluate's OpenPose export of 4 CMU frames and the reconstruct command for it."""
-    tmp = tmp_path_factory.mktemp("inputs")
-    argv = ["evaluate", str(CMU), "--view", "front-right", "--frames", str(FRAMES), "--solver", "dp", "--quiet",
+def _exported(tmp, frames: int):
+    """evaluate's OpenPose export of ``frames`` CMU frames under ``tmp`` and the reconstruct
+    command for it: ``(tmp, export folder, argv)``."""
+    argv = ["evaluate", str(CMU), "--view", "front-right", "--frames", str(frames), "--solver", "dp", "--quiet",
             "--json", "--out", str(tmp / "eval"), "--export-openpose", str(tmp / "export")]
     import contextlib
     import io
@@ -32,6 +31,12 @@ def export(tmp_path_factory):
         assert main(argv) == 0
     cmd = json.loads(buf.getvalue())["reconstruct_command"].split()[1:]
     return tmp, tmp / "export", cmd
+
+
+@pytest.fixture(scope="module")
+def export(tmp_path_factory):
+    """evaluate's OpenPose export of 4 CMU frames and the reconstruct command for it."""
+    return _exported(tmp_path_factory.mktemp("inputs"), FRAMES)
 
 
 def reconstruct(export, capsys, keypoints, out, *extra, camera=None):
@@ -176,16 +181,7 @@ def test_bad_inputs_are_one_line_errors_with_nothing_written(export, capsys):
 @pytest.fixture(scope="module")
 def long_export(tmp_path_factory):
     """evaluate's OpenPose export of 31 CMU frames and the reconstruct command for it."""
-    tmp = tmp_path_factory.mktemp("split")
-    argv = ["evaluate", str(CMU), "--view", "front-right", "--frames", "31", "--solver", "dp", "--quiet",
-            "--json", "--out", str(tmp / "eval"), "--export-openpose", str(tmp / "export")]
-    import contextlib
-    import io
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        assert main(argv) == 0
-    cmd = json.loads(buf.getvalue())["reconstruct_command"].split()[1:]
-    return tmp, tmp / "export", cmd
+    return _exported(tmp_path_factory.mktemp("split"), 31)
 
 
 def _frames_of(exp, folder, keep, away=()):
