@@ -221,6 +221,14 @@ def test_a_long_absence_splits_the_walk_into_segments_reconstructed_alone(long_e
         assert result["labels"][a:b] == alone["labels"] and result["path"][a:b] == alone["path"]
         cost += alone["cost"]
     assert result["cost"] == pytest.approx(cost, rel=1e-12)
+    # the soft DP's and the A*'s outputs joined over the segments too
+    both, _ = reconstruct(long_export, capsys, folder, "rec_split_soft", "--max-gap", "2", "--no-refine",
+                          "--soft", "0.05", "--solver", "both")
+    probs = both["label_probability"]
+    assert len(probs) == 31 and probs[15] == [None] * 13 and all(p is not None for p in probs[0] + probs[30])
+    assert np.isfinite(both["soft_value"]) and both["soft_value"] <= both["cost"] + 1e-9     # soft-min <= min
+    assert both["astar"]["cost"] == pytest.approx(both["exact_cost"], rel=1e-6)
+    assert "refine" not in both and both["refined"] is False
     # nothing but short stretches: one line, exit 2, nothing written
     short = _frames_of(exp, tmp / "short", range(13), away=(5, 6, 7))
     _expect_error([cmd[0], str(short)] + cmd[2:] + ["--quiet", "--max-gap", "2"], capsys, tmp / "fail_short",
