@@ -1,6 +1,13 @@
 """``reconstruct`` over segments: the walker away for longer than ``--max-gap`` splits a
 sequence (``people.assemble``); each segment is interpreted alone and these join their results
-into one over all frames, padded between the segments."""
+into one over all frames, padded between the segments.
+
+``combine_continuous`` does the same for ``_continuous.continuous_outputs``: ``joints3d_discrete``
+and ``label_probability`` over all frames, NaN / null rows outside the segments; ``refine`` with
+the objectives, iterations and unreliable frames (whole-sequence numbers) of all segments,
+``converged`` if every one did, the largest length residual, and the noise, up direction and
+reprojection rms weighted by frames; ``soft_value`` summed (the segments' paths are independent).
+"""
 
 from __future__ import annotations
 
@@ -20,7 +27,7 @@ def combine(parts, n: int) -> dict:
 
     one = len(parts) == 1
     w = [b - a for a, b, _ in parts]
-    mean = lambda key: first[key] if one else float(np.dot([r[key] for _, _, r in parts], w) / sum(w))
+    mean = lambda key: _wmean([r[key] for _, _, r in parts], w)  # noqa: E731
     out.update({
         "frames": n, "cost": first["cost"] if one else sum(r["cost"] for _, _, r in parts),
         "labels": pad("labels", "-" * len(LABELLED_JOINTS)), "path": pad("path", -1),
@@ -54,3 +61,50 @@ def padded(parts, n: int, get, fill=np.nan) -> np.ndarray:
     for a, b, interp in parts:
         x[a:b] = get(interp)
     return x
+
+
+def _wmean(values, weights):
+    """The weighted mean; exactly the value when there is one."""
+    if len(values) == 1:
+        return values[0]
+    return float(np.dot(values, weights) / np.sum(weights))
+
+
+def combine_continuous(parts, n: int) -> tuple[dict, dict]:
+    """``continuous_outputs`` over ``n`` frames from ``[(start, stop, extra, arrays)]`` of the
+    segments reconstructed (see the module docstring)."""
+    if not parts:
+        return {}, {}
+    w = [b - a for a, b, _, _ in parts]
+    out: dict = {}
+    arrays: dict = {}
+    ex = [e for _, _, e, _ in parts]
+    if "refine" in ex[0]:
+        r = [e["refine"] for e in ex]
+        up = np.sum([np.asarray(x["up"]) * k for x, k in zip(r, w)], axis=0)
+        out["refine"] = dict(r[0]) if len(r) == 1 else {
+            "sigma_px": _wmean([x["sigma_px"] for x in r], w),
+            "up": [float(v) for v in up / np.linalg.norm(up)],
+            "objective_before": sum(x["objective_before"] for x in r),
+            "objective_after": sum(x["objective_after"] for x in r),
+            "iterations": sum(x["iterations"] for x in r),
+            "converged": all(x["converged"] for x in r),
+            "max_length_residual_mm": max(x["max_length_residual_mm"] for x in r),
+            "reprojection_rms_px": float(np.sqrt(_wmean([x["reprojection_rms_px"] ** 2 for x in r], w))),
+        }
+        out["refine"]["unreliable_frames"] = [int(f) + a for (a, _, _, _), x in zip(parts, r)
+                                              for f in x["unreliable_frames"]]
+    if "soft_value" in ex[0]:
+        out["soft_value"] = ex[0]["soft_value"] if len(ex) == 1 else sum(e["soft_value"] for e in ex)
+        out["soft_gamma"] = ex[0]["soft_gamma"]
+        rows = [[None] * len(LABELLED_JOINTS)] * n
+        for (a, b, e, _) in parts:
+            rows[a:b] = e["label_probability"]
+        out["label_probability"] = rows
+        out["label_probability_joints"] = ex[0]["label_probability_joints"]
+    for key in parts[0][3]:
+        x = np.full((n,) + parts[0][3][key].shape[1:], np.nan)
+        for a, b, _, arr in parts:
+            x[a:b] = arr[key]
+        arrays[key] = x
+    return out, arrays

@@ -16,15 +16,15 @@ from .._data.people import MIN_SEGMENT_FRAMES
 from .._data.model_json import read_head_model, read_segments
 from .._errors import InputError
 from .._model.distortion import undistort_pixels
-from .._perception.lengths import estimate_lengths
+from .._perception.lengths import HEIGHT_RANGE, estimate_lengths
 from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, HeadModel
 from .._model.frames import sagittal_angles
 from .._pipeline import Observations
 from .._report.reconstruction import angles_png, reconstruction_png
 from ._common import Run, add_output_flags, float_where, int_at_least, log, nonneg_float, positive_float
-from ._continuous import add_continuous_flags, combine_continuous, continuous_outputs
+from ._continuous import add_continuous_flags, continuous_outputs
 from ._floor import floor_from, floor_report
-from ._segments import combine, padded
+from ._segments import combine, combine_continuous, padded
 from ._options import INTERPRET, REFINE, ROOT, add_flags, settings_from
 
 #: The settings this command's flags set.
@@ -103,10 +103,6 @@ def _person(text: str):
         return text
 
 
-#: The heights (m) ``--height`` accepts.
-HEIGHT_RANGE = (0.5, 2.5)
-
-
 def joints_csv(joints3d: np.ndarray) -> str:
     """``frame,joint,x,y,z`` rows (metres, camera frame), 14 per frame in ``JOINTS`` order;
     numbers written to round-trip exactly."""
@@ -159,8 +155,7 @@ def _inputs(args):
         for b in kp.bridged:
             per[b["joint"]] = per.get(b["joint"], 0) + b["frames"]
         log(f"{len(kp.bridged)} gap(s) filled by the fit (missing frames per point: "
-            + ", ".join(f"{k} {v}" for k, v in per.items()) + "; result.json lists them under 'bridged')",
-            args.quiet or args.json)
+            + ", ".join(f"{k} {v}" for k, v in per.items()) + "; result.json lists them under 'bridged')", quiet)
     return camera, distortion, body, head, kp
 
 
