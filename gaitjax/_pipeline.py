@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from ._candidates.candidate_set import CandidateSet, build_candidates
+from ._candidates.candidate_set import CandidateSet, CandidateSummary, build_candidates
 from ._candidates.knowledge import default_knowledge
-from ._candidates.transitions import fr_rule, k_nearest, stance_cost, with_cost
+from ._candidates.transitions import fr_rule, k_nearest, path_stance_cost, stance_cost, with_cost
 from ._continuous.refine import RefineResult, refine
 from ._errors import InputError
 from ._model.body import JOINTS, BodyModel, HeadModel
@@ -25,18 +25,11 @@ from ._perception.tracks import clean_tracks, track_sigma
 from ._perception.walker_frame import frame_from_head
 from ._progress import stage
 from ._search.astar import AStarResult, astar, heuristic_slack
-from ._search.bounded_dp import bounded_dp
 from ._search.costs import path_cost_np, to_kernel_layout
-from ._search.dp import exact_dp, stage_row_minima
+from ._search.dp import stage_row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar
+from ._search.windowed import windowed_dp
 from ._settings import BOUNDED_FROM, CandidateSettings, RefineSettings, SearchSettings, Settings
-
-
-#: Frames x candidates^2 from which the exact DP reports each stage as it runs (about 10 s of
-#: DP on two cores).  Below it the DP's bar moves once, at the end: its host callback keeps the
-#: compiled DP out of the persistent compilation cache (JAX 0.10), which costs a short run more
-#: start-up than the bar is worth.
-DP_PROGRESS_WORK = 2e7
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,14 +117,18 @@ class Interpretation:
     path : int[frames]                 chosen candidate per frame
     labels : int8[frames, 13]          F=0, R=1, D=2 of the chosen candidates
     cost : float                       the chosen path's cost (float64)
+    summary : CandidateSummary         candidates per frame and what each filter removed
+    candidates, pair : the candidate set and its transitions ``[frames-1, M, M]``; None where
+                                       ``interpret(keep_graph=False)`` built them a window at a time
     """
 
     joints3d: np.ndarray
     path: np.ndarray
     labels: np.ndarray
     cost: float
-    candidates: CandidateSet
-    pair: np.ndarray
+    summary: CandidateSummary
+    candidates: CandidateSet | None
+    pair: np.ndarray | None
     exact: tuple[float, np.ndarray] | None
     astar: AStarResult | None
     head_pose: HeadPose | None
@@ -139,7 +136,7 @@ class Interpretation:
     timings: dict
     dt: float
     revised: RevisedAStarResult | None = None   # when SearchSettings.paths / delta is set
-    dp_method: str | None = None       # "full" or "bounded" when the exact DP ran
+    dp_method: str | None = None       # "full", "bounded" or "full+bounded" (per window) when the exact DP ran
     refined: RefineResult | None = None   # the continuous refinement (RefineSettings.enabled)
     pixel_sigma: float = 0.0           # the tracks' noise (px): given, or estimated (pixel_noise)
     walker_frame: tuple | None = None  # (up [3], forward [N, 3]) the discrete stage used
@@ -162,6 +159,7 @@ def interpret(
     truth: np.ndarray | None = None,
     progress=None,
     up: np.ndarray | None = None,
+    keep_graph: bool = True,
 ) -> Interpretation:
     """Recover the 3-D gait from one camera's observations.
 
@@ -175,6 +173,10 @@ def interpret(
     oracle, to separate head-pose error from the rest); ``truth`` (float[frames, 14, 3])
     adds the evaluation fields to the candidate set; ``up`` (float[3], camera frame) is a known
     up direction (from the camera's pitch or a floor normal), else estimated.
+    ``keep_graph=False``: with the exact DP alone (no A*, no revised A*, no ``truth``) the
+    candidates and transitions are built a window at a time as the DP reaches them and are not
+    kept (``Interpretation.candidates`` and ``pair`` are None), so memory does not grow with the
+    sequence's length; the answer is the same.
     """
     timings = {}
     t0 = time.perf_counter()
@@ -184,18 +186,25 @@ def interpret(
     frame = frame_from_head(pose.neck, pose.R, up)
     timings["head_pose_s"] = time.perf_counter() - t0
 
-    t0 = time.perf_counter()
     walker = frame if settings.candidates.walking_rules == "walker" and settings.candidates.knowledge is None else None
-    cands = _candidates(rays, neck, body, settings.candidates, walking_direction(pose), truth,
-                        stage(progress, "candidates", obs.frames), walker)
-    pair = _transitions(cands, settings.search)
-    timings["candidates_s"] = time.perf_counter() - t0
-
     dt = 1.0 / obs.fps
-    exact, a_res, revised, dp_method = _search(cands, pair, dt, settings.search, timings, progress)
-    cost, path = exact if exact is not None else (a_res.cost, a_res.path)
-    frames = np.arange(obs.frames)
-    joints3d = cands.positions[frames, path]
+    forward = walking_direction(pose)
+    stream = not keep_graph and truth is None and settings.search.solver == "dp" and not settings.search.revised
+    if stream:
+        cands = pair = a_res = revised = None
+        exact, joints3d, labels, summary, dp_method = _streamed(rays, neck, body, settings, forward, walker, dt,
+                                                                timings, progress)
+        cost, path = exact
+    else:
+        t0 = time.perf_counter()
+        cands = _candidates(rays, neck, body, settings.candidates, forward, truth,
+                            stage(progress, "candidates", obs.frames), walker)
+        pair = _transitions(cands, settings.search)
+        timings["candidates_s"] = time.perf_counter() - t0
+        exact, a_res, revised, dp_method = _search(cands, pair, dt, settings.search, timings, progress)
+        cost, path = exact if exact is not None else (a_res.cost, a_res.path)
+        frames = np.arange(obs.frames)
+        joints3d, labels, summary = cands.positions[frames, path], cands.labels[frames, path], cands.summary
     refined = None
     if settings.refine.enabled:
         t0 = time.perf_counter()
@@ -205,8 +214,8 @@ def interpret(
                          progress=stage(progress, "refinement", settings.refine.rounds * obs.frames))
         timings["refine_s"] = time.perf_counter() - t0
     return Interpretation(
-        joints3d=joints3d, path=np.asarray(path), labels=cands.labels[frames, path],
-        cost=float(cost), candidates=cands, pair=pair, exact=exact, astar=a_res, head_pose=pose,
+        joints3d=joints3d, path=np.asarray(path), labels=labels, cost=float(cost), summary=summary,
+        candidates=cands, pair=pair, exact=exact, astar=a_res, head_pose=pose,
         neck=neck, timings=timings, dt=dt, revised=revised, dp_method=dp_method, refined=refined,
         pixel_sigma=sigma, walker_frame=frame, replaced=replaced,
     )
@@ -242,14 +251,15 @@ def _root(obs: Observations, body: BodyModel, camera: Camera, head: HeadModel, s
 
 
 def _candidates(rays, neck, body: BodyModel, settings: CandidateSettings, forward, truth, progress,
-                walker_frame=None) -> CandidateSet:
+                walker_frame=None, first_frame: int = 0) -> CandidateSet:
     """The candidate set: the tree pruned by ``settings.knowledge`` (or the default knowledge
     for ``settings.walking_rules``, in the walker's frame ``walker_frame`` where it needs one)."""
     knowledge = settings.knowledge
     if knowledge is None:
         knowledge = default_knowledge(rules=settings.walking_rules)
     return build_candidates(rays, neck, body, knowledge, settings.merge_below, truth=truth, chunk=settings.chunk,
-                            progress=progress, forward=forward, relax=not settings.strict, walker_frame=walker_frame)
+                            progress=progress, forward=forward, relax=not settings.strict, walker_frame=walker_frame,
+                            first_frame=first_frame)
 
 
 def _transitions(cands: CandidateSet, settings: SearchSettings) -> np.ndarray:
@@ -263,24 +273,22 @@ def _transitions(cands: CandidateSet, settings: SearchSettings) -> np.ndarray:
 def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSettings, timings: dict,
             progress=None):
     """The searches ``settings`` asks for, on one biframe graph: ``(exact, astar, revised,
-    dp_method)``.  The exact DP's cost is re-evaluated in float64 on its path; the A* and the
-    revised A* share one computation of the row minima."""
+    dp_method)``.  The exact DP runs a window at a time (``windowed``) on slices of the graph;
+    its cost is re-evaluated in float64 on its path.  The A* and the revised A* share one
+    computation of the row minima."""
     ab = np.asarray(to_kernel_layout(cands.positions), dtype=np.float64)
     exact = a_res = revised = dp_method = rowmin = None
     if settings.solver in ("dp", "both"):
         t0 = time.perf_counter()
-        bounded = settings.dp == "bounded" or (settings.dp == "auto" and cands.size >= BOUNDED_FROM)
-        dp_method = "bounded" if bounded else "full"
-        n, m = cands.positions.shape[:2]
-        tick = stage(progress, f"exact DP ({dp_method})", n - 2)
-        live = tick if n * m * m >= DP_PROGRESS_WORK else None
-        if bounded:
-            _, path, _ = bounded_dp(ab, pair, cands.unary, dt, progress=live)        # NoPathError if none
-        else:
-            _, path = exact_dp(ab, pair, cands.unary, dt, progress=live)
-        if tick is not None and live is None:
-            tick(n - 2)
-        exact = (path_cost_np(cands.positions, path, dt, cands.unary, pair), path)
+
+        def build(s, e):
+            m = int(cands.counts[s:e].max())
+            return ab[s:e, ..., :m], pair[s:e - 1, :m, :m], cands.unary[s:e, :m], None
+
+        res = windowed_dp(cands.frames, build, dt, length=settings.window, method=settings.dp,
+                          bounded_from=BOUNDED_FROM, progress=progress)
+        dp_method = res.stats.method
+        exact = (path_cost_np(cands.positions, res.path, dt, cands.unary, pair), res.path)
         timings["dp_s"] = time.perf_counter() - t0
     if settings.solver in ("astar", "both"):
         t0 = time.perf_counter()
@@ -294,3 +302,39 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
                                 heuristic_slack(1e-9))
         timings["revised_astar_s"] = time.perf_counter() - t0
     return exact, a_res, revised, dp_method
+
+
+def _streamed(rays, neck, body: BodyModel, settings: Settings, forward, walker, dt: float, timings: dict,
+              progress=None):
+    """The exact DP with the graph built a window at a time (``interpret(keep_graph=False)``):
+    ``(exact (cost, path), joints3d [N, 14, 3], labels [N, 13], CandidateSummary, dp_method)``.
+    The cost is re-evaluated in float64 on the path, as ``_search`` does."""
+    n = rays.shape[0]
+    joints3d, labels, unary_on_path = np.zeros((n, len(JOINTS), 3)), np.zeros((n, 13), np.int8), np.zeros(n)
+    parts, built = {}, [0.0]
+
+    def build(s, e):
+        t0 = time.perf_counter()
+        wf = None if walker is None else (walker[0], walker[1][s:e])
+        c = _candidates(rays[s:e], neck[s:e], body, settings.candidates, forward, None, None, wf, first_frame=s)
+        pair = _transitions(c, settings.search)
+        if s not in parts:                            # the first build of a window: its new frames
+            parts[s] = c.summary.frames(0 if s == 0 else 2, e - s)
+        built[0] += time.perf_counter() - t0
+        return np.asarray(to_kernel_layout(c.positions), np.float64), pair, c.unary, (c.positions, c.labels, c.unary)
+
+    def take(s, e, extra, p):
+        positions, lab, unary = extra
+        f = np.arange(e - s)
+        joints3d[s:e], labels[s:e], unary_on_path[s:e] = positions[f, p], lab[f, p], unary[f, p]
+
+    t0 = time.perf_counter()
+    res = windowed_dp(n, build, dt, length=settings.search.window, method=settings.search.dp,
+                      bounded_from=BOUNDED_FROM, take=take, progress=progress, label="candidates and exact DP")
+    timings["candidates_s"] = built[0]
+    timings["dp_s"] = time.perf_counter() - t0 - built[0]
+    # The path's transitions are allowed (0), plus the stance cost where it is on.
+    moves = path_stance_cost(joints3d, settings.search.stance_weight) if settings.search.stance_weight > 0 else 0.0
+    cost = path_cost_np(joints3d[:, None], np.zeros(n, np.int64), dt) + float(unary_on_path.sum() + np.sum(moves))
+    summary = CandidateSummary.join([parts[s] for s in sorted(parts)])
+    return (cost, res.path), joints3d, labels, summary, res.stats.method

@@ -42,7 +42,7 @@ def option(default, help: str, *, flag: str | None = None, scale: float | None =
 
     flag : the command-line flag (None: not exposed);  scale : flag value = library value x
     scale (e.g. 1000 for metres shown as mm);  check : the flag's value check, ``"positive"``,
-    ``"nonneg"`` or ``"int>=1"``;  negate : a boolean flag that sets the field to False (its
+    ``"nonneg"``, ``"int>=1"`` or ``"int>=3"``;  negate : a boolean flag that sets the field to False (its
     command-line default is True).
     """
     return dataclasses.field(default=default, metadata=dict(
@@ -162,6 +162,9 @@ class SearchSettings:
     stance_weight : a transition's cost per metre moved by the ankle that moves less (the stance
         foot's): on level ground one foot stays put, so a leg mirrored in depth, whose ankle would
         slide at twice the walking speed, pays (``stance_cost``)
+    window : frames per window of the exact DP (``_search.windowed``): each window is padded to
+        its own candidate count, and the DP's state is carried across, so the optimum is the
+        whole sequence's whatever the window
     """
 
     transitions: Transitions = option("k", "transition rule: k nearest (see --k) or the paper's FR-distance "
@@ -183,9 +186,14 @@ class SearchSettings:
     stance_weight: float = option(0.0, "cost per metre that the slower ankle moves between frames (the stance "
                                   "foot stays on the floor; 0: off)", flag="--stance-weight", check="nonneg",
                                   metavar="W")
+    window: int = option(32, "frames per window of the exact DP (each padded to its own candidate count; "
+                         "the DP's state is carried across windows, so the optimum does not depend on it)",
+                         flag="--dp-window", check="int>=3", metavar="FRAMES")
 
     def __post_init__(self):
         _check_choices(self)
+        if not _is_int(self.window) or self.window < 3:
+            raise InputError(f"window must be a whole number of frames, at least 3, got {self.window!r}")
         thr = self.fr_threshold
         if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not np.isfinite(thr) or thr <= 0:
             raise InputError(f"fr_threshold must be a positive number of metres, got {thr!r}")

@@ -4,12 +4,12 @@ and listening changes no result."""
 import numpy as np
 import pytest
 
-import gaitjax._pipeline as pipeline
 from gaitjax._continuous.refine import refine
 from gaitjax._data.walker import synthetic_walk
 from gaitjax._pipeline import Observations, interpret
 from gaitjax._search.bounded_dp import bounded_dp
 from gaitjax._search.dp import exact_dp
+from gaitjax._search.windowed import spans
 from gaitjax._settings import Settings
 
 
@@ -56,22 +56,29 @@ def test_the_refinement_reports_rounds_times_frames_window_by_window():
     np.testing.assert_array_equal(a.joints3d, b.joints3d)
 
 
-@pytest.mark.parametrize("live", [False, True])
-def test_interpret_opens_one_stage_each_and_a_bare_callable_hears_the_candidates(monkeypatch, live):
-    if live:                                   # the DP's host callback, which long runs get
-        monkeypatch.setattr(pipeline, "DP_PROGRESS_WORK", 0)
+@pytest.mark.parametrize("window", [8, 32])
+def test_interpret_opens_one_stage_each_and_a_bare_callable_hears_the_candidates(window):
     seq = synthetic_walk("front-right", frames=20)
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
     rec = Record()
-    a = interpret(obs, seq.body, seq.camera, seq.head, Settings(), progress=rec)
+    settings = Settings(window=window)
+    a = interpret(obs, seq.body, seq.camera, seq.head, settings, progress=rec)
     names = [s[0] for s in rec.stages]
-    assert names == ["candidates", f"exact DP ({a.dp_method})", "refinement"]
+    assert names == ["candidates", "exact DP", "refinement"]
     for name, total, steps in rec.stages:
         assert sum(steps) == total, name
-    assert [s[1] for s in rec.stages] == [20, 18, Settings().refine.rounds * 20]
-    assert (len(rec.stages[1][2]) > 1) == live                 # as it runs, or once at the end
+    assert [s[1] for s in rec.stages] == [20, 20, Settings().refine.rounds * 20]
+    assert len(rec.stages[1][2]) == len(spans(20, window))           # the DP: once a window
     bare = []
-    b = interpret(obs, seq.body, seq.camera, seq.head, Settings(), progress=bare.append)
+    b = interpret(obs, seq.body, seq.camera, seq.head, settings, progress=bare.append)
     assert sum(bare) == 20
     np.testing.assert_array_equal(a.path, b.path)
     np.testing.assert_array_equal(a.best, b.best)
+    # the graph built a window at a time: one stage for both, the same answer
+    rec = Record()
+    c = interpret(obs, seq.body, seq.camera, seq.head, settings, progress=rec, keep_graph=False)
+    assert [(s[0], s[1], sum(s[2])) for s in rec.stages] == [
+        ("candidates and exact DP", 20, 20), ("refinement", Settings().refine.rounds * 20, Settings().refine.rounds * 20)]
+    assert len(rec.stages[0][2]) == len(spans(20, window))
+    np.testing.assert_array_equal(a.path, c.path)
+    np.testing.assert_array_equal(a.best, c.best)

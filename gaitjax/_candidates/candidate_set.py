@@ -56,6 +56,38 @@ class CandidateSet:
     def size(self) -> int:
         return self.positions.shape[1]
 
+    @property
+    def summary(self) -> "CandidateSummary":
+        return CandidateSummary(self.counts, self.tree_counts, self.report, self.relaxed)
+
+
+@dataclasses.dataclass(frozen=True)
+class CandidateSummary:
+    """What the candidate stage did per frame, without the candidates: a long sequence searched
+    a window at a time (``_search.windowed``) keeps only this.
+
+    counts, tree_counts : int[frames];  report : name -> int[frames];  relaxed : name -> bool[frames]
+    (as ``CandidateSet``'s)
+    """
+
+    counts: np.ndarray
+    tree_counts: np.ndarray
+    report: dict
+    relaxed: dict
+
+    @staticmethod
+    def join(parts: list) -> "CandidateSummary":
+        """The summaries of consecutive frame ranges, in order, as one."""
+        cat = np.concatenate
+        return CandidateSummary(cat([p.counts for p in parts]), cat([p.tree_counts for p in parts]),
+                                {k: cat([p.report[k] for p in parts]) for k in parts[0].report},
+                                {k: cat([p.relaxed[k] for p in parts]) for k in parts[0].relaxed})
+
+    def frames(self, a: int, b: int) -> "CandidateSummary":
+        """Frames ``a .. b-1``."""
+        return CandidateSummary(self.counts[a:b], self.tree_counts[a:b], {k: v[a:b] for k, v in self.report.items()},
+                                {k: v[a:b] for k, v in self.relaxed.items()})
+
 
 def _mean_error(pos, truth):
     """Mean joint error (m) of postures ``[..., C, 14, 3]`` against ``[..., 14, 3]``."""
@@ -74,6 +106,7 @@ def build_candidates(
     forward: np.ndarray | None = None,
     relax: bool = False,
     walker_frame: tuple[np.ndarray, np.ndarray] | None = None,
+    first_frame: int = 0,
 ) -> CandidateSet:
     """Enumerate, prune and pad the candidates of every frame.
 
@@ -92,6 +125,9 @@ def build_candidates(
     relax : bool
         Where a filter would remove every remaining posture of a frame, keep the ones that
         violate it least (within one tolerance) instead of raising; ``relaxed`` says where.
+    first_frame : int
+        The sequence's frame that ``rays[0]`` is (a window of a longer sequence): errors name
+        the sequence's frames.
 
     Raises
     ------
@@ -115,7 +151,7 @@ def build_candidates(
         if walker_frame is not None:
             ctx["up"] = np.asarray(walker_frame[0], dtype=np.float64)
             ctx["walker_forward"] = np.broadcast_to(walker_frame[1], (n, 3))[start:stop][:, None, :]
-        alive, unary = _prune(tree, knowledge, body, ctx, relax, start, report, relaxed)
+        alive, unary = _prune(tree, knowledge, body, ctx, relax, start, report, relaxed, first_frame)
         if truth is not None:
             _tree_truth(tree, alive, truth[start:stop], truth_out, start)
         for i in range(stop - start):
@@ -137,7 +173,7 @@ COMPACT_BELOW = 0.6
 
 
 def _prune(tree: Tree, knowledge, body: BodyModel, ctx: dict, relax: bool, start: int, report: dict,
-           relaxed: dict) -> tuple[np.ndarray, np.ndarray]:
+           relaxed: dict, first_frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Apply the knowledge, in order, to a chunk's tree (frames ``start ..``): the postures
     that survive the filters ``alive [F, 8192]`` and the summed penalties ``unary [F, 8192]``
     (0 on dead postures).  Fills ``report`` (postures each filter removed) and ``relaxed``
@@ -165,7 +201,7 @@ def _prune(tree: Tree, knowledge, body: BodyModel, ctx: dict, relax: bool, start
         bad = alive & (v > 0)
         empty = np.flatnonzero(~(alive & ~bad).any(1))
         if empty.size and not relax:
-            f = start + int(empty[0])
+            f = first_frame + start + int(empty[0])
             raise NoCandidateError(
                 f"frame {f}: no candidate posture survives the knowledge filter '{k.name}' "
                 f"(tolerance {k.tolerance:g} {k.unit}); loosen it or check the input")

@@ -161,6 +161,17 @@ def stance_cost(cands: CandidateSet, weight: float) -> np.ndarray:
     return out
 
 
+def path_stance_cost(joints3d: np.ndarray, weight: float) -> np.ndarray:
+    """``stance_cost`` of one path's consecutive postures ``joints3d [N, 14, 3]``: float64[N-1]
+    (the same arithmetic, so the same values)."""
+    ank = np.moveaxis(joints3d[:, list(_ANKLES)], -1, 0)            # [3, N, 2]
+    sq = 0.0
+    for x in ank:
+        d = x[1:] - x[:-1]
+        sq = sq + d * d
+    return weight * np.sqrt(np.minimum(sq[:, 0], sq[:, 1]))
+
+
 def with_cost(pair: np.ndarray, cost: np.ndarray) -> np.ndarray:
     """``pair`` (0 / +inf) with the finite ``cost [N-1, M, M]`` added where a transition is allowed."""
     out = pair + cost

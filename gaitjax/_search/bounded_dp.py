@@ -206,12 +206,13 @@ def _stage_bound(tables, maps_mid, maps_next):
 
 @functools.partial(jax.jit, static_argnames=("block", "report"))
 def _scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"],
-          tables: tuple, maps: tuple, dt, block: int,
-          report: bool = False) -> tuple[Float[Array, "M M"], Int[Array, "N-2 M M"], Array]:
+          tables: tuple, maps: tuple, dt, block: int, report: bool = False,
+          v0: Float[Array, "M M"] | None = None) -> tuple[Float[Array, "M M"], Int[Array, "N-2 M M"], Array]:
     """ab [N, 17, 3, M], pair [N-1, M, M], unary [N, M], group tables [N-2, U, U] and maps
-    [N, M] (tuples, one per group) -> (V_last, back, rows visited per stage).  ``report``: as
-    ``dp.streamed_dp``'s."""
-    v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
+    [N, M] (tuples, one per group) -> (V_last, back, rows visited per stage).  ``report`` and
+    ``v0``: as ``dp.streamed_dp``'s."""
+    if v0 is None:
+        v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
     m = ab.shape[-1]
 
     def step(carry, xs):
@@ -241,21 +242,30 @@ def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, d
     Returns ``BoundedDPResult(cost, path, stats)``: ``exact_dp``'s ``(cost, path)`` and the
     ``BoundedDPStats`` of how much of the triple cube was evaluated.
     """
+    v_last, back, visited, mp = bounded_forward(ab, pair, unary, dt, dtype, block, progress=progress)
+    cost, path = finish(backtrack(v_last, back), pair, throw)
+    return BoundedDPResult(cost, path, BoundedDPStats(np.asarray(visited, np.int64), mp * mp))
+
+
+def bounded_forward(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None, block: int = 16, *,
+                    v0=None, m_pad: int | None = None, progress=None):
+    """The bounded DP's forward pass: ``(V_last [M, M], back int32[N-2, M, M], rows visited
+    int[N-2], padded M)``, as ``dp.forward`` (``v0``, ``m_pad`` and ``progress`` alike)."""
     n, _, _, m = ab.shape
     valid = np.zeros((n, m), bool)
     valid[:-1] |= np.isfinite(pair).any(2)
     valid[1:] |= np.isfinite(pair).any(1)
     tables, maps = stage_bounds(np.asarray(ab, np.float64), valid, dt)
-    mp = pad_to(m, block)
+    mp = pad_to(max(m, m_pad or m), block)
     dtype = dtype or jnp.result_type(float)
     if mp != m:
         ab, pair, unary = pad_candidates(mp, pair, unary, ab)
         maps = [np.pad(x, ((0, 0), (0, mp - m))) for x in maps]
+        v0 = None if v0 is None else np.pad(v0, ((0, mp - m), (0, mp - m)), constant_values=np.inf)
     with _progress.reporting(progress):
         v_last, back, visited = _scan(
             jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype),
             tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),
-            dt, block=block, report=progress is not None)
+            dt, block=block, report=progress is not None, v0=None if v0 is None else jnp.asarray(v0, dtype))
         v_last, back, visited = np.asarray(v_last), np.asarray(back), np.asarray(visited)
-    cost, path = finish(backtrack(v_last[:m, :m], back), pair[:, :m, :m], throw)
-    return BoundedDPResult(cost, path, BoundedDPStats(np.asarray(visited, np.int64), mp * mp))
+    return v_last[:m, :m], back[:, :m, :m], np.asarray(visited, np.int64), mp

@@ -103,11 +103,14 @@ def dp_stage(V: Float[Array, "M M"], w0: Float[Array, "17 2 M M"], w1: Float[Arr
 
 @functools.partial(jax.jit, static_argnames=("block", "with_rowmin", "report"))
 def streamed_dp(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"], dt,
-                block: int, with_rowmin: bool = False, report: bool = False):
+                block: int, with_rowmin: bool = False, report: bool = False, v0: Float[Array, "M M"] | None = None):
     """The whole streamed DP (``M`` a multiple of ``block``; see ``prepare``): pair costs (+inf: forbidden)
     -> ``(V_last [M, M], back int32[N-2, M, M], rowmin [N-2, M, M] or [N-2, 1, 1])``.  ``report``:
-    each stage done calls ``_progress.tick`` (a host callback; see ``_progress.reporting``)."""
-    v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
+    each stage done calls ``_progress.tick`` (a host callback; see ``_progress.reporting``).
+    ``v0``: the first stage's values over frames (0, 1), carried in from a window before
+    (``windowed``); by default ``u_0(a) + u_1(b) + P_0(a, b)``."""
+    if v0 is None:
+        v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
 
     def step(carry, xs):
         V, ab_prev, ab_mid = carry
@@ -175,12 +178,29 @@ def exact_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dty
     ------
     NoPathError   with ``throw``, when no path is feasible; names the first stage without an edge.
     """
+    v_last, back = forward(ab, pair, unary, dt, dtype, progress=progress)
+    return finish(backtrack(v_last, back), pair, throw)
+
+
+def forward(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None, *, v0=None,
+            m_pad: int | None = None, progress=None) -> tuple[np.ndarray, np.ndarray]:
+    """The DP's forward pass: ``(V_last [M, M], back int32[N-2, M, M])`` at the inputs' ``M``.
+
+    ``v0 [M, M]``: the first stage's values, carried in (``windowed``); ``m_pad``: pad the
+    candidates to at least this many, so that windows of nearby ``M`` share one compiled program.
+    ``progress``: as ``exact_dp``'s."""
     m = ab.shape[-1]
+    if m_pad is not None and m_pad > m:
+        ab, pair, unary = pad_candidates(m_pad, pair, unary, ab)
+        v0 = None if v0 is None else np.pad(v0, ((0, m_pad - m), (0, m_pad - m)), constant_values=np.inf)
+    mk = ab.shape[-1]
     ab_j, pair_j, unary_j, block = prepare(ab, pair, unary, dtype)
+    if v0 is not None:
+        v0 = jnp.asarray(np.pad(v0, ((0, ab_j.shape[-1] - mk),) * 2, constant_values=np.inf), ab_j.dtype)
     with _progress.reporting(progress):
-        v_last, back, _ = streamed_dp(ab_j, pair_j, unary_j, dt, block=block, report=progress is not None)
+        v_last, back, _ = streamed_dp(ab_j, pair_j, unary_j, dt, block=block, report=progress is not None, v0=v0)
         v_last, back = np.asarray(v_last), np.asarray(back)
-    return finish(backtrack(v_last[:m, :m], back), pair, throw)
+    return v_last[:m, :m], back[:, :m, :m]
 
 
 def finish(res: DPResult, pair, throw: bool, who: str = "") -> DPResult:

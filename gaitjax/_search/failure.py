@@ -18,15 +18,16 @@ def failed_path(frames: int) -> np.ndarray:
     return np.full(int(frames), -1, dtype=np.int64)
 
 
-def dead_stage(allowed) -> int | None:
+def dead_stage(allowed, reach=None) -> int | None:
     """The first stage j (frame j to frame j + 1) that no path from frame 0 gets through.
 
     ``allowed [S, M, M]`` is True where the edge from candidate a of frame j to candidate b of
-    frame j + 1 exists; the candidates of frame 0 are all reachable.  None when every frame
-    has a reachable candidate (then the search failed on infinite costs, not on the graph).
+    frame j + 1 exists; the candidates of frame 0 are all reachable, or those where ``reach
+    bool[M]`` is True.  None when every frame has a reachable candidate (then the search failed
+    on infinite costs, not on the graph).
     """
     allowed = np.asarray(allowed, dtype=bool)
-    reach = np.ones(allowed.shape[1], dtype=bool)
+    reach = np.ones(allowed.shape[1], dtype=bool) if reach is None else np.asarray(reach, dtype=bool)
     for j in range(allowed.shape[0]):
         reach = np.any(reach[:, None] & allowed[j], axis=0)
         if not reach.any():
@@ -34,12 +35,13 @@ def dead_stage(allowed) -> int | None:
     return None
 
 
-def no_path_error(pair, who: str = "") -> NoPathError:
+def no_path_error(pair, who: str = "", first: int = 0, reach=None) -> NoPathError:
     """The ``NoPathError`` of a search on transitions ``pair [N-1, M, M]`` (+inf forbidden) that
     found no path, naming the first stage no allowed transition gets through; ``who`` (e.g.
-    ``"sequence 2"``) prefixes the message."""
-    j = dead_stage(np.isfinite(np.asarray(pair, dtype=np.float64)))
-    return NoPathError(_prefix(who) + _why(j))
+    ``"sequence 2"``) prefixes the message.  ``first``: the sequence's frame that ``pair``
+    starts at; ``reach``: as ``dead_stage``'s (a window of a longer search, ``windowed``)."""
+    j = dead_stage(np.isfinite(np.asarray(pair, dtype=np.float64)), reach)
+    return NoPathError(_prefix(who) + _why(None if j is None else j + first))
 
 
 def no_path_error_dense(C, who: str = "") -> NoPathError:

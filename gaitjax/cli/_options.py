@@ -23,7 +23,7 @@ GROUPS = {"candidates": CandidateSettings, "search": SearchSettings, "refine": R
           "walker": WalkerParams}
 
 #: Flags of the commands that run ``interpret`` (in the order ``--help`` lists them).
-INTERPRET = ("search.k", "search.solver", "search.dp", "candidates.merge_below", "candidates.walking_rules",
+INTERPRET = ("search.k", "search.solver", "search.dp", "search.window", "candidates.merge_below", "candidates.walking_rules",
              "candidates.strict", "search.stance_weight")
 #: The revised A* and the transition rule (paper V-A).
 PATHS = ("search.paths", "search.delta", "search.transitions", "search.fr_threshold")
@@ -47,7 +47,7 @@ COMMAND_DEFAULTS: dict[str, dict] = {
     "paper": {"search.paths": 8, "refine.enabled": False},
 }
 
-_TYPES = {"positive": positive_float, "nonneg": nonneg_float, "int>=1": int_at_least(1), "finite": float_where(lambda v: True, "a finite number")}
+_TYPES = {"positive": positive_float, "nonneg": nonneg_float, "int>=1": int_at_least(1), "int>=3": int_at_least(3), "finite": float_where(lambda v: True, "a finite number")}
 
 
 def _field(name: str) -> tuple[type, dataclasses.Field]:

@@ -161,7 +161,7 @@ def _inputs(args):
 
 def _result(args, obs, interp, kp, camera, distortion, body) -> dict:
     """The reconstruction's JSON (without the refinement and the timings)."""
-    c = interp.candidates
+    c = interp.summary
     angles = sagittal_angles(interp.best)
     result = {
         "input": os.fspath(args.keypoints), "format": kp.format, "person": args.person,
@@ -203,7 +203,8 @@ def run(args) -> int:
         if not keep:
             continue
         obs = Observations(kp.joints2d[a:b], kp.head2d[a:b], args.fps, kp.confidence[a:b], kp.head_confidence[a:b])
-        interp = run_.interpret(obs, body, camera, head, settings, up=None if floor is None else floor.up)
+        interp = run_.interpret(obs, body, camera, head, settings, up=None if floor is None else floor.up,
+                                keep_graph=args.soft is not None)
         extra, arrays = continuous_outputs(args, interp)
         done.append((a, b, interp))
         results.append((a, b, _result(args, obs, interp, kp, camera, distortion, body)))
@@ -242,7 +243,7 @@ def run(args) -> int:
         files["joints3d_discrete.csv"] = joints_csv(arrays["joints3d_discrete"])
     if floor is not None and floor.height is not None:
         files["joints3d_floor.csv"] = joints_csv(floor.to_floor(best))
-    counts = np.concatenate([i.candidates.counts for _, _, i in done])
+    counts = np.concatenate([i.summary.counts for _, _, i in done])
     refined = [i.refined for _, _, i in done if i.refined is not None]
     text = [f"{n} frames{split}, candidates per frame: median {int(np.median(counts))}, max {int(counts.max())}",
             f"cost {cost:.4f} ({args.solver}); head-pose rms {result['head_pose_rms_px']:.2f} px; "

@@ -1,0 +1,238 @@
+"""The exact DP over a sequence, one window of frames at a time (docs/design.md, "Windows").
+
+Window k covers frames ``[s_k, e_k)``, and the next one starts two frames before that end,
+``s_{k+1} = e_k - 2``: the two windows share the biframe node ``(x_{e_k - 2}, x_{e_k - 1})``, which
+is the DP's state.  The values ``V`` over that node that window k ends with are the first values
+of window k + 1 (``dp.streamed_dp``'s ``v0``).  So the optimum and its path are the whole
+sequence's, ``dp.exact_dp``'s, with ties going to the smallest index as there.  This buys:
+
+- **Speed.** Each window is padded to its own largest candidate count, rounded up by ``bucket``,
+  not to the sequence's.  Real walks keep from 26 to 768 candidates a frame, and a stage's work
+  is ``M^3`` (``M^2`` x the rows visited in the bounded DP).
+- **Memory.** ``build(s, e)`` makes a window's graph when the forward pass reaches it, so a long
+  recording never holds all its candidates at once.  The back-pointers (and ``build``'s extra) of
+  the windows are kept up to ``budget`` bytes.  For every other window the backtrack calls
+  ``build`` again and reruns the forward pass, a group of ``GROUP`` windows at a time, from the
+  values the group began with.  Memory is then ``budget`` plus ``GROUP`` windows' graphs plus
+  the entry values of the groups (``M^2`` floats every ``GROUP x (length - 2)`` frames).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from .. import _progress
+from .._errors import Result
+from .bounded_dp import bounded_forward
+from .dp import forward
+from .failure import failed_path, no_path_error
+
+#: Frames per window.  Measured on CMU walks (``python -m benchmarks e2e``): 32 frames keep a
+#: window's largest candidate count near the typical one, while a window's fixed cost (a
+#: dispatch, the bounded DP's tables) stays small.
+WINDOW = 32
+
+#: Bytes of back-pointers and window extras the forward pass keeps for the backtrack; windows
+#: beyond it are rebuilt there (about 300 frames at 250 candidates a frame).
+BUDGET = 64 * 2**20
+
+#: Windows beyond the budget keep their entry values only every ``GROUP`` windows; the backtrack
+#: reruns a group's forward pass from its first window's values, keeping the group's back-pointers
+#: while it walks back through them.
+GROUP = 8
+
+
+def bucket(m: int) -> int:
+    """``m`` rounded up to 8, 10, 12 or 14 times a power of two up to 128, and to a multiple of
+    32 beyond: at most 25 % padding, and few distinct shapes to compile."""
+    if m > 128:
+        return -(-m // 32) * 32
+    k = 0
+    while True:
+        for q in (8, 10, 12, 14):
+            if q << k >= m:
+                return q << k
+        k += 1
+
+
+def spans(n: int, length: int = WINDOW) -> list[tuple[int, int]]:
+    """The windows ``[(s, e), ...]`` of ``n`` frames: ``length`` frames each (the last may be
+    shorter), consecutive windows sharing two frames.  Every window has at least 3 frames."""
+    if length < 3:
+        raise ValueError(f"a window needs at least 3 frames, got {length}")
+    out, s = [], 0
+    while True:
+        e = min(n, s + length)
+        out.append((s, e))
+        if e == n:
+            return out
+        s = e - 2
+
+
+@dataclasses.dataclass(frozen=True)
+class WindowedStats:
+    """How the windowed DP ran.
+
+    spans : list of (first frame, end frame)    the windows
+    methods : list of str                     "full" or "bounded", per window
+    padded : list of int                      the candidate count each window ran at
+    rebuilt : int                             windows whose graph the backtrack built again
+    """
+
+    spans: list
+    methods: list
+    padded: list
+    rebuilt: int
+
+    @property
+    def method(self) -> str:
+        """"full", "bounded", or "full+bounded" when the windows differ."""
+        return "+".join(x for x in ("full", "bounded") if x in self.methods)
+
+
+class WindowedDPResult(NamedTuple):
+    """``cost, path, stats = windowed_dp(...)``: ``exact_dp``'s ``(cost, path)`` (+inf and -1
+    in every frame when no path is feasible) and the ``WindowedStats``."""
+
+    cost: float
+    path: np.ndarray
+    stats: WindowedStats
+
+    @property
+    def result(self) -> Result:
+        return Result.successful if math.isfinite(self.cost) else Result.no_path
+
+
+@dataclasses.dataclass
+class _Window:
+    s: int
+    e: int
+    method: str
+    padded: int
+    v_in: np.ndarray | None      # the entry values of a group's first window (None: window 0)
+    back: np.ndarray | None
+    extra: object
+    first: bool = False          # the first window of a group rebuilt together (``GROUP``)
+
+
+def _run(method: str, ab, pair, unary, dt, dtype, v_in, padded):
+    """One window's forward pass: ``(V_last [m, m], back [w-2, m, m])``."""
+    if method == "bounded":
+        v_last, back, _, _ = bounded_forward(ab, pair, unary, dt, dtype, v0=v_in, m_pad=padded)
+    else:
+        v_last, back = forward(ab, pair, unary, dt, dtype, v0=v_in, m_pad=padded)
+    small = np.int16 if ab.shape[-1] <= np.iinfo(np.int16).max else np.int32
+    return v_last, back.astype(small)
+
+
+def _fit(v: np.ndarray, m: int) -> np.ndarray:
+    """The values over the shared node ``[m', m']`` re-padded (+inf) or cut to this window's ``m``:
+    the entries cut are padding, +inf, since the shared frames have at most ``m`` candidates."""
+    k = v.shape[0]
+    if k >= m:
+        return np.ascontiguousarray(v[:m, :m])
+    return np.pad(v, ((0, m - k), (0, m - k)), constant_values=np.inf)
+
+
+def _nbytes(x) -> int:
+    if isinstance(x, np.ndarray):
+        return x.nbytes
+    if isinstance(x, dict):
+        return sum(_nbytes(v) for v in x.values())
+    if isinstance(x, (tuple, list)):
+        return sum(_nbytes(v) for v in x)
+    return getattr(x, "nbytes", 0)
+
+
+def windowed_dp(n: int, build: Callable, dt: float, *, length: int = WINDOW, method: str = "auto",
+                bounded_from: int = 256, budget: int | None = None, dtype=None, throw: bool = True,
+                take: Callable | None = None, progress=None, label: str = "exact DP") -> WindowedDPResult:
+    """The exact optimum of an ``n``-frame sequence whose graph ``build`` makes a window at a time.
+
+    Parameters
+    ----------
+    build : callable(s, e) -> (ab [w, 17, 3, m], pair [w-1, m, m], unary [w, m], extra)
+        The graph of frames ``s .. e-1`` (``w = e - s``), in ``exact_dp``'s layout, at the
+        window's own candidate count ``m`` (a frame's candidates keep their indices in every
+        window); ``extra`` is the caller's, handed back to ``take``.  It must give the same
+        arrays each time it is called for a window.
+    method : "full", "bounded" or "auto" (bounded from ``bounded_from`` candidates a window on)
+    budget : bytes of back-pointers and extras kept for the backtrack (default ``BUDGET``; see
+        the module's docstring)
+    take : callable(s, e, extra, path int64[w]), optional
+        Called once per window as the backtrack passes it, last window first, with the path's
+        candidates in frames ``s .. e-1``.
+    progress : ``_progress`` protocol; stage ``label`` counts the frames of the forward pass,
+        stage "backtrack" those of the windows built again
+    throw : as ``exact_dp``'s
+
+    Returns ``WindowedDPResult(cost, path, stats)``: the cost in the kernel's dtype and
+    ``int64[n]`` candidate indices, as ``exact_dp``.
+    """
+    windows = spans(n, length)
+    budget = BUDGET if budget is None else budget
+    tick = _progress.stage(progress, label, n)
+    done, kept, v, dropped = [], 0, None, 0
+    for s, e in windows:
+        ab, pair, unary, extra = build(s, e)
+        m = ab.shape[-1]
+        how = method if method != "auto" else ("bounded" if m >= bounded_from else "full")
+        v_in = None if v is None else _fit(v, m)
+        padded = bucket(m)
+        v, back = _run(how, ab, pair, unary, dt, dtype, v_in, padded)
+        if not np.isfinite(v).any():
+            if throw:
+                raise (no_path_error(pair) if v_in is None else
+                       no_path_error(pair[1:], first=s + 1, reach=np.isfinite(v_in).any(0)))
+            return WindowedDPResult(np.inf, failed_path(n), WindowedStats(windows, [], [], 0))
+        w = _Window(s, e, how, padded, None, None, None)
+        size = back.nbytes + _nbytes(extra)
+        if not dropped and kept + size <= budget:
+            kept += size
+            w.back, w.extra = back, extra
+        else:                                                  # this and every later window
+            w.first = dropped % GROUP == 0
+            w.v_in = v_in if w.first else None
+            dropped += 1
+        done.append(w)
+        if tick is not None:
+            tick(e - (s if v_in is None else s + 2))
+    flat = int(np.argmin(v))
+    cost = float(v.flat[flat])
+    path = np.zeros(n, dtype=np.int64)
+    path[n - 2], path[n - 1] = divmod(flat, v.shape[0])
+    rebuilt = [w for w in done if w.back is None]
+    again = _progress.stage(progress, "backtrack", sum(w.e - w.s for w in rebuilt)) if rebuilt else None
+    for k in range(len(done) - 1, -1, -1):
+        w = done[k]
+        if w.back is None:
+            _rerun(done, k, build, dt, dtype, again)
+        b, c = path[w.e - 2], path[w.e - 1]
+        for j in range(w.e - w.s - 3, -1, -1):
+            a = int(w.back[j, b, c])
+            path[w.s + j] = a
+            b, c = a, b
+        if take is not None:
+            take(w.s, w.e, w.extra, path[w.s:w.e].copy())
+        w.back = w.extra = w.v_in = None                  # free as the backtrack passes
+    stats = WindowedStats(windows, [w.method for w in done], [w.padded for w in done], len(rebuilt))
+    return WindowedDPResult(cost, path, stats)
+
+
+def _rerun(done: list, k: int, build, dt, dtype, again) -> None:
+    """Rebuild the group of windows that ends with window ``k``: its graphs, and its forward pass
+    from the entry values of its first window, keeping each window's back-pointers and extra."""
+    g = k
+    while not done[g].first:
+        g -= 1
+    v = None
+    for w in done[g:k + 1]:
+        ab, pair, unary, w.extra = build(w.s, w.e)
+        v_in = w.v_in if w.first else _fit(v, ab.shape[-1])
+        v, w.back = _run(w.method, ab, pair, unary, dt, dtype, v_in, w.padded)
+        if again is not None:
+            again(w.e - w.s)
