@@ -9,7 +9,7 @@ noise ``sigma`` px, written as OpenPose JSON with the side files ``gaitjax recon
 ``chain`` > 1 repeats the walk forwards and backwards in time (continuous positions at every
 join) to make a long recording.  Then ``gaitjax reconstruct`` runs twice in this process with
 its defaults: the first (``cold``) compiles, the second (``warm``) is what a long recording
-pays per frame.  With ``full_check`` a third run takes the full (unbounded) DP without the
+pays per frame (``runs: 1``: once, cold, for the longest recordings).  With ``full_check`` a third run takes the full (unbounded) DP without the
 refinement, whose optimum the benchmark compares.  Prints one JSON line.
 """
 
@@ -78,8 +78,10 @@ def main(spec: dict) -> dict:
         t_exp = time.perf_counter()
         frames = _export(spec, os.path.join(tmp, "in"), root)
         t_exp = time.perf_counter() - t_exp
-        cold, _ = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o1"), spec["fps"], [])
-        warm, res = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o2"), spec["fps"], [])
+        cold, res = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o1"), spec["fps"], [])
+        warm = cold
+        if spec.get("runs", 2) > 1:
+            warm, res = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o2"), spec["fps"], [])
         out = {"spec": spec, "gaitjax": os.path.dirname(gaitjax.__file__), "frames": frames, "export_s": t_exp,
                "cold_s": cold, "warm_s": warm, "timings": res.get("timings_s", {}), "cost": res["cost"],
                "path": res["path"], "m_max": max(res["candidates_per_frame"]),

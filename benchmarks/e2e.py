@@ -11,7 +11,10 @@ so that the fixed costs cancel.
 Instances: the three walks front-right, noise-free, 30 and 60 frames at 30 fps (the marginal
 rate); CMU 07_03 front and side, and front-right at 2 px, 60 frames; CMU 07_03 at its
 native 120 fps, 60 and 240 frames; and 1,000 frames at 120 fps, the walk chained forwards and
-backwards.  ``--quick``: one walk, front-right, 30 and 60 frames.
+backwards.  ``--quick``: one walk, front-right, 30 and 60 frames.  ``--groups A,B``: only those
+groups (their files get the groups' names).  ``--long``: also a 10-minute recording, 18,000 frames
+at 30 fps (07_03 front-right, 60 frames chained 300 times), run once, cold, for its frame rate and
+peak memory (about an hour on one core).
 
 ``--baseline REV`` (default: the commit before the issue-13 work, ``BASELINE``) checks that
 revision out into a temporary worktree and runs every instance with it too, side by side (the
@@ -41,10 +44,11 @@ WALKS = ("07_03", "08_08", "16_15")
 BASELINE = "ca4f783"
 
 
-def instances(quick: bool) -> list[dict]:
+def instances(quick: bool, long: bool = False) -> list[dict]:
     base = dict(sigma=0.0, fps=30.0, chain=1, full_check=False)
+    ten = [dict(base, walk="07_03", view="front-right", frames=60, chain=300, runs=1, group="10 min")] if long else []
     if quick:
-        return [dict(base, walk="07_03", view="front-right", frames=f, group="marginal 30 fps") for f in (30, 60)]
+        return [dict(base, walk="07_03", view="front-right", frames=f, group="marginal 30 fps") for f in (30, 60)] + ten
     out = []
     for w in WALKS:
         out.append(dict(base, walk=w, view="front-right", frames=30, group="marginal 30 fps", full_check=True))
@@ -54,7 +58,7 @@ def instances(quick: bool) -> list[dict]:
     out.append(dict(base, walk="07_03", view="front-right", frames=60, sigma=2.0, group="2 px"))
     out += [dict(base, walk="07_03", view="front-right", fps=120.0, frames=f, group="120 fps") for f in (60, 240)]
     out.append(dict(base, walk="07_03", view="front-right", fps=120.0, frames=250, chain=4, group="long"))
-    return out
+    return out + ten
 
 
 def _key(s: dict) -> str:
@@ -138,12 +142,19 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=None, help="folder for E2E.md and e2e.json")
     p.add_argument("--serial", action="store_true",
                    help="run the baseline after the new code on the same core instead of at once on the other")
+    p.add_argument("--cores", default="0,1", help="the cores of the new code's and the baseline's runs (default 0,1)")
+    p.add_argument("--groups", default=None, help="only these instance groups, comma-separated (e.g. 'marginal 30 fps,views')")
+    p.add_argument("--long", action="store_true", help="also the 18,000-frame recording (group '10 min'; new code only)")
     args = p.parse_args(argv)
     out = args.out or (os.path.join(HERE, "results") if args.quick else HERE)
     os.makedirs(out, exist_ok=True)
     from ._util import machine
 
-    specs = instances(args.quick)
+    specs = instances(args.quick, args.long)
+    if args.groups:
+        specs = [s for s in specs if s["group"] in args.groups.split(",")]
+    core_new, core_old = (int(c) for c in args.cores.split(","))
+    stem = "E2E" if not args.groups else "E2E." + args.groups.replace(" ", "-").replace(",", ".")
     baseline = None if args.baseline == "none" else args.baseline
     with tempfile.TemporaryDirectory(prefix="gaitjax-baseline-") as tmp:
         old_tree = None
@@ -154,11 +165,11 @@ def main(argv=None) -> int:
             results, failures, t0 = [], [], time.perf_counter()
             for i, s in enumerate(specs):
                 with cf.ThreadPoolExecutor(2) as ex:
-                    fut_new = ex.submit(_run, s, ROOT, 0)
+                    fut_new = ex.submit(_run, s, ROOT, core_new)
                     if args.serial:
                         fut_new.result()
-                    fut_old = ex.submit(_run, s, old_tree, 0 if args.serial else 1) \
-                        if old_tree and s["group"] != "long" else None
+                    fut_old = ex.submit(_run, s, old_tree, core_new if args.serial else core_old) \
+                        if old_tree and s["group"] not in ("long", "10 min") else None
                     r = {"spec": s, "new": fut_new.result()}
                     if fut_old is not None:
                         r["old"] = fut_old.result()
@@ -173,8 +184,9 @@ def main(argv=None) -> int:
                 subprocess.run(["git", "worktree", "remove", "--force", old_tree], cwd=ROOT, check=False)
     md = tables(results, baseline)
     print(md)
-    _write(os.path.join(out, "E2E.md"), f"<!-- python -m benchmarks e2e{' --quick' if args.quick else ''} -->\n\n" + md)
-    _write(os.path.join(out, "e2e.json"), json.dumps({"machine": machine(), "baseline": baseline,
+    flags = " ".join(a if " " not in a else repr(a) for a in (argv if argv is not None else sys.argv[1:]))
+    _write(os.path.join(out, stem + ".md"), f"<!-- python -m benchmarks e2e {flags} -->\n\n" + md)
+    _write(os.path.join(out, stem.lower() + ".json"), json.dumps({"machine": machine(), "baseline": baseline,
                                                        "results": results, "failures": failures}, indent=1))
     for f in failures:
         print(f"[e2e] FAIL {f}", file=sys.stderr)

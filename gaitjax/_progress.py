@@ -6,11 +6,12 @@ The library draws no bar.  ``interpret(..., progress=p)`` takes either a callabl
 the stage then calls with each increment.  The command line's ``Progress`` (a tqdm bar that
 shows the rate and the time left) is such an object.
 
-Inside a jitted ``lax.scan`` the DP reports each stage by ``jax.debug.callback`` to ``tick``,
-one fixed module function, so that the compiled program does not depend on who listens;
-``reporting`` says who does, for the duration of a call.  A program with a host callback is not
-written to JAX 0.10's persistent compilation cache, so the pipeline asks for it only on long
-runs (``_pipeline.DP_PROGRESS_WORK``).
+The pipeline's DP reports once a window of frames (``_search.windowed``), from Python.  Called
+on their own, ``exact_dp`` and ``bounded_dp`` report each stage from inside their jitted
+``lax.scan`` by ``jax.debug.callback`` to ``tick``, one fixed module function, so that the
+compiled program does not depend on who listens; ``reporting`` says who does, for the duration
+of a call.  A program with a host callback is not written to JAX 0.10's persistent compilation
+cache, which is why the pipeline does not use it.
 """
 
 from __future__ import annotations

@@ -234,3 +234,17 @@ def test_a_long_absence_splits_the_walk_into_segments_reconstructed_alone(long_e
     _expect_error([cmd[0], str(short)] + cmd[2:] + ["--quiet", "--max-gap", "2"], capsys, tmp / "fail_short",
                   "frame_000000000005_keypoints.json", "no person", "3 frame(s)", "shorter than 10 frames",
                   "frames 0-4, 8-12")
+
+
+def test_the_graph_built_window_by_window_gives_the_same_reconstruction(long_export, capsys):
+    """reconstruct builds the candidates a window at a time unless --soft needs the whole graph:
+    the same path, labels, cost, candidate report and joints either way, whatever the window."""
+    tmp, exp, cmd = long_export
+    whole, j_whole = reconstruct(long_export, capsys, cmd[1], "rec_whole", "--no-refine", "--soft", "0.05")
+    for window in ("5", "32"):
+        built, j = reconstruct(long_export, capsys, cmd[1], f"rec_window{window}", "--no-refine", "--dp-window", window)
+        assert built["path"] == whole["path"] and built["labels"] == whole["labels"]
+        assert built["cost"] == pytest.approx(whole["cost"], rel=1e-9)
+        assert built["candidates_per_frame"] == whole["candidates_per_frame"]
+        assert built["filter_report"] == whole["filter_report"]
+        np.testing.assert_array_equal(j, j_whole)
