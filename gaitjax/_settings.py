@@ -30,10 +30,12 @@ Transitions = Literal["k", "fr"]
 Root = Literal["torso", "pnp"]
 WalkingRules = Literal["both", "filter", "penalty", "off", "real", "walker"]
 
-#: Candidates per frame from which ``SearchSettings(dp="auto")`` uses the branch-and-bound DP:
-#: at M = 208 (synthetic front view) the two take about as long in a fresh process; at M = 768
-#: (CMU 07_03, front view) the bounded search is about 10x faster (benchmarks/RESULTS.md).
-BOUNDED_FROM = 256
+#: Candidates per frame from which ``SearchSettings(dp="auto")`` uses the branch-and-bound DP,
+#: chosen per window of frames (``_search.windowed``).  On CMU 07_03 front-right at 2 px (60
+#: frames, 2-440 candidates a frame, windows of 32) the DP took 1.9 s bounded from 64 against
+#: 7.0 s bounded from 256, whose windows of up to 255 candidates ran the full DP; at M = 768
+#: (front view) the bounded search is about 10x faster (benchmarks/RESULTS.md).
+BOUNDED_FROM = 64
 
 
 def option(default, help: str, *, flag: str | None = None, scale: float | None = None,

@@ -149,7 +149,7 @@ def _nbytes(x) -> int:
 
 
 def windowed_dp(n: int, build: Callable, dt: float, *, length: int = WINDOW, method: str = "auto",
-                bounded_from: int = 256, budget: int | None = None, dtype=None, throw: bool = True,
+                bounded_from: int = 64, budget: int | None = None, dtype=None, throw: bool = True,
                 take: Callable | None = None, progress=None, label: str = "exact DP") -> WindowedDPResult:
     """The exact optimum of an ``n``-frame sequence whose graph ``build`` makes a window at a time.
 
