@@ -37,8 +37,10 @@ from .failure import failed_path, no_path_error
 WINDOW = 32
 
 #: Bytes of back-pointers and window extras the forward pass keeps for the backtrack; windows
-#: beyond it are rebuilt there (about 300 frames at 250 candidates a frame).
-BUDGET = 64 * 2**20
+#: beyond it are rebuilt there.  A window of 32 frames at 768 candidates a frame takes 44 MB,
+#: so 60 frames of a front or side view (up to 768-896 candidates) still need no rebuild; at
+#: 250 candidates a frame the budget holds about 600 frames.
+BUDGET = 128 * 2**20
 
 #: Windows beyond the budget keep their entry values only every ``GROUP`` windows; the backtrack
 #: reruns a group's forward pass from its first window's values, keeping the group's back-pointers
