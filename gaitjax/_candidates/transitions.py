@@ -152,24 +152,25 @@ def stance_cost(cands: CandidateSet, weight: float) -> np.ndarray:
     out = np.zeros((cands.frames - 1, cands.size, cands.size))
     for j in range(cands.frames - 1):            # the real candidates only, not the padding
         ma, mb = int(cands.counts[j]), int(cands.counts[j + 1])
-        sq = 0.0
-        for x in ank:                            # squared distance, one axis at a time: [ma, mb, 2]
-            d = x[j + 1, None, :mb] - x[j, :ma, None]
-            sq = sq + d * d
-        # the slower ankle: the smaller square, then one square root (sqrt is monotonic)
-        out[j, :ma, :mb] = weight * np.sqrt(np.minimum(sq[..., 0], sq[..., 1]))
+        out[j, :ma, :mb] = _slower_ankle(ank[:, j, :ma, None], ank[:, j + 1, None, :mb], weight)
     return out
 
 
 def path_stance_cost(joints3d: np.ndarray, weight: float) -> np.ndarray:
-    """``stance_cost`` of one path's consecutive postures ``joints3d [N, 14, 3]``: float64[N-1]
-    (the same arithmetic, so the same values)."""
+    """``stance_cost`` of one path's consecutive postures ``joints3d [N, 14, 3]``: float64[N-1]."""
     ank = np.moveaxis(joints3d[:, list(_ANKLES)], -1, 0)            # [3, N, 2]
+    return _slower_ankle(ank[:, :-1], ank[:, 1:], weight)
+
+
+def _slower_ankle(before: np.ndarray, after: np.ndarray, weight: float) -> np.ndarray:
+    """``weight x`` the distance moved by the slower ankle, from ankle positions ``[3, ..., 2]``
+    (axis first, the two ankles last; broadcast): the squared distance one axis at a time, the
+    smaller square, then one square root (sqrt is monotonic)."""
     sq = 0.0
-    for x in ank:
-        d = x[1:] - x[:-1]
+    for a, b in zip(before, after):
+        d = b - a
         sq = sq + d * d
-    return weight * np.sqrt(np.minimum(sq[:, 0], sq[:, 1]))
+    return weight * np.sqrt(np.minimum(sq[..., 0], sq[..., 1]))
 
 
 def with_cost(pair: np.ndarray, cost: np.ndarray) -> np.ndarray:
