@@ -96,6 +96,35 @@ def test_walker_residuals_numpy_and_jax_agree_and_see_a_flipped_girdle(walk):
     assert (walker_residuals(flipped, up, fwd, p, xp=np) ** 2).sum() > 10 * (r_np ** 2).sum()
 
 
+@pytest.mark.parametrize("walk_name", ["07_03", "08_08", "16_15"])
+def test_swing_knowledge_holds_on_real_walks_and_sees_a_limb_mirrored_in_depth(walk_name):
+    """Rules 1-2 in the walker's frame: the mean fore-aft swing of the two upper arms and of the
+    two thighs stays near its mean on every real walk (|r| <= 2.5 tolerances); a left arm or a
+    left leg swinging more than 12 degrees ahead, mirrored in depth (swinging back for forwards),
+    moves it by nearly 12 degrees (over 0.9 x 12 degrees in units of its tolerance)."""
+    import pathlib
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._model.frames import world_to_walker
+    path = pathlib.Path(__file__).parent / "data" / "cmu" / f"{walk_name}.bvh"
+    bvh = load_bvh_joints(path, "cmu-daz", units="cm", fps=30.0, start_frame=10)
+    x = np.asarray(bvh.joints) @ world_to_walker(np.asarray(bvh.joints), bvh.up_axis).T  # X forward, Y up
+    up, fwd = np.array([0.0, 1.0, 0.0]), np.tile([1.0, 0.0, 0.0], (len(x), 1))
+    r = walker_residuals(x, up, fwd)[:, -2:]
+    assert np.abs(r).max() <= 2.5
+    J = JOINT_INDEX
+    p = WalkerPriors()
+    for k, (root, limb, tol) in enumerate(((J["LSH"], (J["LEB"], J["LWR"]), p.arm_swing_deg),
+                                           (J["LHP"], (J["LKN"], J["LAK"]), p.thigh_swing_deg))):
+        d = x[:, limb[0]] - x[:, root]
+        ahead = d[:, 0] / np.linalg.norm(d, axis=-1) > np.sin(np.radians(12.0))
+        if not ahead.any():
+            continue                                   # 16_15's arms never swing that far
+        mirrored = x.copy()
+        mirrored[:, limb, 0] = 2.0 * x[:, [root], 0] - x[:, limb, 0]
+        r2 = walker_residuals(mirrored, up, fwd)[:, -2 + k]
+        assert np.all(r[ahead, k] - r2[ahead] > 0.9 * 12.0 / tol)
+
+
 def test_corruption_model_shares_and_confidences():
     pts = np.zeros((400, 19, 2))
     out, conf = corrupt(pts, 0.1, 0.03, seed=1)

@@ -129,9 +129,14 @@ def _depth_jitter(x, seed, scale=0.03):
     return x * (1.0 + rng.normal(0, scale / 5.0, x.shape[:2]))[..., None]
 
 
+#: In float64 Levenberg-Marquardt crawls over this fixture's last 0.04 mm (3 px, 24 frames): at
+#: the default 1e-5 its third round takes 358 steps; at 1e-4 all three take 113.
+TOL64 = 1e-4
+
+
 def test_refinement_recovers_from_noise_and_never_increases_its_objective(noisy):
     x0 = _depth_jitter(noisy.joints3d, 3, scale=0.1)
-    res = refine(x0, noisy.joints2d, noisy.body, noisy.camera, noisy.fps)
+    res = refine(x0, noisy.joints2d, noisy.body, noisy.camera, noisy.fps, tol=TOL64)
     assert res.objective_after <= res.objective_before
     assert 2.0 < res.sigma_px < 4.0                      # estimated from the tracks
     before, after = mpjpe_mm(x0, noisy.joints3d), mpjpe_mm(res.joints3d, noisy.joints3d)
@@ -143,7 +148,7 @@ def test_outliers_cannot_pull_and_gaps_are_filled(noisy):
     """3 points thrown 60 px off at low confidence and a joint missing for 4 frames: the answer
     stays within 8 mm of the clean answer (Huber; confidence 0 = missing)."""
     x0 = _depth_jitter(noisy.joints3d, 4)
-    clean = refine(x0, noisy.joints2d, noisy.body, noisy.camera, noisy.fps, pixel_sigma=3.0).joints3d
+    clean = refine(x0, noisy.joints2d, noisy.body, noisy.camera, noisy.fps, pixel_sigma=3.0, tol=TOL64).joints3d
     uv = noisy.joints2d.copy()
     conf = np.ones(uv.shape[:2])
     for f, j in ((3, 5), (10, 12), (17, 6)):
@@ -151,7 +156,7 @@ def test_outliers_cannot_pull_and_gaps_are_filled(noisy):
         conf[f, j] = 0.3
     uv[8:12, JOINT_INDEX["LKN"]] = np.nan
     conf[8:12, JOINT_INDEX["LKN"]] = 0.0
-    res = refine(x0, uv, noisy.body, noisy.camera, noisy.fps, pixel_sigma=3.0, confidence=conf)
+    res = refine(x0, uv, noisy.body, noisy.camera, noisy.fps, pixel_sigma=3.0, confidence=conf, tol=TOL64)
     assert np.isfinite(res.joints3d).all()
     assert mpjpe_mm(res.joints3d, noisy.joints3d) < mpjpe_mm(clean, noisy.joints3d) + 8.0
     # Without the robust loss the same outliers pull harder.

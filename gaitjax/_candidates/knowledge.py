@@ -192,14 +192,22 @@ REAL_WALKING_PENALTIES = (
 )
 
 
+#: The walker-frame tolerances of the discrete stage: the refinement's, with the swings' twice as
+#: wide.  A candidate lies exactly on the noisy rays, so its swing scatters more than a refined
+#: posture's; with the refinement's tolerances (then 18 +- 7 degrees for the thighs) the
+#: noise-free front view of CMU 07_03 went from 13.8 to 22.0 mm, with twice them 13.6 mm.
+DISCRETE_PRIORS = WalkerPriors(arm_swing_deg=2.0 * WalkerPriors.arm_swing_deg,
+                               thigh_swing_deg=2.0 * WalkerPriors.thigh_swing_deg)
+
+
 def _walker_frame(pos, residual, body, tol, ctx):
     """The knowledge in the walker's own frame (``walker_priors``): half the summed squares of its
-    residuals (in units of their tolerances), in the frame ``ctx["up"]``, ``ctx["walker_forward"]``;
-    0 without one.  The same formula the continuous refinement fits."""
+    residuals (in units of their tolerances, ``DISCRETE_PRIORS``), in the frame ``ctx["up"]``,
+    ``ctx["walker_forward"]``; 0 without one.  The same formula the continuous refinement fits."""
     up, forward = ctx.get("up"), ctx.get("walker_forward")
     if up is None or forward is None:
         return np.zeros(pos.shape[:-2])
-    r = walker_residuals(pos, up, np.broadcast_to(forward, pos.shape[:-2] + (3,)), WalkerPriors())
+    r = walker_residuals(pos, up, np.broadcast_to(forward, pos.shape[:-2] + (3,)), DISCRETE_PRIORS)
     return 0.5 * np.sum(r * r, axis=-1)
 
 

@@ -50,7 +50,7 @@ class Problem(eqx.Module):
     knowledge_on: Float[Array, ""]        # 1: walker-frame knowledge in the fit, 0: not
     live: Float[Array, "N"]               # 1 for a real frame, 0 for padding (its residuals vanish)
     anchor: Float[Array, "N P"]           # where a padding frame is held (weakly)
-    priors: Float[Array, "6"]             # WalkerPriors.as_array() (tolerances already widened)
+    priors: Float[Array, "10"]             # WalkerPriors.as_array() (tolerances already widened)
 
 
 def _huber(r, k):

@@ -15,6 +15,14 @@ torso (2)              NCK-PEL from up, sideways and forwards: lean 0-1 deg     
 girdles (6)            RSH->LSH and RHP->LHP along -lateral: yaw 4 +- 3 deg;     5.7 deg
                        a flipped girdle (the far shoulder taken for the near
                        one) is off by 2 (radians), not by an angle
+swings (2)             the mean fore-aft swing of the two upper arms, and of     -5 +- 6 deg (arms)
+                       the two thighs (rules 1-2 in the walker's frame: the      9 +- 12 deg
+                       sides swing in anti-phase about a mean): arms -1.6 to     (thighs)
+                       -9.5 deg, sd 1.4-4; thighs 16.6 to 19.2, sd 4.7-6 on
+                       CMU's hip joints, about 0 on the synthetic walker's (so
+                       the thighs' band covers both).  A limb mirrored in
+                       depth (swinging back for forwards) moves it by its
+                       whole swing, 15-25 deg
 =====================  ======================================================  ==================
 """
 
@@ -30,7 +38,9 @@ from .geometry import unit
 LEGS = ((J["RHP"], J["RKN"], 1.0), (J["RKN"], J["RAK"], 1.0), (J["LHP"], J["LKN"], -1.0), (J["LKN"], J["LAK"], -1.0))
 ARMS = ((J["RSH"], J["REB"], 1.0), (J["LSH"], J["LEB"], -1.0))
 GIRDLES = ((J["RSH"], J["LSH"]), (J["RHP"], J["LHP"]))
-N_RESIDUALS = len(LEGS) + len(ARMS) + 2 + 3 * len(GIRDLES)
+#: The pairs whose mean fore-aft swing is held (upper arms, thighs): ``(right, left)`` segments.
+SWINGS = (((J["RSH"], J["REB"]), (J["LSH"], J["LEB"])), ((J["RHP"], J["RKN"]), (J["LHP"], J["LKN"])))
+N_RESIDUALS = len(LEGS) + len(ARMS) + 2 + 3 * len(GIRDLES) + len(SWINGS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,15 +53,21 @@ class WalkerPriors:
     lean_deg: float = 3.4
     lean_forward_deg: float = 1.15
     girdle_deg: float = 5.7
+    arm_swing_mean_deg: float = -5.0
+    arm_swing_deg: float = 6.0
+    thigh_swing_mean_deg: float = 9.0
+    thigh_swing_deg: float = 12.0
 
     def as_array(self) -> np.ndarray:
-        """The six numbers in field order (``WalkerPriors(*array)`` rebuilds it, also from JAX values)."""
+        """The numbers in field order (``WalkerPriors(*array)`` rebuilds it, also from JAX values)."""
         return np.array([getattr(self, f.name) for f in dataclasses.fields(self)], dtype=np.float64)
 
     def widened(self, factor: float) -> "WalkerPriors":
         """Every tolerance times ``factor`` (the means stay)."""
         return dataclasses.replace(self, plane_deg=self.plane_deg * factor, arm_deg=self.arm_deg * factor,
-                                   lean_deg=self.lean_deg * factor, girdle_deg=self.girdle_deg * factor)
+                                   lean_deg=self.lean_deg * factor, girdle_deg=self.girdle_deg * factor,
+                                   arm_swing_deg=self.arm_swing_deg * factor,
+                                   thigh_swing_deg=self.thigh_swing_deg * factor)
 
 
 def walker_residuals(pos, up, forward, priors: WalkerPriors = WalkerPriors(), xp=np):
@@ -73,4 +89,9 @@ def walker_residuals(pos, up, forward, priors: WalkerPriors = WalkerPriors(), xp
         g = unit(pos[..., b, :] - pos[..., a, :], xp) + lat
         for k in range(3):
             out.append(g[..., k] / (priors.girdle_deg * rad))
+    swings = ((priors.arm_swing_mean_deg, priors.arm_swing_deg), (priors.thigh_swing_mean_deg, priors.thigh_swing_deg))
+    for ((ra, rb), (la, lb)), (mean, tol) in zip(SWINGS, swings):
+        half = 0.5 * (xp.sum(unit(pos[..., rb, :] - pos[..., ra, :], xp) * forward, -1)
+                      + xp.sum(unit(pos[..., lb, :] - pos[..., la, :], xp) * forward, -1))
+        out.append((half - xp.sin(mean * rad)) / (tol * rad))
     return xp.stack(out, axis=-1)
