@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gaitjax import (InputError, NoCandidateError, Observations, Settings, build_candidates,
+from gaitjax import (InputError, NoCandidateError, Observations, RefineSettings, Settings, build_candidates,
                      default_knowledge, evaluate, interpret, synthetic_walk)
 from gaitjax._candidates.knowledge import _rule1
 
@@ -93,10 +93,12 @@ def test_empty_frame_names_frame_and_filter():
 
 def test_noisy_walk_completes():
     seq = synthetic_walk("front-right", frames=12, noise_px=1.0, seed=3)
+    # float64's Levenberg-Marquardt crawls here: 356 steps in three rounds at the default 1e-5
     interp = interpret(Observations(seq.joints2d, seq.head2d, seq.fps), seq.body, seq.camera, seq.head,
-                       Settings(solver="dp"), truth=seq.joints3d)
+                       Settings(solver="dp", refine=RefineSettings(tol=1e-4)), truth=seq.joints3d)
     m = evaluate(interp, seq.joints3d)
     assert np.isfinite(m["mpjpe_mm"]) and 0 <= m["label_accuracy"] <= 1
+    assert interp.refined.converged
 
 
 @pytest.mark.parametrize("change, message", [

@@ -16,8 +16,8 @@ from gaitjax._model.geometry import labels_for_geometry, tree_positions, unit_ra
 def case():
     seq = synthetic_walk("front-right", frames=6, noise_px=0.5, seed=2)
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
-    it = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp"), truth=seq.joints3d,
-                   neck=seq.joints3d[:, 0])
+    it = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp", refine=RefineSettings(enabled=False)),
+                   truth=seq.joints3d, neck=seq.joints3d[:, 0])          # the relaxation needs no refinement
     return seq, obs, it
 
 
