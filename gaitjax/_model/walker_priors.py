@@ -76,22 +76,28 @@ def walker_residuals(pos, up, forward, priors: WalkerPriors = WalkerPriors(), xp
     rad = np.pi / 180.0                     # priors' fields may be JAX values: only xp functions below
     up = xp.broadcast_to(xp.asarray(up), forward.shape)
     lat = xp.cross(forward, up)
+    units = {}
+
+    def seg(a, b):                          # each segment's unit vector once (the swings reuse them)
+        if (a, b) not in units:
+            units[a, b] = unit(pos[..., b, :] - pos[..., a, :], xp)
+        return units[a, b]
+
     out = []
     for a, b, sign in LEGS:
-        out.append(sign * xp.sum(unit(pos[..., b, :] - pos[..., a, :], xp) * lat, -1) / (priors.plane_deg * rad))
+        out.append(sign * xp.sum(seg(a, b) * lat, -1) / (priors.plane_deg * rad))
     for a, b, sign in ARMS:
-        s = sign * xp.sum(unit(pos[..., b, :] - pos[..., a, :], xp) * lat, -1)
+        s = sign * xp.sum(seg(a, b) * lat, -1)
         out.append((s - xp.sin(priors.arm_out_deg * rad)) / (priors.arm_deg * rad))
-    t = unit(pos[..., J["NCK"], :] - pos[..., J["PEL"], :], xp)
+    t = seg(J["PEL"], J["NCK"])
     out.append(xp.sum(t * lat, -1) / (priors.lean_deg * rad))
     out.append((xp.sum(t * forward, -1) - xp.sin(priors.lean_forward_deg * rad)) / (priors.lean_deg * rad))
     for a, b in GIRDLES:
-        g = unit(pos[..., b, :] - pos[..., a, :], xp) + lat
+        g = seg(a, b) + lat
         for k in range(3):
             out.append(g[..., k] / (priors.girdle_deg * rad))
     swings = ((priors.arm_swing_mean_deg, priors.arm_swing_deg), (priors.thigh_swing_mean_deg, priors.thigh_swing_deg))
-    for ((ra, rb), (la, lb)), (mean, tol) in zip(SWINGS, swings):
-        half = 0.5 * (xp.sum(unit(pos[..., rb, :] - pos[..., ra, :], xp) * forward, -1)
-                      + xp.sum(unit(pos[..., lb, :] - pos[..., la, :], xp) * forward, -1))
+    for (right, left), (mean, tol) in zip(SWINGS, swings):
+        half = 0.5 * (xp.sum(seg(*right) * forward, -1) + xp.sum(seg(*left) * forward, -1))
         out.append((half - xp.sin(mean * rad)) / (tol * rad))
     return xp.stack(out, axis=-1)
