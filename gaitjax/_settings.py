@@ -248,6 +248,8 @@ class RefineSettings:
     accel_scale : multiplies the per-joint acceleration tolerances (``refine.ACCEL_SIGMA``);
         speed_scaled : and so does the walking speed over 1.1 m/s (clipped to 0.8-2)
     knowledge : the walker-frame knowledge (``walker_priors``) in the fit; priors : its tolerances
+    floor, floor_sigma : hold the lower ankle's height along up to its median over the window,
+        within floor_sigma (m; widened with the knowledge): the floor under the stance foot
     temper_px : the knowledge's tolerances are widened by max(1, temper_px / sigma), so that on
         precise 2-D points the points win
     head : fit the head's feature points too (their pose turns with the fit)
@@ -270,6 +272,8 @@ class RefineSettings:
     speed_scaled: bool = True
     knowledge: bool = True
     priors: WalkerPriors = WalkerPriors()
+    floor: bool = True
+    floor_sigma: float = 0.01
     temper_px: float = 1.0
     head: bool = True
     rounds: int = 3
@@ -283,7 +287,8 @@ class RefineSettings:
     def __post_init__(self):
         if self.pixel_sigma is not None:
             object.__setattr__(self, "pixel_sigma", check_number("pixel_sigma (px)", self.pixel_sigma, positive=True))
-        for name in ("huber", "bone_sigma", "neck_pelvis_sigma", "shoulder_sigma", "accel_scale", "temper_px", "tol"):
+        for name in ("huber", "bone_sigma", "neck_pelvis_sigma", "shoulder_sigma", "accel_scale", "floor_sigma", "temper_px",
+                     "tol"):
             object.__setattr__(self, name, check_number(name, getattr(self, name), positive=True))
         for name, lo in (("rounds", 1), ("max_steps", 1), ("window", 8), ("overlap", 0)):
             v = getattr(self, name)

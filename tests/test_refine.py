@@ -12,7 +12,7 @@ import pytest
 from gaitjax import InputError, synthetic_walk
 from gaitjax._continuous.banded import banded_cholesky, banded_solve, frame_jacobians, gradient, normal_blocks
 from gaitjax._continuous.refine import RefineError, blend, refine, windows
-from gaitjax._continuous.refine_problem import HELD, residuals
+from gaitjax._continuous.refine_problem import HELD, residuals, stance_height
 from gaitjax._continuous import refine as refine_module
 from gaitjax._model.body import JOINT_INDEX, SEG_A, SEG_B, SEGMENT_NAMES
 from gaitjax._settings import RefineSettings
@@ -208,7 +208,7 @@ def test_not_converging_warns_and_strict_raises(walk):
 
 @pytest.mark.parametrize("kw", [{"pixel_sigma": 0.0}, {"pixel_sigma": -2.0}, {"pixel_sigma": float("nan")},
                                 {"huber": 0.0}, {"bone_sigma": -1.0}, {"max_steps": 0}, {"rounds": 0},
-                                {"window": 64, "overlap": 40}])
+                                {"floor_sigma": 0.0}, {"window": 64, "overlap": 40}])
 def test_bad_settings_are_input_errors(walk, kw):
     with pytest.raises(InputError):
         refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps, **kw)
@@ -267,7 +267,8 @@ def test_residual_function_is_what_the_solver_sees(walk):
     n = walk.joints2d.shape[0]
     d = _data(walk.joints2d, np.ones((n, 14)), None, None, None, None, False)
     up, fwd = np.array([0.0, -1.0, 0.0]), np.tile([0.0, 0.0, -1.0], (n, 1))
-    y0 = walk.joints3d.reshape(n, -1)
+    level = stance_height(walk.joints3d, up)[:, None]                    # the floor's level column
+    y0 = np.concatenate([walk.joints3d.reshape(n, -1), level], -1)
     p = _problem(0, n, n, d, walk.body, walk.camera, walk.fps, 1.0, up, fwd, 1.0, y0, s)
     jf = jax.jacfwd(lambda y: residuals(y, p)[0])(jnp.asarray(y0))       # [N, Ru, N, P]
     jt = jax.jacfwd(lambda y: residuals(y, p)[1])(jnp.asarray(y0))       # [N-2, Rt, N, P]
@@ -278,3 +279,40 @@ def test_residual_function_is_what_the_solver_sees(walk):
     for t in range(n - 2):
         band[t, t:t + 3] = True
     assert not (touched_t & ~band).any()
+
+
+@pytest.mark.parametrize("walk_name", ["07_03", "08_08", "16_15"])
+def test_floor_holds_on_real_walks_and_sees_a_stance_ankle_moved_in_depth(walk_name):
+    """The floor under the stance foot, as the fit sees it: seen head-on from 5 m, the lower
+    ankle's height along the walker frame's up stays within 2.5 tolerances of its median on every
+    real walk (the floor rows of ``residuals``, level = that median); the stance ankle pushed 0.25 m
+    deeper along its own ray (the same pixel, so reprojection cannot tell) drops by about 55 mm
+    and leaves the floor by more than 3 tolerances."""
+    import pathlib
+    from gaitjax._continuous.refine import _data, _problem
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._data.mocap import mocap_sequence
+    from gaitjax._model.walker_priors import N_RESIDUALS
+    from gaitjax._perception.walker_frame import frame_from_posture
+    path = pathlib.Path(__file__).parent / "data" / "cmu" / f"{walk_name}.bvh"
+    bvh = load_bvh_joints(path, "cmu-daz", units="cm", fps=30.0, start_frame=10, frames=60)
+    seq, _ = mocap_sequence(bvh, "front", distance=5.0, height=1.2, focal_px=1000.0)
+    x, n = seq.joints3d, seq.joints3d.shape[0]
+    up, fwd = frame_from_posture(x)
+    s = RefineSettings(pixel_sigma=1.0)
+    d = _data(seq.joints2d, np.ones((n, 14)), None, None, None, None, False)
+    column = 28 + len(HELD) + N_RESIDUALS                                # the floor's row of a frame
+
+    def floor_rows(pos):
+        level = np.full((n, 1), np.median(stance_height(x, up)))
+        y = np.concatenate([pos.reshape(n, -1), level], -1)
+        p = _problem(0, n, n, d, seq.body, seq.camera, 30.0, 1.0, up, fwd, 1.0, y, s)
+        return np.asarray(residuals(jnp.asarray(y), p)[0])[:, column]
+
+    r = floor_rows(x)
+    assert np.abs(r).max() <= 2.5
+    heights = x[:, [JOINT_INDEX["RAK"], JOINT_INDEX["LAK"]]] @ up
+    stance = np.array([JOINT_INDEX["RAK"], JOINT_INDEX["LAK"]])[np.argmin(heights, 1)]
+    moved = x.copy()
+    moved[np.arange(n), stance] *= (x[np.arange(n), stance, 2] + 0.25)[:, None] / x[np.arange(n), stance, 2:3]
+    assert np.all(r - floor_rows(moved) > 3.0)

@@ -18,7 +18,13 @@ residuals, each in units of its tolerance (``refine_problem``):
 - the **knowledge in the walker's own frame** (``walker_priors``: limbs in the sagittal plane,
   upright torso, square girdles), in a frame estimated from the sequence (``walker_frame``) and
   re-estimated from the refined pelvis track after each of ``rounds`` rounds.  Its tolerances are
-  widened by ``max(1, temper_px / sigma)``: on precise 2-D points the points win.
+  widened by ``max(1, temper_px / sigma)``: on precise 2-D points the points win;
+- the **floor** under the stance foot (``floor``): the lower ankle's height along ``up`` against
+  the floor's level within ``floor_sigma`` (widened like the knowledge).  The level is an unknown
+  of every frame, held from one frame to the next within ``LEVEL_SIGMA`` (so a slope may drift
+  it, a flip cannot jump it), and starts at the window's median.  On the CMU walks the lower
+  ankle stays within 5-8 mm (sd) of one level; head-on, where the data hardly see a limb's depth,
+  a stance ankle's depth moves its height by about a fifth of that depth.
 
 Noise-free this is a fixed point of the truth to a few mm; at sigma = 5 px on the CMU walks it
 takes the discrete path's 400-500 mm to 35-50 mm (docs/design.md, "Accuracy").
@@ -48,7 +54,7 @@ from .._model.camera import Camera
 from .._perception.tracks import track_sigma
 from .._perception.walker_frame import frame_from_posture
 from .._settings import RefineSettings, check_number
-from .refine_problem import HELD, N_JOINTS, Problem, joints_of, solve
+from .refine_problem import HELD, N_JOINTS, Problem, joints_of, solve, stance_height
 
 #: Acceleration tolerance per joint (m/s^2, per axis), ``JOINTS`` order.  On the three CMU walks
 #: at 30 fps the joints' RMS acceleration is 3-15 m/s^2 (norm) at 1.0-1.1 m/s and about twice that
@@ -59,6 +65,9 @@ ACCEL_SIGMA = np.array([4, 4, 4, 4, 4, 6, 6, 3, 3, 3, 8, 8, 12, 12], dtype=np.fl
 ACCEL_REFERENCE_SPEED = 1.1
 #: Windows are padded to a multiple of this many frames (one compilation per multiple).
 PAD_TO = 64
+#: Tolerance (m) of the floor's level from one frame to the next (``floor``): it may drift by a
+#: slope, never jump.
+LEVEL_SIGMA = 0.002
 #: A frame is unreliable when more than this share of its observed points lie beyond 3 sigma.
 UNRELIABLE_SHARE = 0.5
 
@@ -205,7 +214,9 @@ def _problem(a: int, b: int, size: int, d: _Data, body: BodyModel, camera: Camer
         dt=f(1.0 / fps), accel_sigma=f(ACCEL_SIGMA * scale * temper), up=f(up),
         forward=f(win(forward, 0.0) if not pad else np.concatenate([forward[a:b], np.repeat(forward[b - 1:b], pad, 0)], 0)),
         knowledge_on=f(1.0 if s.knowledge else 0.0), live=f(np.r_[np.ones(b - a), np.zeros(pad)]),
-        anchor=f(y0), priors=f(s.priors.widened(temper).as_array()))
+        anchor=f(y0), priors=f(s.priors.widened(temper).as_array()),
+        floor_weight=f(1.0 / (s.floor_sigma * temper) if s.floor and s.knowledge else 0.0),
+        level_weight=f(1.0 / LEVEL_SIGMA))
 
 
 
@@ -218,7 +229,8 @@ def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: Refine
     parts, steps, ok, obj = [], 0, True, (0.0, 0.0)
     for a, b in windows(n, s.window, s.overlap):
         size = -(-(b - a) // PAD_TO) * PAD_TO
-        y0 = np.concatenate([x[a:b].reshape(b - a, -1), np.zeros((b - a, 3 if use_head else 0))], -1)
+        level = np.full((b - a, 1), np.median(stance_height(x[a:b], up)))
+        y0 = np.concatenate([x[a:b].reshape(b - a, -1), level, np.zeros((b - a, 3 if use_head else 0))], -1)
         y0 = np.concatenate([y0, np.repeat(y0[-1:], size - (b - a), 0)], 0)
         p = _problem(a, b, size, d, body, camera, fps, sigma, up, forward, speed, y0, s)
         y, result, k, o0, o1 = solve(jnp.asarray(y0, dtype=p.uv.dtype), p, int(s.max_steps), float(s.tol))

@@ -1,10 +1,12 @@
 """The MAP refinement's problem as pytrees, its residuals, and the optimistix solve.
 
-Unknowns ``y [N, P]`` per frame: the 14 joints (42 numbers, metres, camera frame), then, with the
-head in the fit, a rotation vector (3) that turns the head pose the fit starts from.  Residuals
-(``refine`` says what each one means) come as ``(per_frame [N, Ru], per_triple [N-2, 42])``: every
-per-frame row touches one frame, every acceleration row three, which is what ``TimeBandedNormal``
-needs to solve the damped Gauss-Newton steps exactly in ``O(N P^3)``.
+Unknowns ``y [N, P]`` per frame: the 14 joints (42 numbers, metres, camera frame), the floor's
+level (1: the stance ankle's height along ``up``, m; free, but held level from frame to frame),
+then, with the head in the fit, a rotation vector (3) that turns the head pose the fit starts
+from.  Residuals (``refine`` says what each one means) come as ``(per_frame [N, Ru],
+per_triple [N-2, 44])``: every per-frame row touches one frame, every acceleration row three and
+every level row two, which is what ``TimeBandedNormal`` needs to solve the damped Gauss-Newton
+steps exactly in ``O(N P^3)``.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ PAD_HOLD = 1e-3
 #: RSH-PEL, LSH-PEL, which real torsos bend by 1.5 cm (docs/design.md, "Real bodies").
 HELD = np.array([i for i, (a, b) in enumerate(SEGMENTS) if {JOINTS[a], JOINTS[b]} not in ({"RSH", "PEL"}, {"LSH", "PEL"})])
 _HA, _HB = SEG_A[HELD].tolist(), SEG_B[HELD].tolist()
+_ANKLES = (JOINTS.index("RAK"), JOINTS.index("LAK"))
+#: Column of ``y`` holding the floor's level.
+LEVEL = 3 * N_JOINTS
 
 
 class Problem(eqx.Module):
@@ -50,7 +55,9 @@ class Problem(eqx.Module):
     knowledge_on: Float[Array, ""]        # 1: walker-frame knowledge in the fit, 0: not
     live: Float[Array, "N"]               # 1 for a real frame, 0 for padding (its residuals vanish)
     anchor: Float[Array, "N P"]           # where a padding frame is held (weakly)
-    priors: Float[Array, "10"]             # WalkerPriors.as_array() (tolerances already widened)
+    priors: Float[Array, "10"]            # WalkerPriors.as_array() (tolerances already widened)
+    floor_weight: Float[Array, ""]        # 1 / the stance ankle's tolerance about the level (1/m); 0: off
+    level_weight: Float[Array, ""]        # 1 / the level's tolerance from frame to frame (1/m)
 
 
 def _huber(r, k):
@@ -72,23 +79,38 @@ def joints_of(y: Float[Array, "N P"]) -> Float[Array, "N 14 3"]:
     return y[:, :3 * N_JOINTS].reshape(y.shape[0], N_JOINTS, 3)
 
 
+def stance_height(X, up, xp=np):
+    """Height along ``up`` of the lower ankle of postures ``X [N, 14, 3]``: ``[N]`` (m).  On level
+    ground it is the floor's plus the ankle's own height, the same in every frame (the floor under
+    the stance foot; ``refine``, "floor")."""
+    return xp.minimum(X[:, _ANKLES[0]] @ up, X[:, _ANKLES[1]] @ up)
+
+
 def residuals(y: Float[Array, "N P"], p: Problem):
-    """``(per_frame [N, Ru], per_triple [N-2, 42])`` residuals of unknowns ``y`` (module docstring)."""
+    """``(per_frame [N, Ru], per_triple [N-2, 44])`` residuals of unknowns ``y`` (module docstring)."""
     X = joints_of(y)
     parts = [_reprojection(X, p.uv, p.weight, p)]
-    if y.shape[1] > 3 * N_JOINTS:
-        R = so3_exp(y[:, 3 * N_JOINTS:]) @ p.head_R
+    level = y[:, LEVEL]
+    if y.shape[1] > LEVEL + 1:
+        R = so3_exp(y[:, LEVEL + 1:]) @ p.head_R
         head = X[:, :1] + jnp.einsum("nij,hj->nhi", R, p.head_points)
         parts.append(_reprojection(head, p.head_uv, p.head_weight, p))
     ab = X[:, _HB] - X[:, _HA]
     parts.append((jnp.sqrt(jnp.sum(ab * ab, -1)) - p.lengths[None]) / p.length_sigma[None])
     parts.append(p.knowledge_on * walker_residuals(X, p.up, p.forward, WalkerPriors(*p.priors), xp=jnp))
+    # the floor under the stance foot, and a weak hold that keeps the level defined without it
+    parts.append(p.floor_weight * (stance_height(X, p.up, jnp) - level)[:, None])
+    parts.append(PAD_HOLD * (level - p.anchor[:, LEVEL])[:, None])
     # padding frames (windows are padded to a few sizes, so that they share compilations) carry no
     # residual but a weak hold on their start, which keeps the normal equations positive definite
     parts = [r * p.live[:, None] for r in parts] + [(1.0 - p.live)[:, None] * PAD_HOLD * (y - p.anchor)]
     acc = (X[2:] - 2.0 * X[1:-1] + X[:-2]) / (p.dt * p.dt) / p.accel_sigma[None, :, None]
     both = (p.live[2:] * p.live[1:-1] * p.live[:-2])[:, None]
-    return jnp.concatenate(parts, -1), both * acc.reshape(acc.shape[0], -1)
+    # the level from frame to frame: pair (n, n+1) in triple n, and the last live pair in the last
+    # live triple too
+    last = p.live[2:] * (1.0 - jnp.concatenate([p.live[3:], jnp.zeros(1, p.live.dtype)]))
+    flat = p.level_weight * jnp.stack([level[1:-1] - level[:-2], last * (level[2:] - level[1:-1])], -1)
+    return jnp.concatenate(parts, -1), both * jnp.concatenate([acc.reshape(acc.shape[0], -1), flat], -1)
 
 
 def objective(r) -> Array:
