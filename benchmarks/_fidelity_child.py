@@ -43,6 +43,7 @@ def main(spec: dict) -> dict:
     return dict(spec, discrete=m["discrete"], refined=m["refined"], candidate_recall=m["candidate_recall"],
                 oracle_mpjpe_mm=m["oracle_mpjpe_mm"],
                 label_accuracy=m["label_accuracy"], limb_label_accuracy=m["limb_label_accuracy"],
+                decisive_limb_label_accuracy=m["decisive_limb_label_accuracy"],
                 pixel_sigma=float(interp.pixel_sigma), refine=interp.refined.summary(),
                 warnings=[str(w.message) for w in caught], timings=interp.timings,
                 seconds=time.perf_counter() - t0)

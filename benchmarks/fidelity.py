@@ -79,13 +79,15 @@ def yaw_tables(results: list[dict]) -> str:
     md = ["# View sweep", "",
           "MPJPE of the answer (refined), mm, per yaw (0: walking towards the camera, 90: the right side, 180: "
           "walking away), mean (worst) over the three CMU walks; oracle: the best candidate's (the discrete "
-          "stage's floor); limbs: the worst limb label accuracy of the discrete path. Goals, noise-free: "
+          "stage's floor); limbs: the worst limb label accuracy of the discrete path, over all labels and over "
+          "the decisive ones (whose two depths lie more than 30 mm apart, `gaitjax._metrics.depth_separation`; "
+          "nearer, the label is a coin between two postures a few mm apart). Goals, noise-free: "
           "MPJPE <= 10 mm and <= 2x the oracle, limb label accuracy >= 0.95; at 2 px the worst yaw <= 1.5x "
           "the best. `python -m benchmarks fidelity --yaws` reruns it.", ""]
     for h, pitch in CAMERAS:
         cam = f"camera {h:g} m, " + ("looking horizontally" if pitch == 0.0 else "looking down at the walk")
-        md += [f"## {cam}", "", "| yaw | MPJPE σ = 0 | oracle | worst limb accuracy | goals met | MPJPE σ = 2 px | "
-               "root-relative σ = 2 px |", "|---|---|---|---|---|---|---|"]
+        md += [f"## {cam}", "", "| yaw | MPJPE σ = 0 | oracle | worst limb accuracy | decisive labels | goals met | "
+               "MPJPE σ = 2 px | root-relative σ = 2 px |", "|---|---|---|---|---|---|---|---|"]
         for yaw in sorted({r["yaw"] for r in results}):
             rs = _group(results, yaw=yaw, height=h, sigma=0.0)
             if not rs:
@@ -93,12 +95,14 @@ def yaw_tables(results: list[dict]) -> str:
             e = [r["refined"]["mpjpe_mm"] for r in rs]
             o = [r["oracle_mpjpe_mm"] for r in rs]
             acc = [min(r["limb_label_accuracy"][k] for k in LIMBS) for r in rs]
+            dec = [min(r["decisive_limb_label_accuracy"][k] for k in LIMBS) for r in rs
+                   if "decisive_limb_label_accuracy" in r]
             ok = all(x <= 10 and x <= 2 * max(y, 1e-9) for x, y in zip(e, o)) and min(acc) >= 0.95
             n2 = _group(results, yaw=yaw, height=h, sigma=2.0)
             e2 = f"{np.mean([r['refined']['mpjpe_mm'] for r in n2]):.1f}" if n2 else ""
             r2 = f"{np.mean([r['refined']['rootrel_mpjpe_mm'] for r in n2]):.1f}" if n2 else ""
             md.append(f"| {yaw}° | {np.mean(e):.1f} ({np.max(e):.1f}) | {np.mean(o):.1f} | {min(acc):.2f} | "
-                      f"{'yes' if ok else 'no'} | {e2} | {r2} |")
+                      f"{f'{min(dec):.2f}' if dec else ''} | {'yes' if ok else 'no'} | {e2} | {r2} |")
         n2 = {yaw: np.mean([r["refined"]["mpjpe_mm"] for r in _group(results, yaw=yaw, height=h, sigma=2.0)])
               for yaw in sorted({r["yaw"] for r in _group(results, height=h, sigma=2.0)})}
         if n2:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._model.body import JOINT_INDEX, JOINTS, LABELLED_JOINTS, LIMBS
+from ._model.body import JOINT_INDEX, JOINTS, LABELLED_JOINTS, LIMBS, PARENT
 from ._pipeline import Interpretation
 from ._search.costs import path_cost_np
 
@@ -107,6 +107,39 @@ def limb_label_accuracy(labels: np.ndarray, best_labels: np.ndarray) -> dict:
     return out
 
 
+#: A joint's label is decisive when its two depths (the truth's parent fixed) lie farther apart
+#: than this (m): nearer, both are the same posture to within a few mm and the label is a coin.
+DECISIVE_M = 0.03
+
+
+def depth_separation(truth: np.ndarray) -> np.ndarray:
+    """Distance (m) between the two points of each labelled joint's ray at its true segment length
+    from its true parent: ``[N, len(LABELLED_JOINTS)]``, from ``truth [N, 14, 3]`` (camera frame)."""
+    t = np.asarray(truth, np.float64)
+    child = t[:, list(LABELLED_JOINTS)]
+    parent = t[:, [PARENT[j] for j in LABELLED_JOINTS]]
+    ray = child / np.linalg.norm(child, axis=-1, keepdims=True)
+    off = parent - np.sum(parent * ray, -1, keepdims=True) * ray        # the parent's offset from the ray
+    length2 = np.sum((child - parent) ** 2, -1)
+    return 2.0 * np.sqrt(np.maximum(length2 - np.sum(off * off, -1), 0.0))
+
+
+def decisive_limb_label_accuracy(labels: np.ndarray, best_labels: np.ndarray, truth: np.ndarray,
+                                 min_separation: float = DECISIVE_M) -> dict:
+    """``limb_label_accuracy`` over the decisive labels only (``depth_separation`` above
+    ``min_separation``): per limb, the share of the frames with a decisive joint where every
+    decisive joint's label equals the best candidate's (1.0 where no frame has one)."""
+    sep = depth_separation(truth) > min_separation
+    out = {}
+    for limb, joints in LIMBS.items():
+        slots = [LABELLED_JOINTS.index(j) for j in joints[1:]]
+        decisive = sep[:, slots]
+        wrong = np.any(decisive & (labels[:, slots] != best_labels[:, slots]), axis=1)
+        counted = decisive.any(1)
+        out[limb] = float(1.0 - wrong[counted].mean()) if counted.any() else 1.0
+    return out
+
+
 def evaluate(interp: Interpretation, truth: np.ndarray) -> dict:
     """Metrics of an interpretation whose candidates were built with ``truth``."""
     c = interp.candidates
@@ -124,6 +157,7 @@ def evaluate(interp: Interpretation, truth: np.ndarray) -> dict:
         "oracle_mpjpe_mm": float(1000 * np.mean(c.truth["best_error"])),
         "label_accuracy": float(np.mean(interp.path == best)),
         "limb_label_accuracy": limb_label_accuracy(interp.labels, c.labels[frames, best]),
+        "decisive_limb_label_accuracy": decisive_limb_label_accuracy(interp.labels, c.labels[frames, best], truth),
         "mpjpe_mm": float(1000 * err.mean()),
         "gross_error_rate": float(np.mean(err > GROSS_ERROR_M)),
         "per_joint_error_mm": per_joint_table(err),

@@ -7,7 +7,8 @@ from scipy.spatial.transform import Rotation
 
 from gaitjax import InputError, synthetic_walk
 from gaitjax._data.corruption import corrupt
-from gaitjax._metrics import error_budget, field_metrics, procrustes_align
+from gaitjax._metrics import (DECISIVE_M, decisive_limb_label_accuracy, depth_separation, error_budget,
+                              field_metrics, procrustes_align)
 from gaitjax._model.body import JOINT_INDEX, LABELLED_JOINTS
 from gaitjax._model.walker_priors import N_RESIDUALS, WalkerPriors, walker_residuals
 from gaitjax._perception.tracks import clean_tracks, fill_gaps, pixel_noise
@@ -167,6 +168,39 @@ def test_procrustes_alignment_undoes_a_similarity():
     assert m["pa_mpjpe_mm"] < 1e-9 and m["mpjpe_mm"] > 100
     # a reflection is not a similarity: a mirrored posture keeps an error
     assert field_metrics(x * np.array([1, 1, -1]), t)["pa_mpjpe_mm"] > 1.0
+
+
+def test_depth_separation_is_the_distance_between_the_two_depths(walk):
+    """Round trip: for every labelled joint, the point ``separation`` along its ray from the true
+    joint (one way or the other) is at the segment's true length from the true parent too."""
+    from gaitjax._model.body import PARENT
+    t = walk.joints3d
+    sep = depth_separation(t)
+    child = t[:, list(LABELLED_JOINTS)]
+    parent = t[:, [PARENT[j] for j in LABELLED_JOINTS]]
+    ray = child / np.linalg.norm(child, axis=-1, keepdims=True)
+    length = np.linalg.norm(child - parent, axis=-1)
+    gap = [np.abs(np.linalg.norm(child + k * sep[..., None] * ray - parent, axis=-1) - length) for k in (-1.0, 1.0)]
+    np.testing.assert_allclose(np.minimum(*gap), 0.0, atol=1e-9)
+    assert sep.min() >= 0.0 and 0.0 < (sep > DECISIVE_M).mean() < 1.0     # both kinds occur
+
+
+def test_decisive_label_accuracy_counts_only_labels_whose_depths_differ(walk):
+    """A flipped label counts against its limb where its two depths lie more than DECISIVE_M
+    apart, and not where they nearly coincide."""
+    t = walk.joints3d
+    sep = depth_separation(t)
+    best = np.zeros((60, 13), np.int8)
+    slot = LABELLED_JOINTS.index(JOINT_INDEX["LWR"])
+    near, far = sep[:, slot] <= DECISIVE_M, sep[:, slot] > DECISIVE_M
+    assert near.any() and far.any()
+    labels = best.copy()
+    labels[near, slot] = 1
+    assert decisive_limb_label_accuracy(labels, best, t)["left_arm"] == 1.0
+    labels[far, slot] = 1
+    acc = decisive_limb_label_accuracy(labels, best, t)
+    counted = (sep[:, [LABELLED_JOINTS.index(JOINT_INDEX[j]) for j in ("LSH", "LEB", "LWR")]] > DECISIVE_M).any(1)
+    assert acc["left_arm"] == pytest.approx(1.0 - far.sum() / counted.sum()) and acc["left_leg"] == 1.0
 
 
 def test_field_metrics_and_the_error_budget(walk):
