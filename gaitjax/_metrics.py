@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._model.body import JOINT_INDEX, JOINTS, LABELLED_JOINTS, LIMBS, PARENT
+from ._model.geometry import two_depths, unit
 from ._pipeline import Interpretation
 from ._search.costs import path_cost_np
 
@@ -118,10 +119,8 @@ def depth_separation(truth: np.ndarray) -> np.ndarray:
     t = np.asarray(truth, np.float64)
     child = t[:, list(LABELLED_JOINTS)]
     parent = t[:, [PARENT[j] for j in LABELLED_JOINTS]]
-    ray = child / np.linalg.norm(child, axis=-1, keepdims=True)
-    off = parent - np.sum(parent * ray, -1, keepdims=True) * ray        # the parent's offset from the ray
-    length2 = np.sum((child - parent) ** 2, -1)
-    return 2.0 * np.sqrt(np.maximum(length2 - np.sum(off * off, -1), 0.0))
+    near, far, _ = two_depths(unit(child), parent, np.linalg.norm(child - parent, axis=-1))
+    return far - near
 
 
 def decisive_limb_label_accuracy(labels: np.ndarray, best_labels: np.ndarray, truth: np.ndarray,
