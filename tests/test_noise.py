@@ -10,7 +10,7 @@ from gaitjax._data.corruption import corrupt
 from gaitjax._metrics import (DECISIVE_M, decisive_limb_label_accuracy, depth_separation, error_budget,
                               field_metrics, procrustes_align)
 from gaitjax._model.body import JOINT_INDEX, LABELLED_JOINTS
-from gaitjax._model.walker_priors import N_RESIDUALS, WalkerPriors, walker_residuals
+from gaitjax._model.walker_priors import FOREARM_RESIDUALS, N_RESIDUALS, WalkerPriors, walker_residuals
 from gaitjax._perception.tracks import clean_tracks, fill_gaps, pixel_noise
 from gaitjax._perception.walker_frame import estimate_up, frame_from_posture, track_velocity, walker_frame
 from gaitjax._pipeline import Observations
@@ -124,6 +124,36 @@ def test_swing_knowledge_holds_on_real_walks_and_sees_a_limb_mirrored_in_depth(w
         mirrored[:, limb, 0] = 2.0 * x[:, [root], 0] - x[:, limb, 0]
         r2 = walker_residuals(mirrored, up, fwd)[:, -2 + k]
         assert np.all(r[ahead, k] - r2[ahead] > 0.9 * 12.0 / tol)
+
+
+@pytest.mark.parametrize("walk_name", ["07_03", "08_08", "16_15"])
+def test_forearm_knowledge_holds_on_real_walks_and_sees_a_wrist_mirrored_in_depth(walk_name):
+    """The forearms in the walker's frame: on every real walk the forearm stays near the sagittal
+    plane and ahead of the upper arm's line (|r| <= 2.5 tolerances).  A wrist mirrored in depth
+    (the other point of its ray at the forearm's length from the elbow, what a flipped label
+    gives) from the front, the back-right and behind leaves it: over the frames where the two
+    points lie 5 cm apart, its residuals' squares grow by over 4 on average (two tolerances)."""
+    import pathlib
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._data.mocap import mocap_sequence
+    from gaitjax._model.geometry import unit
+    path = pathlib.Path(__file__).parent / "data" / "cmu" / f"{walk_name}.bvh"
+    bvh = load_bvh_joints(path, "cmu-daz", units="cm", fps=30.0, start_frame=10, frames=60)
+    J = JOINT_INDEX
+    for yaw in (0.0, 120.0, 180.0):
+        x = mocap_sequence(bvh, yaw, distance=5.0, height=1.0)[0].joints3d
+        up, fwd = frame_from_posture(x)
+        r = walker_residuals(x, up, fwd)[:, FOREARM_RESIDUALS]
+        assert np.abs(r).max() <= 2.5, yaw
+        for k, (elbow, wrist) in enumerate(((J["REB"], J["RWR"]), (J["LEB"], J["LWR"]))):
+            ray, t = unit(x[:, wrist]), np.linalg.norm(x[:, wrist], axis=-1)
+            mirrored = x.copy()
+            mirrored[:, wrist] = (2.0 * np.sum(ray * x[:, elbow], -1) - t)[:, None] * ray
+            apart = np.linalg.norm(mirrored[:, wrist] - x[:, wrist], axis=-1) > 0.05
+            r2 = walker_residuals(mirrored, up, fwd)[:, FOREARM_RESIDUALS]
+            own = slice(2 * k, 2 * k + 2)
+            gain = (r2[:, own] ** 2).sum(1) - (r[:, own] ** 2).sum(1)
+            assert gain[apart].mean() > 4.0, (yaw, k)
 
 
 def test_corruption_model_shares_and_confidences():

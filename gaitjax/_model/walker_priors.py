@@ -11,6 +11,14 @@ residuals              what holds on real walking (CMU 07_03, 08_08, 16_15)     
 legs (4)               thigh and shank out of the sagittal plane: -7..0 deg      5.7 deg
                        mean, 2-6 deg spread
 arms (2)               upper arm outwards of the sagittal plane: 2-10 deg        8 +- 4.6 deg
+forearms (2 + 2)       forearm (elbow to wrist) outwards of the sagittal         6 +- 12 deg
+                       plane: -4..14 deg mean, 2-15 deg spread; and the          (bend: none
+                       elbow bends forwards (the forearm minus the upper         behind, 6 deg)
+                       arm's direction, along forward: 0.09-0.8, never
+                       negative).  A wrist mirrored in depth bends it
+                       backwards head-on and from behind, and turns it
+                       20-80 deg out of the plane from the back-right
+                       (120-135 deg)
 torso (2)              NCK-PEL from up, sideways and forwards: lean 0-1 deg      3.4 deg (1.15 fwd)
 girdles (6)            RSH->LSH and RHP->LHP along -lateral: yaw 4 +- 3 deg;     5.7 deg
                        a flipped girdle (the far shoulder taken for the near
@@ -37,10 +45,14 @@ from .geometry import unit
 
 LEGS = ((J["RHP"], J["RKN"], 1.0), (J["RKN"], J["RAK"], 1.0), (J["LHP"], J["LKN"], -1.0), (J["LKN"], J["LAK"], -1.0))
 ARMS = ((J["RSH"], J["REB"], 1.0), (J["LSH"], J["LEB"], -1.0))
+#: (shoulder, elbow, wrist, sign of the walker's outwards along ``lateral``)
+FOREARMS = ((J["RSH"], J["REB"], J["RWR"], 1.0), (J["LSH"], J["LEB"], J["LWR"], -1.0))
 GIRDLES = ((J["RSH"], J["LSH"]), (J["RHP"], J["LHP"]))
 #: The pairs whose mean fore-aft swing is held (upper arms, thighs): ``(right, left)`` segments.
 SWINGS = (((J["RSH"], J["REB"]), (J["LSH"], J["LEB"])), ((J["RHP"], J["RKN"]), (J["LHP"], J["LKN"])))
-N_RESIDUALS = len(LEGS) + len(ARMS) + 2 + 3 * len(GIRDLES) + len(SWINGS)
+#: Where the forearms' residuals (plane, bend; right then left) lie in ``walker_residuals``.
+FOREARM_RESIDUALS = slice(len(LEGS) + len(ARMS), len(LEGS) + len(ARMS) + 2 * len(FOREARMS))
+N_RESIDUALS = len(LEGS) + len(ARMS) + 2 * len(FOREARMS) + 2 + 3 * len(GIRDLES) + len(SWINGS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +69,9 @@ class WalkerPriors:
     arm_swing_deg: float = 6.0
     thigh_swing_mean_deg: float = 9.0
     thigh_swing_deg: float = 12.0
+    forearm_out_deg: float = 6.0
+    forearm_deg: float = 12.0
+    elbow_back_deg: float = 6.0
 
     def as_array(self) -> np.ndarray:
         """The numbers in field order (``WalkerPriors(*array)`` rebuilds it, also from JAX values)."""
@@ -67,7 +82,8 @@ class WalkerPriors:
         return dataclasses.replace(self, plane_deg=self.plane_deg * factor, arm_deg=self.arm_deg * factor,
                                    lean_deg=self.lean_deg * factor, girdle_deg=self.girdle_deg * factor,
                                    arm_swing_deg=self.arm_swing_deg * factor,
-                                   thigh_swing_deg=self.thigh_swing_deg * factor)
+                                   thigh_swing_deg=self.thigh_swing_deg * factor,
+                                   forearm_deg=self.forearm_deg * factor, elbow_back_deg=self.elbow_back_deg * factor)
 
 
 def walker_residuals(pos, up, forward, priors: WalkerPriors = WalkerPriors(), xp=np):
@@ -89,6 +105,11 @@ def walker_residuals(pos, up, forward, priors: WalkerPriors = WalkerPriors(), xp
     for a, b, sign in ARMS:
         s = sign * xp.sum(seg(a, b) * lat, -1)
         out.append((s - xp.sin(priors.arm_out_deg * rad)) / (priors.arm_deg * rad))
+    for a, b, c, sign in FOREARMS:
+        fore = seg(b, c)
+        out.append((sign * xp.sum(fore * lat, -1) - xp.sin(priors.forearm_out_deg * rad)) / (priors.forearm_deg * rad))
+        # the elbow bends forwards: the forearm is ahead of the upper arm's line, never behind it
+        out.append(xp.maximum(-xp.sum((fore - seg(a, b)) * forward, -1), 0.0) / (priors.elbow_back_deg * rad))
     t = seg(J["PEL"], J["NCK"])
     out.append(xp.sum(t * lat, -1) / (priors.lean_deg * rad))
     out.append((xp.sum(t * forward, -1) - xp.sin(priors.lean_forward_deg * rad)) / (priors.lean_deg * rad))
