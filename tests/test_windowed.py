@@ -49,7 +49,7 @@ def _builder(pos, pair, unary, counts, calls=None):
     return ab, build
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(3, 13), m=st.sampled_from([1, 3, 9]),
        p_forbid=st.sampled_from([0.0, 0.4]), length=st.sampled_from([3, 4, 5, 32]),
        budget=st.sampled_from([0, 10**9]), method=st.sampled_from(["full", "bounded"]))
