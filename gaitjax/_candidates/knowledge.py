@@ -192,12 +192,17 @@ REAL_WALKING_PENALTIES = (
 )
 
 
-#: The walker-frame tolerances of the discrete stage: the refinement's, with the swings' twice as
-#: wide.  A candidate lies exactly on the noisy rays, so its swing scatters more than a refined
-#: posture's; with the refinement's tolerances (then 18 +- 7 degrees for the thighs) the
-#: noise-free front view of CMU 07_03 went from 13.8 to 22.0 mm, with twice them 13.6 mm.
+#: The walker-frame tolerances of the discrete stage: the refinement's, with the swings' and the
+#: forearms' out-of-plane tolerance twice as wide.  A candidate lies exactly on the noisy rays, so
+#: its swing scatters more than a refined posture's; with the refinement's tolerances (then
+#: 18 +- 7 degrees for the thighs) the noise-free front view of CMU 07_03 went from 13.8 to 22.0
+#: mm, with twice them 13.6 mm.  A real forearm leaves the sagittal plane by up to 30 degrees (CMU
+#: 08_08's right one): at 12 degrees the head-on view of 08_08 took a flat, mirrored wrist for it
+#: (noise-free 3.1 -> 5.4 mm, 1 px 17.2 -> 23.9 mm); at 24 it is 3.1 and 17.4 mm, while the
+#: wrist flips seen from the back-right stay caught (07_03 from 120 degrees 10.4 mm either way).
 DISCRETE_PRIORS = WalkerPriors(arm_swing_deg=2.0 * WalkerPriors.arm_swing_deg,
-                               thigh_swing_deg=2.0 * WalkerPriors.thigh_swing_deg)
+                               thigh_swing_deg=2.0 * WalkerPriors.thigh_swing_deg,
+                               forearm_deg=2.0 * WalkerPriors.forearm_deg)
 
 
 def _walker_frame(pos, residual, body, tol, ctx):
