@@ -22,7 +22,7 @@ from ._model.camera import Camera
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
 from ._perception.root import torso_consistent_root
 from ._perception.tracks import clean_tracks, track_sigma
-from ._perception.walker_frame import frame_from_head
+from ._perception.walker_frame import frame_from_head, window_half
 from ._progress import stage
 from ._search.astar import AStarResult, astar, heuristic_slack
 from ._search.costs import path_cost_np, to_kernel_layout
@@ -183,7 +183,7 @@ def interpret(
     sigma, joints2d, head2d, replaced = _tracks(obs, settings.refine)
     pose, rays, neck = _root(dataclasses.replace(obs, joints2d=joints2d, head2d=head2d, confidence=None,
                                                  head_confidence=None), body, camera, head, settings.candidates, neck)
-    frame = frame_from_head(pose.neck, pose.R, up)
+    frame = frame_from_head(pose.neck, pose.R, up, window_half(obs.fps))
     timings["head_pose_s"] = time.perf_counter() - t0
 
     walker = frame if settings.candidates.walking_rules == "walker" and settings.candidates.knowledge is None else None

@@ -71,3 +71,23 @@ def test_evaluate_takes_yaw_camera_height_and_pitch(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["evaluate", str(cmu), "--pitch", "95", "--quiet"])
     assert exc.value.code == 2
+
+
+@pytest.mark.parametrize("walk_name", ["07_03", "08_08", "16_15"])
+def test_the_walking_direction_of_a_straight_real_walk_does_not_follow_the_steps_sway(walk_name):
+    """Each step sways the pelvis sideways; the heading fitted over 4/3 s, with whole windows at
+    the ends, stays within 6 degrees of the straight travel line on every frame of the real walks
+    (the 31-frame window truncated at the ends swayed 8.5 degrees on 07_03), also at 120 fps."""
+    import pathlib
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._perception.walker_frame import window_half
+    path = pathlib.Path(__file__).parent / "data" / "cmu" / f"{walk_name}.bvh"
+    for fps, frames in ((30.0, 60), (120.0, 220)):
+        bvh = load_bvh_joints(path, "cmu-daz", units="cm", fps=fps, start_frame=10 * int(fps // 30), frames=frames)
+        x = np.asarray(bvh.joints)
+        up, fwd = frame_from_posture(x, half=window_half(fps))
+        pel = x[:, JOINT_INDEX["PEL"]]
+        line = pel[-1] - pel[0]
+        line -= (line @ up) * up
+        err = np.degrees(np.arccos(np.clip(fwd @ (line / np.linalg.norm(line)), -1, 1)))
+        assert err.max() < 6.0, (fps, err.max())

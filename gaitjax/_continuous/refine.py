@@ -52,7 +52,7 @@ from .._errors import InputError, RefineError, Result
 from .._model.body import JOINT_INDEX, JOINTS, SEG_A, SEG_B, SEGMENT_NAMES, BodyModel, HeadModel
 from .._model.camera import Camera
 from .._perception.tracks import track_sigma
-from .._perception.walker_frame import frame_from_posture
+from .._perception.walker_frame import frame_from_posture, window_half
 from .._settings import RefineSettings, check_number
 from .refine_problem import HELD, N_JOINTS, Problem, joints_of, solve, stance_height
 
@@ -293,7 +293,7 @@ def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, sett
     sigma = s.pixel_sigma if s.pixel_sigma is not None else track_sigma(uv, d.weight > 0)
     steps, ok, obj = 0, True, (0.0, 0.0)
     for _ in range(s.rounds):
-        frame_up, forward = frame_from_posture(x, up)
+        frame_up, forward = frame_from_posture(x, up, window_half(fps))
         x, k, ok, obj = _solve_windows(x, d, body, camera, fps, sigma, frame_up, forward, s, use_head, progress)
         steps += k                                   # an earlier round's frame is provisional: the last
         #                                              round's convergence is the one that counts
@@ -302,7 +302,7 @@ def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, sett
         if s.strict:
             raise RefineError(msg)
         warnings.warn(msg + "; keeping its best answer", RuntimeWarning, stacklevel=2)
-    frame_up, forward = frame_from_posture(x, up)
+    frame_up, forward = frame_from_posture(x, up, window_half(fps))
     return _result(x, d, body, camera, sigma, frame_up, forward, obj, steps, ok)
 
 
