@@ -127,6 +127,23 @@ def test_swing_knowledge_holds_on_real_walks_and_sees_a_limb_mirrored_in_depth(w
 
 
 @pytest.mark.parametrize("walk_name", ["07_03", "08_08", "16_15"])
+def test_the_discrete_forearm_tolerance_takes_every_real_forearm_for_near_the_plane(walk_name):
+    """The discrete stage's candidates lie on the rays and cannot lean towards the prior, so its
+    forearm plane tolerance (``DISCRETE_PRIORS``, 24 degrees) keeps every real forearm within 1.5
+    tolerances; the refinement's 12 degrees would put 08_08's at 1.9 and 07_03's at 2.6."""
+    import pathlib
+    from gaitjax._candidates.knowledge import DISCRETE_PRIORS
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._model.frames import world_to_walker
+    path = pathlib.Path(__file__).parent / "data" / "cmu" / f"{walk_name}.bvh"
+    bvh = load_bvh_joints(path, "cmu-daz", units="cm", fps=30.0, start_frame=10)
+    x = np.asarray(bvh.joints) @ world_to_walker(np.asarray(bvh.joints), bvh.up_axis).T  # X forward, Y up
+    up, fwd = np.array([0.0, 1.0, 0.0]), np.tile([1.0, 0.0, 0.0], (len(x), 1))
+    plane = walker_residuals(x, up, fwd, DISCRETE_PRIORS)[:, FOREARM_RESIDUALS][:, ::2]
+    assert np.abs(plane).max() <= 1.5
+
+
+@pytest.mark.parametrize("walk_name", ["07_03", "08_08", "16_15"])
 def test_forearm_knowledge_holds_on_real_walks_and_sees_a_wrist_mirrored_in_depth(walk_name):
     """The forearms in the walker's frame: on every real walk the forearm stays near the sagittal
     plane and ahead of the upper arm's line (|r| <= 2.5 tolerances).  A wrist mirrored in depth
