@@ -99,7 +99,8 @@ def turn_ends(fwd: np.ndarray, up: np.ndarray, half: int) -> np.ndarray:
     their neighbour's heading, turned on at the turn rate of the next ``2 half + 1`` frames (a
     least-squares line through their headings) less ``TURN_DEAD_BAND`` (deg/s): the headings of a
     straight walk still sway a few degrees with the steps, and a rate fitted to that sway, carried
-    to the ends, put CMU 07_03 seen from behind at 12.7 mm against 9.5 mm with the ends held."""
+    to the ends, put CMU 07_03 seen from behind at 12.7 mm against 9.5 mm with the ends held.
+    ``half`` is taken for ``window_half(fps)``: the band per frame is read from it."""
     n = fwd.shape[0]
     inner = np.arange(half, n - half)
     if len(inner) < 2:
