@@ -20,8 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import Result
-from .._model.body import segment_vectors
-from .costs import triple_row_np
+from .costs import TripleRows
 from .failure import failed_path, no_path_error
 
 #: Relative shrink of h when the row minima come from the float32 kernel while g is summed in
@@ -86,6 +85,18 @@ def heuristic_row(tables, i: int, a: int) -> np.ndarray:
     return out
 
 
+def heuristic_stage(tables, i: int) -> np.ndarray:
+    """h(i, a, b) of every node of stage i: float64[M, M] (``heuristic_row`` for every a)."""
+    rowmin, first, tail = tables
+    s = rowmin.shape[0]
+    if i == s:
+        return np.zeros(rowmin.shape[1:])
+    out = rowmin[i].copy()
+    if i + 1 <= s - 1:
+        out += first[i + 1][None, :] + tail[i + 2]
+    return out
+
+
 def heuristic(tables, n: int, i: int, a: int, b: int) -> float:
     """h(i, a, b) of node (x_i = a, x_{i+1} = b) in an ``n``-frame sequence; 0 at the goal
     (one entry of ``heuristic_row``)."""
@@ -112,7 +123,7 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
     NoPathError   with ``throw``, when no path is feasible; names the first stage without an edge.
     """
     n, m = positions.shape[:2]
-    ab = segment_vectors(positions)                       # [N, M, 17, 3]
+    triple_row = TripleRows(positions, dt)
     tables = heuristic_tables(rowmin, slack)
     best_g = np.full((n - 1, m, m), np.inf)
     parent = np.full((n - 1, m, m), -1, dtype=np.int64)
@@ -123,10 +134,11 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
     counter = itertools.count()
     heap = []
     start_a, start_b = np.nonzero(np.isfinite(pair[0]))
-    for a, b in zip(start_a, start_b):
-        g = unary[0, a] + unary[1, b] + pair[0, a, b]
-        best_g[0, a, b] = g
-        heap.append((g + heuristic(tables, n, 0, a, b), 0, next(counter), 0, int(a), int(b), g))
+    g0 = unary[0, start_a] + unary[1, start_b] + pair[0, start_a, start_b]
+    best_g[0, start_a, start_b] = g0
+    f0 = g0 + (heuristic_stage(tables, 0)[start_a, start_b] if n > 2 else 0.0)
+    for f, a, b, g in zip(f0.tolist(), start_a.tolist(), start_b.tolist(), g0.tolist()):
+        heap.append((f, 0, next(counter), 0, a, b, g))
     heapq.heapify(heap)
     generated = len(heap)
     expanded = 0
@@ -142,15 +154,17 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
                 a, b = int(parent[k, a, b]), a
                 path.insert(0, a)
             return AStarResult(float(g), np.array(path, dtype=np.int64), expanded, generated)
-        row = triple_row_np(ab[i], ab[i + 1], ab[i + 2], a, b, dt) + pair[i + 1, b] + unary[i + 2]
+        row = triple_row(i, a, b) + pair[i + 1, b] + unary[i + 2]
         g2 = g + row
-        better = (g2 < best_g[i + 1, b]) & ~closed[i + 1, b]
-        h_next = heuristic_row(tables, i + 1, b)
-        for c in np.flatnonzero(better):
-            best_g[i + 1, b, c] = g2[c]
-            parent[i + 1, b, c] = a
-            heapq.heappush(heap, (g2[c] + h_next[c], -(i + 1), next(counter), i + 1, b, int(c), g2[c]))
-            generated += 1
+        cs = np.flatnonzero((g2 < best_g[i + 1, b]) & ~closed[i + 1, b])
+        if cs.size:
+            g2 = g2[cs]
+            best_g[i + 1, b, cs] = g2
+            parent[i + 1, b, cs] = a
+            f2 = g2 + heuristic_row(tables, i + 1, b)[cs]
+            for f, c, gc in zip(f2.tolist(), cs.tolist(), g2.tolist()):
+                heapq.heappush(heap, (f, -(i + 1), next(counter), i + 1, b, c, gc))
+            generated += cs.size
     if throw:
         raise no_path_error(pair)
     return AStarResult(np.inf, failed_path(n), expanded, generated, Result.no_path)

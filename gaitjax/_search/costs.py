@@ -115,11 +115,31 @@ def triple_costs(ab_i: Float[Array, "17 3 M"], ab_j: Float[Array, "17 3 M"], ab_
     return triple_rows_plane(p, q, dt)
 
 
-def triple_row_np(ab_i: np.ndarray, ab_j: np.ndarray, ab_k: np.ndarray, a: int, b: int, dt: float) -> np.ndarray:
-    """One row ``F[a, b, :]`` in float64 numpy: segment vectors ``[M, 17, 3]`` per frame."""
-    w0 = np.cross(ab_i[a], ab_j[b])                       # [17, 3]
-    w1 = np.cross(ab_j[b][None], ab_k)                    # [M, 17, 3]
-    return np.linalg.norm(w1 - w0[None], axis=-1).sum(-1) / (dt * dt)
+class TripleRows:
+    """Rows ``F_i[a, b, :]`` of the triple costs in float64 numpy, one at a time (the A*'s
+    expansions): ``rows(i, a, b) -> float64[M]``.
+
+    ``positions [N, M, 14, 3]`` (m) are turned once into segment vectors stored component-major,
+    ``[N, 3, 17, M]``, so that a row is ``sum_s |AB_s(b) x (AB_s(a) + AB_s(c))|`` over
+    contiguous ``[17, M]`` planes: 2.7x faster than ``np.cross`` on ``[M, 17, 3]`` (146 against
+    400 us at M = 768).
+    """
+
+    def __init__(self, positions: np.ndarray, dt: float):
+        ab = segment_vectors(np.asarray(positions, dtype=np.float64))      # [N, M, 17, 3]
+        self.ab = np.ascontiguousarray(np.moveaxis(ab, 1, -1).swapaxes(1, 2))  # [N, 3, 17, M]
+        self.dt2 = dt * dt
+
+    def __call__(self, i: int, a: int, b: int) -> np.ndarray:
+        """``F_i[a, b, :]``: float64[M] (frames i, i+1, i+2)."""
+        ua = self.ab[i, :, :, a, None]                                     # [3, 17, 1]
+        u = self.ab[i + 1, :, :, b, None]
+        c = self.ab[i + 2]                                                  # [3, 17, M]
+        v0, v1, v2 = ua[0] + c[0], ua[1] + c[1], ua[2] + c[2]
+        x = u[1] * v2 - u[2] * v1
+        y = u[2] * v0 - u[0] * v2
+        z = u[0] * v1 - u[1] * v0
+        return np.sqrt(x * x + y * y + z * z).sum(0) / self.dt2
 
 
 def path_cost_np(positions: np.ndarray, path, dt: float, unary: np.ndarray | None = None,

@@ -38,10 +38,9 @@ from collections.abc import Callable
 import numpy as np
 
 from .._errors import InputError, Result
-from .._model.body import segment_vectors
 from .._settings import check_limits
-from .astar import heuristic_row, heuristic_tables
-from .costs import triple_row_np
+from .astar import heuristic_row, heuristic_stage, heuristic_tables
+from .costs import TripleRows
 from .failure import no_path_error, no_path_error_dense
 
 #: In delta mode (no ``n``), the most paths returned before refusing (the count can be
@@ -90,9 +89,9 @@ def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: 
     times = np.zeros((s + 1, m, m), dtype=np.int64)   # expansions per node (n-best cap)
     heap = []
     a0, b0 = np.nonzero(np.isfinite(g0))
-    for a, b in zip(a0.tolist(), b0.tolist()):
-        g = float(g0[a, b])
-        f = g + (heuristic_row(tables, 0, a)[b] if s > 0 else 0.0)
+    gs = g0[a0, b0]
+    fs = gs + (heuristic_stage(tables, 0)[a0, b0] if s > 0 else 0.0)
+    for f, g, a, b in zip(fs.tolist(), gs.tolist(), a0.tolist(), b0.tolist()):
         if math.isfinite(f):
             heap.append((f, g, (a, b)))
     heapq.heapify(heap)
@@ -173,10 +172,10 @@ def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
     positions = np.asarray(positions, dtype=np.float64)
     pair = np.asarray(pair, dtype=np.float64)
     unary = np.asarray(unary, dtype=np.float64)
-    ab = segment_vectors(positions)                       # [N, M, 17, 3]
+    triple_row = TripleRows(positions, dt)
 
     def row(i, a, b):
-        return triple_row_np(ab[i], ab[i + 1], ab[i + 2], a, b, dt) + pair[i + 1, b] + unary[i + 2]
+        return triple_row(i, a, b) + pair[i + 1, b] + unary[i + 2]
 
     g0 = unary[0][:, None] + unary[1][None, :] + pair[0]
     return _search(row, g0, np.asarray(rowmin, dtype=np.float64), n, delta, slack, throw,
