@@ -10,7 +10,8 @@ One public namespace over private stage subpackages, in the order the data flows
   (``default_knowledge``), the candidate set (``build_candidates``), the transitions
   (``k_nearest``, ``fr_rule``);
 - ``_search``: the triple-cost kernel (``triple_costs``) and the searches (``exact_dp``,
-  ``bounded_dp``, ``batch_exact_dp``, ``astar``, ``revised_astar``);
+  ``bounded_dp``, ``batch_exact_dp``, ``astar`` with its row minima (``bounded_row_minima``),
+  ``revised_astar``);
 - ``_selection``: walking rules 3-5 (``rule_scores``, ``select_path``);
 - ``_continuous``: the soft DP (``relax``), refinement (``refine``), calibration
   (``calibrate_lengths``);
@@ -70,6 +71,7 @@ from ._search.batch import Batch, BatchDPResult, batch_exact_dp, pad_batch
 from ._search.bounded_dp import BoundedDPResult, BoundedDPStats, bounded_dp
 from ._search.costs import path_cost_np, to_kernel_layout, triple_costs
 from ._search.dp import DPResult, exact_dp, stage_row_minima
+from ._search.row_minima import bounded_row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar, revised_astar_dense
 from ._selection import Selection, paths_report, rule_scores, select_path
 from ._settings import CandidateSettings, RefineSettings, RuleSettings, SearchSettings, Settings
@@ -89,7 +91,7 @@ __all__ = [
     "Tree", "enumerate_tree", "Knowledge", "default_knowledge", "CandidateSet", "build_candidates",
     "all_pairs", "k_nearest", "fr_rule",
     # search
-    "to_kernel_layout", "triple_costs", "path_cost_np", "DPResult", "exact_dp", "stage_row_minima",
+    "to_kernel_layout", "triple_costs", "path_cost_np", "DPResult", "exact_dp", "stage_row_minima", "bounded_row_minima",
     "BoundedDPStats", "BoundedDPResult", "bounded_dp", "Batch", "pad_batch", "BatchDPResult", "batch_exact_dp",
     "AStarResult", "astar", "RevisedAStarResult", "revised_astar", "revised_astar_dense",
     # selection

@@ -26,7 +26,7 @@ from ._perception.walker_frame import frame_from_head, window_half
 from ._progress import stage
 from ._search.astar import AStarResult, astar, heuristic_slack
 from ._search.costs import path_cost_np, to_kernel_layout
-from ._search.dp import stage_row_minima
+from ._search.row_minima import row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar
 from ._search.windowed import windowed_dp
 from ._settings import BOUNDED_FROM, CandidateSettings, RefineSettings, SearchSettings, Settings
@@ -275,7 +275,8 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
     """The searches ``settings`` asks for, on one biframe graph: ``(exact, astar, revised,
     dp_method)``.  The exact DP runs a window at a time (``windowed``) on slices of the graph;
     its cost is re-evaluated in float64 on its path.  The A* and the revised A* share one
-    computation of the row minima."""
+    computation of the row minima, by branch and bound where the DP is bounded (``settings.dp``,
+    ``BOUNDED_FROM``)."""
     ab = np.asarray(to_kernel_layout(cands.positions), dtype=np.float64)
     exact = a_res = revised = dp_method = rowmin = None
     if settings.solver in ("dp", "both"):
@@ -290,14 +291,15 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
         dp_method = res.stats.method
         exact = (path_cost_np(cands.positions, res.path, dt, cands.unary, pair), res.path)
         timings["dp_s"] = time.perf_counter() - t0
+    rows = "full" if settings.dp == "full" or (settings.dp == "auto" and cands.counts.max() < BOUNDED_FROM) else "bounded"
     if settings.solver in ("astar", "both"):
         t0 = time.perf_counter()
-        rowmin = stage_row_minima(ab, pair, cands.unary, dt)
+        rowmin = row_minima(ab, pair, cands.unary, dt, method=rows)
         a_res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=heuristic_slack(0.0))
         timings["astar_s"] = time.perf_counter() - t0
     if settings.revised:
         t0 = time.perf_counter()
-        rowmin = stage_row_minima(ab, pair, cands.unary, dt) if rowmin is None else rowmin
+        rowmin = row_minima(ab, pair, cands.unary, dt, method=rows) if rowmin is None else rowmin
         revised = revised_astar(cands.positions, pair, cands.unary, dt, rowmin, settings.paths, settings.delta,
                                 heuristic_slack(1e-9))
         timings["revised_astar_s"] = time.perf_counter() - t0
