@@ -10,7 +10,9 @@ noise ``sigma`` px, written as OpenPose JSON with the side files ``gaitjax recon
 join) to make a long recording.  Then ``gaitjax reconstruct`` runs twice in this process with
 its defaults: the first (``cold``) compiles, the second (``warm``) is what a long recording
 pays per frame (``runs: 1``: once, cold, for the longest recordings).  With ``full_check`` a third run takes the full (unbounded) DP without the
-refinement, whose optimum the benchmark compares.  Prints one JSON line.
+refinement, whose optimum the benchmark compares; with ``astar`` two more take
+``--solver both --no-refine`` (the A* cross-check; the second's times count).  Prints one JSON
+line.
 """
 
 from __future__ import annotations
@@ -86,6 +88,15 @@ def main(spec: dict) -> dict:
                "cold_s": cold, "warm_s": warm, "timings": res.get("timings_s", {}), "cost": res["cost"],
                "path": res["path"], "m_max": max(res["candidates_per_frame"]),
                "m_median": sorted(res["candidates_per_frame"])[frames // 2]}
+        if spec.get("astar"):
+            # The opt-in cross-check, twice so that its kernels are compiled: what it costs
+            # against the DP in the same run.
+            for k in range(2):
+                _, both = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, f"a{k}"), spec["fps"],
+                                       ["--solver", "both", "--no-refine"])
+            out["astar"] = {"timings": both.get("timings_s", {}), "cost": both["astar"]["cost"],
+                            "nodes_expanded": both["astar"]["nodes_expanded"],
+                            "dp_cost": both.get("exact_cost", both["cost"])}
         if spec.get("full_check"):
             _, full = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o3"), spec["fps"],
                                    ["--dp", "full", "--no-refine"])

@@ -11,7 +11,9 @@ so that the fixed costs cancel.
 Instances: the three walks front-right, noise-free, 30 and 60 frames at 30 fps (the marginal
 rate); CMU 07_03 front and side, and front-right at 2 px, 60 frames; CMU 07_03 at its
 native 120 fps, 60 and 240 frames; and 1,000 frames at 120 fps, the walk chained forwards and
-backwards.  ``--quick``: one walk, front-right, 30 and 60 frames.  ``--groups A,B``: only those
+backwards.  The 60-frame 30-fps instances also time the paper's A* (``--solver both``, the opt-in
+cross-check) against the exact DP in the same run, and assert that it reaches the DP's cost.
+``--quick``: one walk, front-right, 30 and 60 frames.  ``--groups A,B``: only those
 groups (their files get the groups' names).  ``--long``: also a 10-minute recording, 18,000 frames
 at 30 fps (07_03 front-right, 60 frames chained 300 times), run once, cold, for its frame rate and
 peak memory (about an hour on one core).
@@ -52,10 +54,11 @@ def instances(quick: bool, long: bool = False) -> list[dict]:
     out = []
     for w in WALKS:
         out.append(dict(base, walk=w, view="front-right", frames=30, group="marginal 30 fps", full_check=True))
-        out.append(dict(base, walk=w, view="front-right", frames=60, group="marginal 30 fps", full_check=True))
+        out.append(dict(base, walk=w, view="front-right", frames=60, group="marginal 30 fps", full_check=True,
+                        astar=True))
     for v in ("front", "side"):
-        out.append(dict(base, walk="07_03", view=v, frames=60, group="views"))
-    out.append(dict(base, walk="07_03", view="front-right", frames=60, sigma=2.0, group="2 px"))
+        out.append(dict(base, walk="07_03", view=v, frames=60, group="views", astar=True))
+    out.append(dict(base, walk="07_03", view="front-right", frames=60, sigma=2.0, group="2 px", astar=True))
     out += [dict(base, walk="07_03", view="front-right", fps=120.0, frames=f, group="120 fps") for f in (60, 240)]
     out.append(dict(base, walk="07_03", view="front-right", fps=120.0, frames=250, chain=4, group="long"))
     return out + ten
@@ -84,6 +87,9 @@ def _check(new: dict, old: dict | None) -> list[str]:
             continue
         if other["path"] != new["path"] or abs(other["cost"] - new["cost"]) > 1e-9 * max(1.0, abs(new["cost"])):
             bad.append(f"{_key(new['spec'])}: optimum differs from the {label}'s")
+    a = new.get("astar")
+    if a is not None and abs(a["cost"] - a["dp_cost"]) > 1e-9 * max(1.0, abs(a["dp_cost"])):
+        bad.append(f"{_key(new['spec'])}: the A*'s cost {a['cost']!r} is not the DP's {a['dp_cost']!r}")
     return bad
 
 
@@ -121,6 +127,20 @@ def tables(rs: list[dict], baseline: str | None) -> str:
         new, old = _rate(rs, group, walk), _rate(rs, group, walk, "old")
         if new is not None:
             rate_rows.append([f"{group} {walk or '07_03'}", new, old, old and new / old])
+    a_rows = []
+    for r in rs:
+        a = r["new"].get("astar")
+        if a is None:
+            continue
+        t = a["timings"]
+        a_rows.append([_key(r["spec"]), r["new"]["m_median"], r["new"]["m_max"], t.get("dp_s"), t.get("astar_s"),
+                       t.get("astar_s", 0.0) / t["dp_s"] if t.get("dp_s") else None, a["nodes_expanded"],
+                       abs(a["cost"] - a["dp_cost"]) / max(1e-300, abs(a["dp_cost"]))])
+    if a_rows:
+        md.append(table("The paper's A* against the exact DP: reconstruct --solver both --no-refine, the second run "
+                        "(s; A* = its row minima + the search)",
+                        ["instance", "M median", "M max", "DP s", "A* s", "A* / DP", "nodes expanded",
+                         "rel cost diff"], a_rows))
     if rate_rows:
         md.append(table("Marginal frame rate (frames/s, warm): (long - short frames) / (long - short seconds)",
                         ["instance", "new", f"baseline {baseline}" if baseline else "baseline", "new / baseline"],
@@ -168,7 +188,8 @@ def main(argv=None) -> int:
                     fut_new = ex.submit(_run, s, ROOT, core_new)
                     if args.serial:
                         fut_new.result()
-                    fut_old = ex.submit(_run, s, old_tree, core_new if args.serial else core_old) \
+                    s_old = {k: v for k, v in s.items() if k != "astar"}   # the A* is timed against the DP
+                    fut_old = ex.submit(_run, s_old, old_tree, core_new if args.serial else core_old) \
                         if old_tree and s["group"] not in ("long", "10 min") else None
                     r = {"spec": s, "new": fut_new.result()}
                     if fut_old is not None:
