@@ -276,7 +276,8 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
     dp_method)``.  The exact DP runs a window at a time (``windowed``) on slices of the graph;
     its cost is re-evaluated in float64 on its path.  The A* and the revised A* share one
     computation of the row minima, by branch and bound where the DP is bounded (``settings.dp``,
-    ``BOUNDED_FROM``)."""
+    ``BOUNDED_FROM``), and the chained heuristic (``astar.heuristic_tables``); the paper's own
+    h is what ``gaitjax paper`` runs."""
     ab = np.asarray(to_kernel_layout(cands.positions), dtype=np.float64)
     exact = a_res = revised = dp_method = rowmin = None
     if settings.solver in ("dp", "both"):
@@ -295,13 +296,13 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
     if settings.solver in ("astar", "both"):
         t0 = time.perf_counter()
         rowmin = row_minima(ab, pair, cands.unary, dt, method=rows)
-        a_res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=heuristic_slack(0.0))
+        a_res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=heuristic_slack(0.0), heuristic="chain")
         timings["astar_s"] = time.perf_counter() - t0
     if settings.revised:
         t0 = time.perf_counter()
         rowmin = row_minima(ab, pair, cands.unary, dt, method=rows) if rowmin is None else rowmin
         revised = revised_astar(cands.positions, pair, cands.unary, dt, rowmin, settings.paths, settings.delta,
-                                heuristic_slack(1e-9))
+                                heuristic_slack(1e-9), heuristic="chain")
         timings["revised_astar_s"] = time.perf_counter() - t0
     return exact, a_res, revised, dp_method
 

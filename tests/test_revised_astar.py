@@ -79,6 +79,8 @@ def test_candidate_form_equals_dense_form_and_verify(seed, n, m, ties, k):
                   for i in range(n - 2)])
     rowmin = (f + pair[1:, None, :, :] + unary[2:, None, None, :]).min(axis=3)
     res = revised_astar(pos, pair, unary, DT, rowmin, n=k, slack=1e-9)
+    chain = revised_astar(pos, pair, unary, DT, rowmin, n=k, slack=1e-9, heuristic="chain")
+    np.testing.assert_allclose(chain.costs, res.costs, rtol=1e-9, atol=1e-9)   # the pipeline's heuristic
     assert len(res) == len(ref)
     np.testing.assert_allclose(res.costs, [c for c, _ in ref], rtol=1e-9, atol=1e-9)
     assert np.all(np.diff(res.costs) >= 0)

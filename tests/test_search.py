@@ -46,10 +46,12 @@ def test_dp_and_astar_equal_verify_and_brute_force(seed, n, m, p_mask, p_forbid,
     assert path_cost_np(pos, path, DT, unary) == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
     assert np.all(mask[np.arange(n), path]) and np.all(allowed[np.arange(n - 1), path[:-1], path[1:]])
 
-    res = astar(pos, pair, unary, DT, stage_row_minima(ab, pair, unary, DT))
-    assert res.cost == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
-    assert path_cost_np(pos, res.path, DT, unary) == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
-    assert 1 <= res.nodes_expanded <= res.nodes_generated
+    rowmin = stage_row_minima(ab, pair, unary, DT)
+    for heuristic in ("paper", "chain"):
+        res = astar(pos, pair, unary, DT, rowmin, heuristic=heuristic)
+        assert res.cost == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
+        assert path_cost_np(pos, res.path, DT, unary) == pytest.approx(ref_cost, rel=1e-9, abs=1e-9)
+        assert 1 <= res.nodes_expanded <= res.nodes_generated
 
 
 def test_dp_without_ties_returns_verify_path():
@@ -74,14 +76,22 @@ def test_dp_reports_infeasible():
         astar(pos, pair, unary, DT, stage_row_minima(ab, pair, unary, DT))
 
 
-def test_heuristic_is_admissible_and_monotone():
-    """h(node) <= the exact cost-to-go, and h(n) - h(n') <= f(n, n') on every edge."""
+@pytest.mark.parametrize("kind", ["paper", "chain"])
+def test_heuristic_is_admissible_and_monotone(kind):
+    """h(node) <= the exact cost-to-go, and h(n) - h(n') <= f(n, n') on every edge; the chained
+    h is never below the paper's, and above it somewhere."""
     from gaitjax._search.astar import heuristic, heuristic_tables
 
     pos, mask, allowed, unary, pair = _instance(11, 5, 3, 0.0, 0.3, ties=False)
     n, m = pos.shape[:2]
     ab = np.asarray(to_kernel_layout(pos))
-    tables = heuristic_tables(stage_row_minima(ab, pair, unary, DT))
+    rowmin = stage_row_minima(ab, pair, unary, DT)
+    tables = heuristic_tables(rowmin, kind=kind)
+    paper = heuristic_tables(rowmin, kind="paper")
+    fin = np.isfinite(paper[1])
+    assert np.all(tables[1][fin] >= paper[1][fin] - 1e-12)
+    if kind == "chain":
+        assert np.any(tables[1][fin] > paper[1][fin] + 1e-9)
     C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
     # Exact cost-to-go J_i(a, b) over stages i = 0..N-2 (edge costs exclude stage-0 unary).
     C_edge = C.copy()

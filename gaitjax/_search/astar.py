@@ -1,4 +1,4 @@
-"""The paper's algorithm A* on the biframe graph (IV-A).
+"""The paper's algorithm A* on the biframe graph (IV-A), with the paper's heuristic or a tighter one.
 
 Node (i, a, b) is the biframe (x_i = a, x_{i+1} = b) at stage i = 0..N-2; the start node links
 to every allowed stage-0 pair at cost u_0(a) + u_1(b).  ``g`` is the path cost so far and
@@ -8,6 +8,9 @@ to every allowed stage-0 pair at cost u_0(a) + u_1(b).  ``g`` is the path cost s
 where ``f'_i(a, b, c) = f_i(a, b, c) + P_{i+1}(b, c) + u_{i+2}(c)`` is the edge cost including
 the transition rule and the unary penalties.  h is admissible and monotone, so no node is
 reopened; the first goal node (stage N-2) taken from the open list ends the search.
+``heuristic="chain"`` replaces the last two terms by the row minima chained node to node
+(``heuristic_tables``), which is also admissible and monotone: on CMU 07_03 at 2 px the paper's
+h let the search expand 212k nodes.
 """
 
 from __future__ import annotations
@@ -46,19 +49,39 @@ class AStarResult:
     result: Result = Result.successful
 
 
-def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0):
-    """(rowmin, firstmin-to-go, tail) tables from ``rowmin [N-2, M, M]``.
+#: The heuristics ``heuristic_tables`` builds: the paper's, or its chained (tighter) form.
+HEURISTICS = ("paper", "chain")
 
+
+def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0, kind: str = "paper"):
+    """``(rowmin, togo)`` from ``rowmin [S, M, M]`` (``S = N - 2``), so that
+    ``h(i, a, b) = rowmin[i, a, b] + togo[i + 1, b]`` below the goal stage S (``togo [S + 1, M]``,
+    ``togo[S] = 0``).
+
+    kind "paper" (IV-A): ``togo[j, b] = min_c rowmin[j, b, c] + sum_{k > j} min rowmin[k]``.
+    kind "chain": ``togo[j, b] = min_c (rowmin[j, b, c] + togo[j + 1, c])``, the paper's bound
+    chained node to node instead of through each stage's global minimum: the exact cost-to-go
+    of the graph whose edge (j, b, c) costs its row minimum, so still admissible and monotone,
+    and never below the paper's.
     ``slack`` shrinks every bound by that relative amount, to keep h admissible when the
     minima were computed in float32 and g is accumulated in float64.
     """
     rowmin = rowmin * (1.0 - slack)
-    first = rowmin.min(axis=2)                  # [N-2, M]: min over (b, c) given a
-    gmin = first.min(axis=1)                    # [N-2]
-    finite_g = np.where(np.isfinite(gmin), gmin, 0.0)
-    # tail[i] = sum_{k >= i} gmin[k]; tail has one extra zero at the end.
-    tail = np.concatenate([np.cumsum(finite_g[::-1])[::-1], [0.0, 0.0]])
-    return rowmin, first, tail
+    s, m = rowmin.shape[0], rowmin.shape[1]
+    togo = np.zeros((s + 1, m))
+    if kind == "paper":
+        first = rowmin.min(axis=2)                  # [S, M]: min over (b, c) given a
+        gmin = first.min(axis=1)                    # [S]
+        finite_g = np.where(np.isfinite(gmin), gmin, 0.0)
+        # tail[i] = sum_{k >= i} gmin[k]; tail has one extra zero at the end.
+        tail = np.concatenate([np.cumsum(finite_g[::-1])[::-1], [0.0]])
+        togo[:s] = first + tail[1:, None]
+    elif kind == "chain":
+        for j in range(s - 1, -1, -1):
+            togo[j] = np.min(rowmin[j] + togo[j + 1][None, :], axis=1)
+    else:
+        raise ValueError(f"kind must be one of {HEURISTICS}, got {kind!r}")
+    return rowmin, togo
 
 
 def heuristic_slack(float64_slack: float) -> float:
@@ -73,28 +96,19 @@ def heuristic_row(tables, i: int, a: int) -> np.ndarray:
     """h(i, a, b) of the nodes (x_i = a, x_{i+1} = b) for every b: float64[M]; 0 at the goal.
 
     ``tables`` from ``heuristic_tables`` over the ``S = N - 2`` triple stages; stage ``S`` is the
-    goal.  ``h(i, a, b) = rowmin[i, a, b] + first[i + 1, b] + tail[i + 2]`` (the last two only
-    while stage i + 1 has triples)."""
-    rowmin, first, tail = tables
-    s = rowmin.shape[0]
-    if i == s:
+    goal.  ``h(i, a, b) = rowmin[i, a, b] + togo[i + 1, b]``."""
+    rowmin, togo = tables
+    if i == rowmin.shape[0]:
         return np.zeros(rowmin.shape[1])
-    out = rowmin[i, a].copy()
-    if i + 1 <= s - 1:
-        out += first[i + 1] + tail[i + 2]
-    return out
+    return rowmin[i, a] + togo[i + 1]
 
 
 def heuristic_stage(tables, i: int) -> np.ndarray:
     """h(i, a, b) of every node of stage i: float64[M, M] (``heuristic_row`` for every a)."""
-    rowmin, first, tail = tables
-    s = rowmin.shape[0]
-    if i == s:
+    rowmin, togo = tables
+    if i == rowmin.shape[0]:
         return np.zeros(rowmin.shape[1:])
-    out = rowmin[i].copy()
-    if i + 1 <= s - 1:
-        out += first[i + 1][None, :] + tail[i + 2]
-    return out
+    return rowmin[i] + togo[i + 1][None, :]
 
 
 def heuristic(tables, n: int, i: int, a: int, b: int) -> float:
@@ -105,7 +119,8 @@ def heuristic(tables, n: int, i: int, a: int, b: int) -> float:
     return heuristic_row(tables, i, a)[b]
 
 
-def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool = True) -> AStarResult:
+def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool = True,
+          heuristic: str = "paper") -> AStarResult:
     """Run A*.
 
     Parameters
@@ -117,6 +132,8 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
     slack : float                   relative shrink of h (``heuristic_slack``)
     throw : bool                    no feasible path raises ``NoPathError`` (True, the default) or
                                     returns cost +inf, a path of -1 and ``Result.no_path`` (False)
+    heuristic : str                 "paper" (IV-A) or "chain" (tighter; ``heuristic_tables``): the
+                                    same optimum, fewer nodes expanded
 
     Raises
     ------
@@ -124,7 +141,7 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
     """
     n, m = positions.shape[:2]
     triple_row = TripleRows(positions, dt)
-    tables = heuristic_tables(rowmin, slack)
+    tables = heuristic_tables(rowmin, slack, heuristic)
     best_g = np.full((n - 1, m, m), np.inf)
     parent = np.full((n - 1, m, m), -1, dtype=np.int64)
     closed = np.zeros((n - 1, m, m), dtype=bool)

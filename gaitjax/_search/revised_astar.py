@@ -75,7 +75,7 @@ class RevisedAStarResult:
 
 def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: np.ndarray,
             n: int | None, delta: float | None, slack: float, throw: bool,
-            no_path: Callable[[], Exception]) -> RevisedAStarResult:
+            no_path: Callable[[], Exception], heuristic: str = "paper") -> RevisedAStarResult:
     """The revised A* on a biframe graph given by callbacks.
 
     row(i, a, b) -> float64[M]: cost of the edge (i, a, b) -> (i+1, b, c) for every c (+inf
@@ -84,7 +84,7 @@ def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: 
     ``no_path()`` the error to raise (with ``throw``) when there is no path.
     """
     s, m = rowmin.shape[0], rowmin.shape[1]
-    tables = heuristic_tables(rowmin, slack)          # h(i, b, c) = heuristic_row(tables, i, b)[c]
+    tables = heuristic_tables(rowmin, slack, heuristic)  # h(i, b, c) = heuristic_row(tables, i, b)[c]
 
     times = np.zeros((s + 1, m, m), dtype=np.int64)   # expansions per node (n-best cap)
     heap = []
@@ -142,7 +142,8 @@ def _search(row: Callable[[int, int, int], np.ndarray], g0: np.ndarray, rowmin: 
 
 
 def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
-                  delta: float | None = None, slack: float = 0.0, *, throw: bool = True) -> RevisedAStarResult:
+                  delta: float | None = None, slack: float = 0.0, *, throw: bool = True,
+                  heuristic: str = "paper") -> RevisedAStarResult:
     """Revised A* on candidate postures (the form the pipeline uses).
 
     Parameters
@@ -158,6 +159,7 @@ def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
     throw : bool                     how a search that ends short is reported: raise (True, the
                                      default) or return with ``result`` set (False; see
                                      ``RevisedAStarResult``)
+    heuristic : str                  "paper" or "chain", as :func:`gaitjax.astar`'s
 
     The path cost is ``u_0(a) + u_1(b) + sum_i [f_i + P_{i+1} + u_{i+2}]``, as in
     :func:`gaitjax.astar`.
@@ -179,7 +181,7 @@ def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
 
     g0 = unary[0][:, None] + unary[1][None, :] + pair[0]
     return _search(row, g0, np.asarray(rowmin, dtype=np.float64), n, delta, slack, throw,
-                   lambda: no_path_error(pair))
+                   lambda: no_path_error(pair), heuristic)
 
 
 def revised_astar_dense(C, n: int | None = None, delta: float | None = None, *,
