@@ -87,41 +87,49 @@ def bench_exact(quick: bool):
 
 # ----------------------------------------------------------------------------- A*
 def bench_astar(quick: bool):
-    from gaitjax import Observations, Settings, astar, interpret, synthetic_walk
+    """The A* with its row minima enumerated (``stage_row_minima``) and by branch and bound
+    (``bounded_row_minima``, what the pipeline runs where the DP is bounded), against the DP."""
+    from gaitjax import Observations, Settings, astar, bounded_row_minima, interpret, synthetic_walk
 
-    out, rows = [], []
+    cases = []
     for frames in ((9,) if quick else (9, 18)):
         seq = synthetic_walk(frames=frames, noise_px=1.0, seed=0)
         obs = Observations(seq.joints2d, seq.head2d, seq.fps)
         interp = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp"))
-        cands = interp.candidates
-        dt = interp.dt
-        ab = np.asarray(to_kernel_layout(cands.positions, F32), np.float64)
         for k in ((3,) if quick else (3, 5, 8)):
-            pair = k_nearest(cands, k)
-            t_dp = timeit(lambda: exact_dp(ab, pair, cands.unary, dt, dtype=F32), repeats=3)
-            dp_cost, _ = exact_dp(ab, pair, cands.unary, dt, dtype=F32)
-
-            def run_astar():
-                rowmin = stage_row_minima(ab, pair, cands.unary, dt, dtype=F32)
-                return astar(cands.positions, pair, cands.unary, dt, rowmin, slack=1e-5)
-
-            t_rm = timeit(lambda: stage_row_minima(ab, pair, cands.unary, dt, dtype=F32), repeats=3)
-            t_as = timeit(run_astar, repeats=3)
-            res = run_astar()
-            nodes = int(np.isfinite(pair).sum())
-            r = {"frames": frames, "k": k, "candidates_median": float(np.median(cands.counts)),
-                 "biframe_nodes": nodes, "nodes_expanded": res.nodes_expanded,
-                 "nodes_generated": res.nodes_generated, "dp_cost": dp_cost, "astar_cost": res.cost,
-                 "dp": t_dp, "astar_incl_rowmin": t_as, "rowmin": t_rm,
-                 "ratio_astar_vs_dp": t_as["wall_s"] / t_dp["wall_s"]}
-            out.append(r)
-            rows.append([frames, k, int(np.median(cands.counts)), nodes, res.nodes_expanded, res.nodes_generated,
-                         t_dp["wall_s"], t_as["wall_s"], t_rm["wall_s"], r["ratio_astar_vs_dp"],
-                         abs(res.cost - dp_cost) / max(abs(dp_cost), 1e-30)])
-    md = table("A* (paper IV-A) vs exact DP, synthetic front walk, 1 px noise (s, warm)",
-               ["frames", "k", "cands/frame (median)", "biframe nodes", "A* expanded", "A* generated",
-                "DP s", "A* s (incl. row minima)", "row minima s", "A* / DP time", "rel cost diff"], rows)
+            cases.append((f"synthetic front, 1 px, {frames} frames", k, interp.candidates, k_nearest(interp.candidates, k),
+                          interp.dt))
+    if not quick:
+        for view in ("front-right", "front"):
+            interp = _real_instance(view, 20)
+            cases.append((f"CMU 07_03 {view}, 0 px, 20 frames", None, interp.candidates, interp.pair, interp.dt))
+    out, rows = [], []
+    for name, k, cands, pair, dt in cases:
+        ab = np.asarray(to_kernel_layout(cands.positions, F32), np.float64)
+        t_dp = timeit(lambda: exact_dp(ab, pair, cands.unary, dt, dtype=F32), repeats=3)
+        dp_cost, _ = exact_dp(ab, pair, cands.unary, dt, dtype=F32)
+        t_full = timeit(lambda: stage_row_minima(ab, pair, cands.unary, dt, dtype=F32), repeats=3)
+        t_bnd = timeit(lambda: bounded_row_minima(ab, pair, cands.unary, dt, dtype=F32), repeats=3)
+        rowmin, fraction = bounded_row_minima(ab, pair, cands.unary, dt, dtype=F32)
+        t_search = timeit(lambda: astar(cands.positions, pair, cands.unary, dt, rowmin, slack=1e-5), repeats=3)
+        res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=1e-5)
+        nodes = int(np.isfinite(pair).sum())
+        total = t_bnd["wall_s"] + t_search["wall_s"]
+        r = {"case": name, "k": k, "candidates_median": float(np.median(cands.counts)),
+             "candidates_max": int(cands.counts.max()), "biframe_nodes": nodes, "nodes_expanded": res.nodes_expanded,
+             "nodes_generated": res.nodes_generated, "dp_cost": dp_cost, "astar_cost": res.cost, "dp": t_dp,
+             "rowmin_full": t_full, "rowmin_bounded": t_bnd, "rows_visited": fraction, "search": t_search,
+             "ratio_astar_vs_dp": total / t_dp["wall_s"],
+             "ratio_astar_full_rowmin_vs_dp": (t_full["wall_s"] + t_search["wall_s"]) / t_dp["wall_s"]}
+        out.append(r)
+        rows.append([name, k if k is not None else "all", int(np.median(cands.counts)), int(cands.counts.max()), nodes,
+                     res.nodes_expanded, t_dp["wall_s"], t_full["wall_s"], t_bnd["wall_s"], fraction,
+                     t_search["wall_s"], r["ratio_astar_full_rowmin_vs_dp"], r["ratio_astar_vs_dp"],
+                     abs(res.cost - dp_cost) / max(abs(dp_cost), 1e-30)])
+    md = table("A* (paper IV-A) vs exact DP: row minima enumerated or by branch and bound (s, warm, float32)",
+               ["instance", "k", "cands/frame (median)", "max", "biframe nodes", "A* expanded", "DP s",
+                "row minima s, all triples", "row minima s, bounded", "rows visited", "A* search s",
+                "A* / DP, all triples", "A* / DP, bounded", "rel cost diff"], rows)
     return md, out
 
 
