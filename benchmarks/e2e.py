@@ -21,8 +21,10 @@ peak memory (about an hour on one core).
 ``--baseline REV`` (default: the commit before the issue-13 work, ``BASELINE``) checks that
 revision out into a temporary worktree and runs every instance with it too, side by side (the
 two runs of an instance at once, one core each; ``--serial``: one after the other on one core),
-so that the ratio is measured under the same load.  The long instance runs with the new code only.  The benchmark asserts that both find the same optimum (path and cost), and, on the 30-fps
-front-right instances, that it is the full (unbounded) DP's.
+so that the ratio is measured under the same load.  The long instance runs with the new code
+only.  The benchmark asserts, on the 30-fps front-right instances, that the optimum (path and
+cost) is the full (unbounded) DP's, and it reports whether it is the baseline's; with
+``--same-problem`` (a baseline with the same knowledge) a different one fails.
 
 Writes ``benchmarks/E2E.md`` and ``benchmarks/e2e.json`` (``--quick``: under ``benchmarks/results/``).
 """
@@ -79,13 +81,22 @@ def _run(spec: dict, tree: str, core: int | None) -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def _check(new: dict, old: dict | None) -> list[str]:
-    """The optimum must not move: the same path and cost as the baseline and the full DP."""
+def _same(a: dict, b: dict | None) -> bool | None:
+    """Whether two runs found the same optimum (path and cost); None when either is missing."""
+    if b is None or b.get("path") is None or "error" in a or "error" in b:
+        return None
+    return a["path"] == b["path"] and abs(a["cost"] - b["cost"]) <= 1e-9 * max(1.0, abs(a["cost"]))
+
+
+def _check(new: dict, old: dict | None, same_problem: bool) -> list[str]:
+    """The optimum must not move: the same path and cost as the full DP, the A*'s cost the DP's,
+    and, where the baseline solves the same problem (``same_problem``), the baseline's optimum."""
     bad = []
-    for label, other in (("baseline", old), ("full DP", {"path": new.get("full_path"), "cost": new.get("full_cost")})):
-        if other is None or other.get("path") is None or "error" in new:
-            continue
-        if other["path"] != new["path"] or abs(other["cost"] - new["cost"]) > 1e-9 * max(1.0, abs(new["cost"])):
+    checks = [("full DP", {"path": new.get("full_path"), "cost": new.get("full_cost")})]
+    if same_problem:
+        checks.append(("baseline", old))
+    for label, other in checks:
+        if _same(new, other) is False:
             bad.append(f"{_key(new['spec'])}: optimum differs from the {label}'s")
     a = new.get("astar")
     if a is not None and abs(a["cost"] - a["dp_cost"]) > 1e-9 * max(1.0, abs(a["dp_cost"])):
@@ -111,17 +122,19 @@ def tables(rs: list[dict], baseline: str | None) -> str:
     for r in rs:
         n = r["new"]
         if "error" in n:
-            rows.append([_key(r["spec"]), "error: " + n["error"][:80]] + [None] * 10)
+            rows.append([_key(r["spec"]), "error: " + n["error"][:80]] + [None] * 11)
             continue
         t = n["timings"]
         other = sum(t.get(k, 0.0) for k in stages)
         old = r.get("old", {})
         rows.append([_key(r["spec"]), n["m_median"], n["m_max"], n["cold_s"], n["warm_s"], n["frames"] / n["warm_s"]]
                     + [t.get(k) for k in stages] + [n["warm_s"] - other, n["peak_rss_mb"],
-                                                    old.get("warm_s", None) and old["warm_s"] / n["warm_s"]])
+                                                    old.get("warm_s", None) and old["warm_s"] / n["warm_s"],
+                                                    {True: "yes", False: "no", None: "-"}[r.get("same_optimum_as_baseline")]])
     md = [table("reconstruct end to end, defaults (exact DP + refinement); seconds; warm = the second run in the process",
                 ["instance", "M median", "M max", "cold s", "warm s", "frames/s (warm)", "head pose", "candidates",
-                 "DP", "refine", "read+write+other", "peak RSS MiB", f"baseline / new (warm)"], rows)]
+                 "DP", "refine", "read+write+other", "peak RSS MiB", "baseline / new (warm)",
+                 "same optimum as baseline"], rows)]
     rate_rows = []
     for group, walk in [("marginal 30 fps", w) for w in WALKS] + [("120 fps", None)]:
         new, old = _rate(rs, group, walk), _rate(rs, group, walk, "old")
@@ -164,6 +177,9 @@ def main(argv=None) -> int:
                    help="run the baseline after the new code on the same core instead of at once on the other")
     p.add_argument("--cores", default="0,1", help="the cores of the new code's and the baseline's runs (default 0,1)")
     p.add_argument("--groups", default=None, help="only these instance groups, comma-separated (e.g. 'marginal 30 fps,views')")
+    p.add_argument("--same-problem", action="store_true",
+                   help="fail when the baseline's optimum differs (for a baseline with the same knowledge and "
+                   "costs; the default BASELINE predates the view knowledge of issue 12, so its optima differ)")
     p.add_argument("--long", action="store_true", help="also the 18,000-frame recording (group '10 min'; new code only)")
     args = p.parse_args(argv)
     out = args.out or (os.path.join(HERE, "results") if args.quick else HERE)
@@ -195,7 +211,8 @@ def main(argv=None) -> int:
                     if fut_old is not None:
                         r["old"] = fut_old.result()
                 results.append(r)
-                failures += _check(r["new"], r.get("old"))
+                r["same_optimum_as_baseline"] = _same(r["new"], r.get("old"))
+                failures += _check(r["new"], r.get("old"), args.same_problem)
                 n = r["new"]
                 print(f"[e2e] {i + 1}/{len(specs)} {_key(s)}: warm {n.get('warm_s', float('nan')):.1f} s"
                       + (f", baseline {r['old'].get('warm_s', float('nan')):.1f} s" if "old" in r else "")
