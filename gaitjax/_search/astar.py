@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import Result
-from .costs import TripleRows
+from .costs import TripleRows, reachable_counts
 from .failure import failed_path, no_path_error
 
 #: Relative shrink of h when the row minima come from the float32 kernel while g is summed in
@@ -140,7 +140,7 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
     NoPathError   with ``throw``, when no path is feasible; names the first stage without an edge.
     """
     n, m = positions.shape[:2]
-    triple_row = TripleRows(positions, dt)
+    triple_row = TripleRows(positions, dt, reachable_counts(pair))
     tables = heuristic_tables(rowmin, slack, heuristic)
     best_g = np.full((n - 1, m, m), np.inf)
     parent = np.full((n - 1, m, m), -1, dtype=np.int64)

@@ -125,21 +125,41 @@ class TripleRows:
     400 us at M = 768).
     """
 
-    def __init__(self, positions: np.ndarray, dt: float):
+    def __init__(self, positions: np.ndarray, dt: float, counts: np.ndarray | None = None):
         ab = segment_vectors(np.asarray(positions, dtype=np.float64))      # [N, M, 17, 3]
         self.ab = np.ascontiguousarray(np.moveaxis(ab, 1, -1).swapaxes(1, 2))  # [N, 3, 17, M]
         self.dt2 = dt * dt
+        m = self.ab.shape[-1]
+        #: candidates a row is computed over, per frame (the rest of a row is +inf)
+        self.counts = np.full(len(ab), m) if counts is None else np.minimum(np.asarray(counts), m)
 
     def __call__(self, i: int, a: int, b: int) -> np.ndarray:
-        """``F_i[a, b, :]``: float64[M] (frames i, i+1, i+2)."""
+        """``F_i[a, b, :]``: float64[M] (frames i, i+1, i+2); +inf beyond ``counts[i + 2]``."""
+        k = int(self.counts[i + 2])
         ua = self.ab[i, :, :, a, None]                                     # [3, 17, 1]
         u = self.ab[i + 1, :, :, b, None]
-        c = self.ab[i + 2]                                                  # [3, 17, M]
+        c = self.ab[i + 2, :, :, :k]                                        # [3, 17, k]
         v0, v1, v2 = ua[0] + c[0], ua[1] + c[1], ua[2] + c[2]
         x = u[1] * v2 - u[2] * v1
         y = u[2] * v0 - u[0] * v2
         z = u[0] * v1 - u[1] * v0
-        return np.sqrt(x * x + y * y + z * z).sum(0) / self.dt2
+        row = np.sqrt(x * x + y * y + z * z).sum(0) / self.dt2
+        if k == self.ab.shape[-1]:
+            return row
+        out = np.full(self.ab.shape[-1], np.inf)
+        out[:k] = row
+        return out
+
+
+def reachable_counts(pair: np.ndarray) -> np.ndarray:
+    """Per frame, one past the last candidate with an allowed transition in or out:
+    int[N] from ``pair [N-1, M, M]`` (candidates are packed first, padding after)."""
+    fin = np.isfinite(pair)
+    used = np.zeros((pair.shape[0] + 1, pair.shape[1]), bool)
+    used[:-1] |= fin.any(2)
+    used[1:] |= fin.any(1)
+    last = np.where(used.any(1), pair.shape[1] - np.argmax(used[:, ::-1], axis=1), 0)
+    return last.astype(np.int64)
 
 
 def path_cost_np(positions: np.ndarray, path, dt: float, unary: np.ndarray | None = None,

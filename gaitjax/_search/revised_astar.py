@@ -40,7 +40,7 @@ import numpy as np
 from .._errors import InputError, Result
 from .._settings import check_limits
 from .astar import heuristic_row, heuristic_stage, heuristic_tables
-from .costs import TripleRows
+from .costs import TripleRows, reachable_counts
 from .failure import no_path_error, no_path_error_dense
 
 #: In delta mode (no ``n``), the most paths returned before refusing (the count can be
@@ -174,7 +174,7 @@ def revised_astar(positions, pair, unary, dt, rowmin, n: int | None = None,
     positions = np.asarray(positions, dtype=np.float64)
     pair = np.asarray(pair, dtype=np.float64)
     unary = np.asarray(unary, dtype=np.float64)
-    triple_row = TripleRows(positions, dt)
+    triple_row = TripleRows(positions, dt, reachable_counts(pair))
 
     def row(i, a, b):
         return triple_row(i, a, b) + pair[i + 1, b] + unary[i + 2]
