@@ -87,8 +87,9 @@ def bench_exact(quick: bool):
 
 # ----------------------------------------------------------------------------- A*
 def bench_astar(quick: bool):
-    """The A* with its row minima enumerated (``stage_row_minima``) and by branch and bound
-    (``bounded_row_minima``, what the pipeline runs where the DP is bounded), against the DP."""
+    """The A* (the pipeline's chained heuristic) with its row minima enumerated
+    (``stage_row_minima``) and by branch and bound (``bounded_row_minima``, what the pipeline runs
+    where the DP is bounded), against the (full) DP on the same graph."""
     from gaitjax import Observations, Settings, astar, bounded_row_minima, interpret, synthetic_walk
 
     cases = []
@@ -105,14 +106,16 @@ def bench_astar(quick: bool):
             cases.append((f"CMU 07_03 {view}, 0 px, 20 frames", None, interp.candidates, interp.pair, interp.dt))
     out, rows = [], []
     for name, k, cands, pair, dt in cases:
+        reps = 3 if k is not None else 1        # the real front view enumerates 8e9 triples
         ab = np.asarray(to_kernel_layout(cands.positions, F32), np.float64)
-        t_dp = timeit(lambda: exact_dp(ab, pair, cands.unary, dt, dtype=F32), repeats=3)
+        t_dp = timeit(lambda: exact_dp(ab, pair, cands.unary, dt, dtype=F32), repeats=reps)
         dp_cost, _ = exact_dp(ab, pair, cands.unary, dt, dtype=F32)
-        t_full = timeit(lambda: stage_row_minima(ab, pair, cands.unary, dt, dtype=F32), repeats=3)
-        t_bnd = timeit(lambda: bounded_row_minima(ab, pair, cands.unary, dt, dtype=F32), repeats=3)
+        t_full = timeit(lambda: stage_row_minima(ab, pair, cands.unary, dt, dtype=F32), repeats=reps)
+        t_bnd = timeit(lambda: bounded_row_minima(ab, pair, cands.unary, dt, dtype=F32), repeats=reps)
         rowmin, fraction = bounded_row_minima(ab, pair, cands.unary, dt, dtype=F32)
-        t_search = timeit(lambda: astar(cands.positions, pair, cands.unary, dt, rowmin, slack=1e-5), repeats=3)
-        res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=1e-5)
+        run = lambda: astar(cands.positions, pair, cands.unary, dt, rowmin, slack=1e-5, heuristic="chain")  # noqa: E731
+        t_search = timeit(run, repeats=reps)
+        res = run()
         nodes = int(np.isfinite(pair).sum())
         total = t_bnd["wall_s"] + t_search["wall_s"]
         r = {"case": name, "k": k, "candidates_median": float(np.median(cands.counts)),
@@ -126,7 +129,8 @@ def bench_astar(quick: bool):
                      res.nodes_expanded, t_dp["wall_s"], t_full["wall_s"], t_bnd["wall_s"], fraction,
                      t_search["wall_s"], r["ratio_astar_full_rowmin_vs_dp"], r["ratio_astar_vs_dp"],
                      abs(res.cost - dp_cost) / max(abs(dp_cost), 1e-30)])
-    md = table("A* (paper IV-A) vs exact DP: row minima enumerated or by branch and bound (s, warm, float32)",
+    md = table("A* (paper IV-A, the pipeline's chained h) vs exact DP: row minima enumerated or by branch and "
+               "bound (s, warm, float32)",
                ["instance", "k", "cands/frame (median)", "max", "biframe nodes", "A* expanded", "DP s",
                 "row minima s, all triples", "row minima s, bounded", "rows visited", "A* search s",
                 "A* / DP, all triples", "A* / DP, bounded", "rel cost diff"], rows)

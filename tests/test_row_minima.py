@@ -12,9 +12,17 @@ from gaitjax import (
     SEGMENTS, Observations, RefineSettings, Settings, astar, bounded_row_minima, exact_dp, interpret,
     path_cost_np, stage_row_minima, synthetic_walk, to_kernel_layout, triple_costs,
 )
-from gaitjax._search.costs import TripleRows
+from gaitjax._search.costs import TripleRows, reachable_counts
 
 DT = 1.0 / 30
+
+
+def _live(pair):
+    """[N-2, M, M]: both candidates of the stage's node are within their frame's count (the
+    entries ``bounded_row_minima`` computes; it leaves the rest +inf)."""
+    counts = reachable_counts(pair)
+    live = np.arange(pair.shape[1])
+    return (live[None, :, None] < counts[:-2, None, None]) & (live[None, None, :] < counts[1:-1, None, None])
 
 
 @settings(max_examples=30, deadline=None)
@@ -29,9 +37,11 @@ def test_bounded_row_minima_equal_the_enumeration_and_verify(seed, n, m, p_forbi
     got, fraction = bounded_row_minima(ab, pair, unary, DT, block=block)
     ref = stage_row_minima(ab, pair, unary, DT)
     assert got.shape == ref.shape == (n - 2, m, m)
-    np.testing.assert_array_equal(np.isfinite(got), np.isfinite(ref))
-    fin = np.isfinite(ref)
+    live = _live(pair)
+    np.testing.assert_array_equal(np.isfinite(got[live]), np.isfinite(ref[live]))
+    fin = live & np.isfinite(ref)
     np.testing.assert_allclose(got[fin], ref[fin], rtol=1e-10, atol=1e-9)
+    assert np.all(np.isinf(got[~live]))
     C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
     want = C.min(axis=3)
     want[0] -= unary[0][:, None] + unary[1][None, :]
@@ -50,8 +60,9 @@ def test_bounded_row_minima_prune_the_walker_and_give_the_astar_optimum():
     ab = np.asarray(to_kernel_layout(c.positions), np.float64)
     got, fraction = bounded_row_minima(ab, interp.pair, c.unary, interp.dt)
     ref = stage_row_minima(ab, interp.pair, c.unary, interp.dt)
-    fin = np.isfinite(ref)
-    np.testing.assert_array_equal(np.isfinite(got), fin)
+    live = _live(interp.pair)
+    fin = live & np.isfinite(ref)
+    np.testing.assert_array_equal(np.isfinite(got[live]), fin[live])
     np.testing.assert_allclose(got[fin], ref[fin], rtol=1e-10)
     assert fraction < 0.5
     cost, path = exact_dp(ab, interp.pair, c.unary, interp.dt)
@@ -71,3 +82,35 @@ def test_triple_rows_are_the_kernels_rows(seed):
         F = np.asarray(triple_costs(ab[i], ab[i + 1], ab[i + 2], DT))
         for a, b in ((0, 0), (3, 6), (6, 2)):
             np.testing.assert_allclose(rows(i, a, b), F[a, b], rtol=1e-12)
+
+
+def test_stages_grouped_by_their_own_counts_give_the_same_minima(monkeypatch):
+    """A long sequence whose frames keep 5 candidates except one that keeps 130: the stages run
+    in groups padded to their own counts (more than one shape), with the enumeration's minima."""
+    import gaitjax._search.row_minima as rm
+
+    n, m = 40, 130
+    pos, mask, allowed, unary, _ = _tree_instance(5, n, m, 0.0)
+    few = np.ones(n, bool)
+    few[20] = False
+    mask[few, 5:] = False
+    pos[~mask] = 0.0
+    allowed &= mask[:-1, :, None] & mask[1:, None, :]
+    pair = np.where(allowed, 0.0, np.inf)
+    ab = np.asarray(to_kernel_layout(pos), np.float64)
+    shapes = []
+    real = rm._stages
+
+    def spy(*args, **kw):
+        shapes.append(args[0].shape[-1])
+        return real(*args, **kw)
+
+    monkeypatch.setattr(rm, "_stages", spy)
+    got, _ = rm.bounded_row_minima(ab, pair, unary, DT)
+    assert len(set(shapes)) > 1 and min(shapes) < m
+    ref = stage_row_minima(ab, pair, unary, DT)
+    live = _live(pair)
+    fin = live & np.isfinite(ref)
+    np.testing.assert_array_equal(np.isfinite(got[live]), fin[live])
+    np.testing.assert_allclose(got[fin], ref[fin], rtol=1e-10, atol=1e-9)
+    assert np.all(np.isinf(got[~live]))

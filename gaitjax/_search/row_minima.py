@@ -15,6 +15,10 @@ b, the c in increasing ``q_i(b, c)`` a block at a time, and stops once
 
 is the same limb-wise bound on group states, with its minimum taken over the frame after
 instead of the frame before.  The minima are those of the enumeration, to float rounding.
+
+The stages are independent, so they run in groups of ``CHUNK`` stages of similar candidate
+counts, each padded to its own (``QUANTUM``): a noisy walk keeps few candidates in most frames
+and hundreds in a few, and one shape for all would pay the most everywhere.
 """
 
 from __future__ import annotations
@@ -28,8 +32,8 @@ from jax import lax
 from jaxtyping import Array, Float
 
 from .bounded_dp import _REL, GROUPS, _group_min_tables, _stage_bound, group_states
-from .costs import pair_tensor, triple_rows
-from .dp import pad_candidates, pad_to, stage_row_minima
+from .costs import pair_tensor, reachable_counts, triple_rows
+from .dp import pad_to, stage_row_minima
 
 
 def _tables(ab: np.ndarray, valid: np.ndarray, dt: float) -> tuple[list, list]:
@@ -86,47 +90,86 @@ def _row_stage(q, ab_a, ab_b, ab_c, bound, dt, block: int):
 
 
 @functools.partial(jax.jit, static_argnames=("block",))
-def _scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"],
-          tables: tuple, maps: tuple, dt, block: int):
-    """-> (rowmin [N-2, M_a, M_b], rows visited per stage [N-2]); the stages are independent."""
+def _stages(ab0: Float[Array, "S 17 3 M"], ab1: Float[Array, "S 17 3 M"], ab2: Float[Array, "S 17 3 M"],
+            pair_next: Float[Array, "S M M"], unary_next: Float[Array, "S M"], tables: tuple, mid: tuple,
+            prev: tuple, dt, block: int):
+    """S independent stages (frames i, i+1, i+2 each) -> (rowmin [S, M_a, M_b], rows visited [S])."""
 
     def one(xs):
-        ab0, ab1, ab2, pair_next, unary_next, tabs, mid, prev = xs
-        q = pair_next + unary_next[None, :]                                # [b, c]
-        bound = _stage_bound(tabs, mid, prev) if tabs else jnp.zeros_like(q)   # [b, a]
-        best, visited = _row_stage(q, ab0, ab1, ab2, bound, dt, block)
+        a0, a1, a2, p, u, tabs, mb, ma = xs
+        q = p + u[None, :]                                                 # [b, c]
+        bound = _stage_bound(tabs, mb, ma) if tabs else jnp.zeros_like(q)  # [b, a]
+        best, visited = _row_stage(q, a0, a1, a2, bound, dt, block)
         return best.T, visited
 
-    xs = (ab[:-2], ab[1:-1], ab[2:], pair[1:], unary[2:], tables,
-          tuple(mp[1:-1] for mp in maps), tuple(mp[:-2] for mp in maps))
-    return lax.map(one, xs)
+    return lax.map(one, (ab0, ab1, ab2, pair_next, unary_next, tables, mid, prev))
+
+
+#: Stages are run in groups of this many (sorted by their frames' counts), padded to a multiple of
+#: ``QUANTUM`` candidates: each (group, padded count) shape compiles once, and a stage pays for its own frames' candidates
+#: rather than the sequence's most (at 2 px CMU 07_03 keeps 26 a frame, median, and 440 at most).
+#: Where that would save less than half of the work, all stages run as one shape instead.
+CHUNK, QUANTUM = 8, 64
+
+
+def _take(x: np.ndarray, frames: np.ndarray, size: int) -> np.ndarray:
+    """``x[frames]`` with its last (candidate) axis cut or zero-padded to ``size``."""
+    y = x[frames][..., :size]
+    extra = size - y.shape[-1]
+    return y if extra == 0 else np.concatenate([y, np.zeros(y.shape[:-1] + (extra,), y.dtype)], -1)
 
 
 def bounded_row_minima(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None,
                        block: int = 8) -> tuple[np.ndarray, float]:
     """``rowmin [N-2, M, M]`` as ``dp.stage_row_minima`` (same arguments), by branch and bound.
 
-    Returns ``(rowmin float64[N-2, M, M], fraction of the (b, c) rows evaluated)``; +inf where
-    b has no allowed successor.
+    Returns ``(rowmin float64[N-2, M, M], fraction of the (b, c) rows evaluated)``.  Exact on
+    every biframe node that exists (both candidates with a transition, ``costs.reachable_counts``);
+    +inf where b has no allowed successor and on candidates past their frame's count (no path
+    passes there; the enumeration gives them finite values of zero segment vectors).
     """
     n, _, _, m = ab.shape
     if n < 3:
         return np.zeros((0, m, m)), 0.0
     pair, unary = np.asarray(pair, np.float64), np.asarray(unary, np.float64)
+    ab64 = np.asarray(ab, np.float64)
     valid = np.zeros((n, m), bool)
     valid[:-1] |= np.isfinite(pair).any(2)
     valid[1:] |= np.isfinite(pair).any(1)
-    tables, maps = _tables(np.asarray(ab, np.float64), valid, dt)
-    mp = pad_to(m, block)
-    if mp != m:
-        ab, pair, unary = pad_candidates(mp, pair, unary, np.asarray(ab))
-        maps = [np.pad(x, ((0, 0), (0, mp - m))) for x in maps]
+    tables, maps = _tables(ab64, valid, dt)
+    counts = reachable_counts(pair)
+    own = np.maximum(np.maximum(counts[:-2], counts[1:-1]), counts[2:])           # [N-2]
+    full = pad_to(m, block)
+    order = np.argsort(own, kind="stable")          # groups of CHUNK stages of similar counts
+    groups = [(int(min(full, max(block, -(-own[st].max() // QUANTUM) * QUANTUM))), st)
+              for st in (order[k:k + CHUNK] for k in range(0, n - 2, CHUNK))]
+    chunk = CHUNK
+    if sum(CHUNK * mp * mp for mp, _ in groups) > 0.5 * (n - 2) * full * full:
+        groups, chunk = [(full, np.arange(n - 2))], n - 2     # little to gain: one shape
     dtype = dtype or jnp.result_type(float)
-    rowmin, visited = _scan(jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype),
-                            tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),
-                            dt, block=block)
-    fraction = float(np.asarray(visited, np.float64).sum() / (mp * mp * (n - 2)))
-    return np.asarray(rowmin, np.float64)[:, :m, :m], fraction
+    out = np.full((n - 2, m, m), np.inf)
+    visited = rows = 0.0
+    for mp, stages in groups:
+        for k in range(0, len(stages), chunk):
+            st = stages[k:k + chunk]
+            idx = np.concatenate([st, np.full(chunk - len(st), st[-1])])          # a whole group
+            k_ab = min(m, mp)
+            p = pair[idx + 1][:, :k_ab, :k_ab]
+            if mp > k_ab:
+                p = np.pad(p, ((0, 0), (0, mp - k_ab), (0, mp - k_ab)), constant_values=np.inf)
+            best, vis = _stages(
+                jnp.asarray(_take(ab64, idx, mp), dtype), jnp.asarray(_take(ab64, idx + 1, mp), dtype),
+                jnp.asarray(_take(ab64, idx + 2, mp), dtype), jnp.asarray(p, dtype),
+                jnp.asarray(_take(unary, idx + 2, mp), dtype), tuple(jnp.asarray(t[idx], dtype) for t in tables),
+                tuple(jnp.asarray(_take(x, idx + 1, mp), jnp.int32) for x in maps),
+                tuple(jnp.asarray(_take(x, idx, mp), jnp.int32) for x in maps), dt, block=block)
+            best = np.asarray(best, np.float64)[: len(st), :k_ab, :k_ab]
+            out[st, :k_ab, :k_ab] = best
+            visited += float(np.asarray(vis, np.float64)[: len(st)].sum())
+            rows += len(st) * mp * mp
+    live = np.arange(m)
+    out[(live[None, :] >= counts[:-2, None])[:, :, None] | (live[None, :] >= counts[1:-1, None])[:, None, :]] = np.inf
+    return out, visited / max(rows, 1.0)
 
 
 def row_minima(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None,
