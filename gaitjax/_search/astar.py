@@ -171,14 +171,15 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
                 a, b = int(parent[k, a, b]), a
                 path.insert(0, a)
             return AStarResult(float(g), np.array(path, dtype=np.int64), expanded, generated)
-        row = triple_row(i, a, b) + pair[i + 1, b] + unary[i + 2]
-        g2 = g + row
-        cs = np.flatnonzero((g2 < best_g[i + 1, b]) & ~closed[i + 1, b])
+        row = triple_row.head(i, a, b)                     # the next frame's candidates 0..k-1
+        k = len(row)
+        g2 = g + (row + pair[i + 1, b, :k] + unary[i + 2, :k])
+        cs = np.flatnonzero((g2 < best_g[i + 1, b, :k]) & ~closed[i + 1, b, :k])
         if cs.size:
             g2 = g2[cs]
             best_g[i + 1, b, cs] = g2
             parent[i + 1, b, cs] = a
-            f2 = g2 + heuristic_row(tables, i + 1, b)[cs]
+            f2 = g2 + (tables[0][i + 1, b, cs] + tables[1][i + 2, cs] if i + 1 < n - 2 else 0.0)
             for f, c, gc in zip(f2.tolist(), cs.tolist(), g2.tolist()):
                 heapq.heappush(heap, (f, -(i + 1), next(counter), i + 1, b, c, gc))
             generated += cs.size

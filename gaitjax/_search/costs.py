@@ -135,6 +135,16 @@ class TripleRows:
 
     def __call__(self, i: int, a: int, b: int) -> np.ndarray:
         """``F_i[a, b, :]``: float64[M] (frames i, i+1, i+2); +inf beyond ``counts[i + 2]``."""
+        row = self.head(i, a, b)
+        if len(row) == self.ab.shape[-1]:
+            return row
+        out = np.full(self.ab.shape[-1], np.inf)
+        out[: len(row)] = row
+        return out
+
+    def head(self, i: int, a: int, b: int) -> np.ndarray:
+        """``F_i[a, b, :counts[i + 2]]``: float64[counts[i + 2]], the row's candidates with a
+        transition."""
         k = int(self.counts[i + 2])
         ua = self.ab[i, :, :, a, None]                                     # [3, 17, 1]
         u = self.ab[i + 1, :, :, b, None]
@@ -143,12 +153,7 @@ class TripleRows:
         x = u[1] * v2 - u[2] * v1
         y = u[2] * v0 - u[0] * v2
         z = u[0] * v1 - u[1] * v0
-        row = np.sqrt(x * x + y * y + z * z).sum(0) / self.dt2
-        if k == self.ab.shape[-1]:
-            return row
-        out = np.full(self.ab.shape[-1], np.inf)
-        out[:k] = row
-        return out
+        return np.sqrt(x * x + y * y + z * z).sum(0) / self.dt2
 
 
 def reachable_counts(pair: np.ndarray) -> np.ndarray:
