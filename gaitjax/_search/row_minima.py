@@ -56,7 +56,10 @@ def _row_stage(q, ab_a, ab_b, ab_c, bound, dt, block: int):
     """One stage's minima ``min_c f(a, b, c) + q(b, c)``: [M_b, M_a], and the (b, c) rows visited.
 
     q [M_b, M_c]; bound [M_b, M_a] bounds ``min_c f``.  For each b the c are taken in
-    increasing q, a block at a time, until ``q + bound(b, a)`` exceeds every a's best so far."""
+    increasing q, a block at a time, until ``q + bound(b, a)`` exceeds every a's best so far.
+    It is ``bounded_dp._stage`` with the roles of the outer frames swapped and without the
+    back-pointers and their tie rule, which the minima do not need (07_03 front-right, blocks of
+    8: 3.1 s against 4.1 s through ``_stage``, one run each)."""
     m = q.shape[0]
     nblk = m // block
     order = jnp.argsort(q, axis=1, stable=True).astype(jnp.int32)         # [b, rank]
