@@ -31,7 +31,7 @@ from jaxtyping import Array, Float, Int
 from .. import _progress
 from .._errors import Result
 from .._model.body import JOINT_INDEX, SEGMENTS
-from .costs import pair_tensor, triple_rows
+from .costs import pair_tensor, reachable, triple_rows
 from .dp import backtrack, finish, pad_candidates, pad_to
 
 #: Segment groups of the bound: the rigid torso (9 segments: its state is fixed by the labels of
@@ -251,10 +251,8 @@ def bounded_forward(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: flo
                     v0=None, m_pad: int | None = None, progress=None):
     """The bounded DP's forward pass: ``(V_last [M, M], back int32[N-2, M, M], rows visited
     int[N-2], padded M)``, as ``dp.forward`` (``v0``, ``m_pad`` and ``progress`` alike)."""
-    n, _, _, m = ab.shape
-    valid = np.zeros((n, m), bool)
-    valid[:-1] |= np.isfinite(pair).any(2)
-    valid[1:] |= np.isfinite(pair).any(1)
+    m = ab.shape[-1]
+    valid = reachable(pair)
     tables, maps = stage_bounds(np.asarray(ab, np.float64), valid, dt)
     mp = pad_to(max(m, m_pad or m), block)
     dtype = dtype or jnp.result_type(float)

@@ -156,13 +156,20 @@ class TripleRows:
         return np.sqrt(x * x + y * y + z * z).sum(0) / self.dt2
 
 
-def reachable_counts(pair: np.ndarray) -> np.ndarray:
-    """Per frame, one past the last candidate with an allowed transition in or out:
-    int[N] from ``pair [N-1, M, M]`` (candidates are packed first, padding after)."""
+def reachable(pair: np.ndarray) -> np.ndarray:
+    """Candidates with an allowed transition in or out: bool[N, M] from ``pair [N-1, M, M]``."""
     fin = np.isfinite(pair)
     used = np.zeros((pair.shape[0] + 1, pair.shape[1]), bool)
     used[:-1] |= fin.any(2)
     used[1:] |= fin.any(1)
+    return used
+
+
+def reachable_counts(pair: np.ndarray, used: np.ndarray | None = None) -> np.ndarray:
+    """Per frame, one past the last candidate with an allowed transition in or out:
+    int[N] from ``pair [N-1, M, M]`` (candidates are packed first, padding after); ``used``:
+    ``reachable(pair)``, when the caller has it."""
+    used = reachable(pair) if used is None else used
     last = np.where(used.any(1), pair.shape[1] - np.argmax(used[:, ::-1], axis=1), 0)
     return last.astype(np.int64)
 

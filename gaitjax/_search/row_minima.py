@@ -32,7 +32,7 @@ from jax import lax
 from jaxtyping import Array, Float
 
 from .bounded_dp import _REL, GROUPS, _group_min_tables, _stage_bound, group_states
-from .costs import pair_tensor, reachable_counts, triple_rows
+from .costs import pair_tensor, reachable, reachable_counts, triple_rows
 from .dp import pad_to, stage_row_minima
 
 
@@ -136,11 +136,9 @@ def bounded_row_minima(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: 
         return np.zeros((0, m, m)), 0.0
     pair, unary = np.asarray(pair, np.float64), np.asarray(unary, np.float64)
     ab64 = np.asarray(ab, np.float64)
-    valid = np.zeros((n, m), bool)
-    valid[:-1] |= np.isfinite(pair).any(2)
-    valid[1:] |= np.isfinite(pair).any(1)
+    valid = reachable(pair)
     tables, maps = _tables(ab64, valid, dt)
-    counts = reachable_counts(pair)
+    counts = reachable_counts(pair, valid)
     own = np.maximum(np.maximum(counts[:-2], counts[1:-1]), counts[2:])           # [N-2]
     full = pad_to(m, block)
     order = np.argsort(own, kind="stable")          # groups of CHUNK stages of similar counts
