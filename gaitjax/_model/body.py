@@ -121,19 +121,35 @@ class BodyModel:
         return cls.from_tree_lengths(tree)
 
     @classmethod
-    def from_tree_lengths(cls, tree: Mapping[str, float]) -> "BodyModel":
-        """Build the 17 lengths from the 13 tree-edge lengths (symmetric torso and hip)."""
+    def from_tree_lengths(cls, tree: Mapping[str, float], shoulder_drop: float = 0.0,
+                          hip_drop: float = 0.0) -> "BodyModel":
+        """Build the 17 lengths from the 13 tree-edge lengths (symmetric torso and hip).
+
+        The torso is planar: the pelvis on the neck's axis, the shoulders ``shoulder_drop`` m
+        along that axis from the neck (below it: positive), the hip joints ``hip_drop`` m along
+        it from the pelvis (below it: positive; a mocap rig's root can sit below the hips).  So
+        NCK-RSH is the hypotenuse of the shoulder's half-width and its drop, and RSH-LSH is twice
+        the half-width; with both drops 0 the shoulder and hip lines pass through the neck and the
+        pelvis (``default``'s T-shaped torso).
+        """
         missing = [name for name in SEGMENT_NAMES[:13] if name not in tree]
         if missing:
             raise InputError(f"segment lengths: missing {', '.join(missing)}")
-        sh = 0.5 * (tree["NCK-RSH"] + tree["NCK-LSH"])
-        hip = 0.5 * (tree["PEL-RHP"] + tree["PEL-LHP"])
         np_ = tree["NCK-PEL"]
+
+        def half(hyp: float, drop: float, name: str) -> float:
+            if abs(drop) >= hyp:
+                raise InputError(f"segment lengths: {name} ({hyp:g} m) is shorter than its drop along the torso "
+                                 f"({abs(drop):g} m)")
+            return float(np.sqrt(hyp * hyp - drop * drop))
+
+        ws_r, ws_l = half(tree["NCK-RSH"], shoulder_drop, "NCK-RSH"), half(tree["NCK-LSH"], shoulder_drop, "NCK-LSH")
+        wh = 0.5 * (half(tree["PEL-RHP"], hip_drop, "PEL-RHP") + half(tree["PEL-LHP"], hip_drop, "PEL-LHP"))
         rigid = {
-            "RSH-LSH": 2.0 * sh,
-            "RSH-PEL": float(np.hypot(np_, tree["NCK-RSH"])),
-            "LSH-PEL": float(np.hypot(np_, tree["NCK-LSH"])),
-            "RHP-LHP": 2.0 * hip,
+            "RSH-LSH": ws_r + ws_l,
+            "RSH-PEL": float(np.hypot(np_ - shoulder_drop, ws_r)),
+            "LSH-PEL": float(np.hypot(np_ - shoulder_drop, ws_l)),
+            "RHP-LHP": 2.0 * wh,
         }
         return cls.from_dict({**{k: tree[k] for k in SEGMENT_NAMES[:13]}, **rigid})
 
