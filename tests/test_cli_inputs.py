@@ -12,7 +12,10 @@ from _keypoint_files import with_midpoints, write_coco_results, write_mediapipe,
 from gaitjax._data.camera_file import opencv_json, opencv_yaml
 from gaitjax._data.model_json import read_camera
 from gaitjax._data.openpose import read_openpose
+from gaitjax._model.body import BodyModel
 from gaitjax._model.distortion import Distortion, distort_pixels
+from gaitjax._perception import lengths as lengths_module
+from gaitjax._perception.lengths import estimate_lengths
 from gaitjax.cli import main
 
 CMU = pathlib.Path(__file__).parent / "data" / "07_03_short.bvh"
@@ -248,3 +251,26 @@ def test_the_graph_built_window_by_window_gives_the_same_reconstruction(long_exp
         assert built["candidates_per_frame"] == whole["candidates_per_frame"]
         assert built["filter_report"] == whole["filter_report"]
         np.testing.assert_array_equal(j, j_whole)
+
+
+def test_height_alone_estimates_the_lengths_again_over_a_refined_first_pass(export, capsys, monkeypatch):
+    """--height: the lengths from the 2-D points, then again with the depths of the whole
+    pipeline's result under those (refined even under --no-refine), reported in result.json.
+    The oracle: the same two steps by hand.  (4 frames: the reach bounds allowed from 3.)"""
+    monkeypatch.setattr(lengths_module, "MIN_FRAMES", 3)
+    tmp, exp, cmd = export
+    seg_at = cmd.index("--segments")
+    no_seg = cmd[:seg_at] + cmd[seg_at + 2:]
+    result, _ = reconstruct((tmp, exp, no_seg), capsys, exp / "keypoints", "rec_h", "--height", "1.633", "--no-refine")
+    assert result["segment_lengths_from"] == "estimated from the sequence for --height 1.633"
+    assert result["timings_s"]["lengths_first_pass"] > 0 and result["refined"] is False
+    camera = read_camera(exp / "camera.json")
+    points = read_openpose(exp / "keypoints").joints2d
+    first = estimate_lengths(points, camera, 1.633)
+    (tmp / "first.json").write_text(json.dumps(first.as_dict()))
+    seg_cmd = cmd[:seg_at + 1] + [str(tmp / "first.json")] + cmd[seg_at + 2:]
+    _, depth = reconstruct((tmp, exp, seg_cmd), capsys, exp / "keypoints", "rec_first")
+    want = estimate_lengths(points, camera, 1.633, depth=depth[..., 2]).lengths
+    got = BodyModel.from_dict(result["segment_lengths_m"]).lengths
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    assert np.abs(got - first.lengths).max() > 1e-4

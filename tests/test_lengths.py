@@ -5,60 +5,122 @@ import pathlib
 import numpy as np
 import pytest
 
-from gaitjax._data.bvh import forward_kinematics, parse_bvh
 from gaitjax._data.bvh_joints import load_bvh_joints
-from gaitjax._data.mocap import mocap_sequence
+from gaitjax._data.mocap import mocap_sequence, standing_height
 from gaitjax._errors import InputError
-from gaitjax._model.body import BodyModel
+from gaitjax._model.body import JOINT_INDEX, SEGMENT_NAMES, TREE_EDGES, BodyModel
 from gaitjax._model.camera import Camera
-from gaitjax._perception.lengths import estimate_lengths, smoothing_window
+from gaitjax._perception.lengths import REACH_PERCENTILE, estimate_lengths, reach_bound, torso_shape
 
 CMU = pathlib.Path(__file__).parent / "data" / "cmu"
 
 
-def stature(path) -> float:
-    """The subject's height (m): the eyes' median height over the floor / 0.936 (Drillis & Contini)."""
-    b = parse_bvh(path)
-    P = forward_kinematics(b)[0] * 0.01
-    eye = [b.names.index(n) for n in b.names if n.endswith("Eye_End")]
-    return float(np.median(P[:, eye, 1].max(-1)) - P[..., 1].min()) / 0.936
+def _walk(walk, noise, view="front-right"):
+    bvh = load_bvh_joints(CMU / f"{walk}.bvh", "cmu-daz", units="cm", fps=30.0, start_frame=10)
+    seq, _ = mocap_sequence(bvh, view, distance=5.0, height=1.2, focal_px=1000.0, noise_px=noise, seed=0)
+    return seq
+
+
+def _rms_mm(body, truth) -> float:
+    return 1000 * float(np.sqrt(np.mean((body.lengths - truth.lengths) ** 2)))
+
+
+def test_the_drops_of_a_planar_torso_give_its_distances():
+    """``from_tree_lengths`` with drops against the distances of the points of such a torso."""
+    rng = np.random.default_rng(3)
+    ws, ds, T, wh, eh = 0.115, 0.048, 0.545, 0.088, -0.027
+    pts = np.zeros((1, 14, 3))
+    j = JOINT_INDEX
+    pts[0, j["RSH"]], pts[0, j["LSH"]] = [-ws, ds, 0], [ws, ds, 0]
+    pts[0, j["PEL"]] = [0, T, 0]
+    pts[0, j["RHP"]], pts[0, j["LHP"]] = [-wh, T + eh, 0], [wh, T + eh, 0]
+    torso = [j[n] for n in ("NCK", "RSH", "LSH", "PEL", "RHP", "LHP")]
+    for parent, child in TREE_EDGES:               # the limbs: anywhere
+        if child not in torso:
+            pts[0, child] = pts[0, parent] + rng.normal(0, 0.3, 3)
+    truth = BodyModel.from_positions(pts)
+    tree = {n: truth.length(n) for n in SEGMENT_NAMES[:13]}
+    np.testing.assert_allclose(BodyModel.from_tree_lengths(tree, shoulder_drop=ds, hip_drop=eh).lengths,
+                               truth.lengths, rtol=0, atol=1e-12)
+    # no drops: the T-shaped torso (shoulder line through the neck, hips through the pelvis)
+    flat = BodyModel.from_tree_lengths(tree).as_dict()
+    assert flat["RSH-LSH"] == pytest.approx(tree["NCK-RSH"] + tree["NCK-LSH"])
+    assert flat["RSH-PEL"] == pytest.approx(np.hypot(tree["NCK-PEL"], tree["NCK-RSH"]))
+    assert flat["RHP-LHP"] == pytest.approx(tree["PEL-RHP"] + tree["PEL-LHP"])
+    with pytest.raises(InputError, match="NCK-RSH"):
+        BodyModel.from_tree_lengths(tree, shoulder_drop=0.2)
+
+
+def test_the_torso_shape_is_read_from_the_image():
+    """The rig's neck sits 4.8 cm above the shoulder line and its pelvis joint 2.7 cm below the
+    hip line (0.088 and -0.050 of NCK-PEL); both seen in every view, noise-free."""
+    for view in ("front-right", "front", "side"):
+        seq = _walk("07_03", 0.0, view)
+        shoulder, hip, ratio = torso_shape(seq.joints2d, seq.camera, 0.5)
+        assert shoulder == pytest.approx(0.088, abs=0.003) and hip == pytest.approx(-0.050, abs=0.007), view
+        if view != "side":         # the side view sees neither width: the ratio leans to the prior's
+            assert ratio == pytest.approx(0.115 / 0.088, rel=0.05), view
+
+
+def test_the_reach_bound_takes_the_noise_out_of_the_percentile():
+    t = np.arange(240) / 30.0
+    clean = 0.6 + 0.4 * np.abs(np.cos(np.pi * t))          # a segment passing parallel twice a second
+    for sigma in (0.05, 0.1):
+        raw, fixed = [], []
+        for seed in (1, 2, 3):
+            noisy = clean + np.random.default_rng(seed).normal(0, sigma, t.size)
+            want = np.percentile(clean, REACH_PERCENTILE)
+            raw.append(np.percentile(noisy, REACH_PERCENTILE) - want)             # 0.24-0.53 sigma
+            fixed.append(reach_bound(noisy, np.full(t.size, sigma)) - want)       # at most 0.12 sigma
+        assert min(raw) > 0.2 * sigma and max(np.abs(fixed)) < 0.15 * sigma, (sigma, raw, fixed)
+        assert abs(np.mean(fixed)) < 0.2 * np.mean(raw), (sigma, raw, fixed)
+    assert reach_bound(clean, np.zeros(t.size)) == np.percentile(clean, REACH_PERCENTILE)
 
 
 @pytest.mark.parametrize("walk", ["07_03", "08_08"])
 def test_height_alone_gives_lengths_near_the_truth(walk):
-    path = CMU / f"{walk}.bvh"
-    bvh = load_bvh_joints(path, "cmu-daz", units="cm", fps=30.0, start_frame=10)
-    seq, _ = mocap_sequence(bvh, "front-right", distance=5.0, height=1.2, focal_px=1000.0, noise_px=2.0, seed=0)
-    h = stature(path)
-    rms = lambda body: 1000 * np.sqrt(np.mean((body.lengths - seq.body.lengths) ** 2))
+    seq = _walk(walk, 2.0)
+    h = standing_height(CMU / f"{walk}.bvh")
     est = estimate_lengths(seq.joints2d, seq.camera, h)
-    assert rms(est) < 16.0, rms(est)                         # measured 15.5 / 11.8 mm
-    assert rms(est) < 0.4 * rms(BodyModel.default(h))        # default proportions: 48.6 mm
-    # the legs, where the reach bound is tight, within 2.5 cm each
-    for name in ("RHP-RKN", "RKN-RAK"):
-        assert abs(est.as_dict()[name] - seq.body.as_dict()[name]) < 0.025
-    # the scale: thigh + shank, which carry the height, within 0.8 % (measured +0.59 / +0.63 %;
-    # scaled by torso + thigh + shank, whose neck end the rig puts 5 cm higher: -1.5 / -1.0 %)
-    leg = lambda b: b.as_dict()["RHP-RKN"] + b.as_dict()["RKN-RAK"]  # noqa: E731
-    assert abs(leg(est) / leg(seq.body) - 1.0) < 0.008, leg(est) / leg(seq.body)
+    assert _rms_mm(est, seq.body) < 18.0, _rms_mm(est, seq.body)          # measured 13.0 / 17.0 mm
+    assert _rms_mm(est, seq.body) < 0.4 * _rms_mm(BodyModel.default(h), seq.body)
+    # with a first reconstruction's depths (here the truth's) the perspective is undone
+    deep = estimate_lengths(seq.joints2d, seq.camera, h, depth=seq.joints3d[..., 2])
+    assert _rms_mm(deep, seq.body) < _rms_mm(est, seq.body) - 2.0           # 10.5 / 12.9 mm
+    torso = lambda b: b.as_dict()["NCK-PEL"]                                 # noqa: E731
+    leg = lambda b: b.as_dict()["RHP-RKN"] + b.as_dict()["RKN-RAK"]          # noqa: E731
+    # the scale: thigh + shank are the prior's 0.491 of the height, the rig's 0.503 (-2.5 %);
+    # the torso within 1 % of that scale with the depths, 1.4-2.7 % short without
+    for b in (est, deep):
+        assert leg(b) / leg(seq.body) == pytest.approx(0.491 / 0.503, abs=0.003)
+    assert abs(torso(deep) / torso(seq.body) / (leg(deep) / leg(seq.body)) - 1) < 0.01
+    assert torso(est) / torso(seq.body) < torso(deep) / torso(seq.body) - 0.01
+    # the girdles: the shoulder and hip widths within 3 cm (T-shaped, 07_03 put RSH-LSH 4 cm wide)
+    for name in ("RSH-LSH", "RHP-LHP", "NCK-RSH"):
+        assert abs(deep.as_dict()[name] - seq.body.as_dict()[name]) < 0.03, name
 
 
 @pytest.mark.parametrize("walk", ["07_03", "08_08"])
-def test_at_5px_the_lengths_are_smoothed_before_the_reach_bound(walk):
-    path = CMU / f"{walk}.bvh"
-    bvh = load_bvh_joints(path, "cmu-daz", units="cm", fps=30.0, start_frame=10)
-    seq, _ = mocap_sequence(bvh, "front-right", distance=5.0, height=1.2, focal_px=1000.0, noise_px=5.0, seed=0)
-    rms = lambda body: 1000 * np.sqrt(np.mean((body.lengths - seq.body.lengths) ** 2))  # noqa: E731
-    est = estimate_lengths(seq.joints2d, seq.camera, stature(path))       # the noise estimated: ~5.1 px
-    assert rms(est) < 16.0, rms(est)                          # measured 14.6 / 12.7 mm
-    raw = estimate_lengths(seq.joints2d, seq.camera, stature(path), pixel_sigma=0.0)   # no smoothing
-    assert rms(raw) > rms(est) + 2.0, (rms(raw), rms(est))    # 17.9 / 18.2 mm
-
-
-def test_smoothing_window_by_noise():
-    assert [smoothing_window(s) for s in (0.0, 2.9, 3.0, 4.4, 4.5, 20.0)] == [1, 1, 3, 3, 5, 5]
+def test_at_5px_the_noise_is_taken_out_of_the_reach_bound(walk):
+    seq = _walk(walk, 5.0)
+    h = standing_height(CMU / f"{walk}.bvh")
+    est = estimate_lengths(seq.joints2d, seq.camera, h)                       # the noise estimated: ~5.1 px
+    raw = estimate_lengths(seq.joints2d, seq.camera, h, pixel_sigma=0.0)      # no correction
+    assert _rms_mm(est, seq.body) < 22.0 and _rms_mm(raw, seq.body) > _rms_mm(est, seq.body) + 5.0, \
+        (_rms_mm(est, seq.body), _rms_mm(raw, seq.body))                     # 15.7 / 20.7 against 23.0 / 28.1 mm
 
 
 def test_a_height_out_of_range_is_an_error():
     with pytest.raises(InputError, match=r"height 2.7 m"):
         estimate_lengths(np.zeros((20, 14, 2)), Camera(), 2.7)
+
+
+def test_the_standing_height_is_the_rest_pose_s(tmp_path):
+    """The three CMU walks share one skeleton, so one standing height (their walks' eye heights
+    differ by 2.5 cm); a file without eye joints is an error naming it."""
+    heights = [standing_height(CMU / f"{w}.bvh") for w in ("07_03", "08_08", "16_15")]
+    assert max(heights) - min(heights) < 0.002 and heights[0] == pytest.approx(1.633, abs=0.001)
+    text = (CMU / "07_03.bvh").read_text().replace("Eye", "Iris")
+    (tmp_path / "noeyes.bvh").write_text(text)
+    with pytest.raises(InputError, match="noeyes.bvh: no joint named"):
+        standing_height(tmp_path / "noeyes.bvh")

@@ -56,6 +56,26 @@ def head_points_world(bvh: BvhJoints, head: HeadModel) -> np.ndarray:
     return bvh.joints[:, J["NCK"], None, :] + np.einsum("fij,pj->fpi", R, head.points)
 
 
+#: Eye height over standing height (Drillis & Contini).
+EYE_FRACTION = 0.936
+
+
+def standing_height(path, units="cm", eye_suffix: str = "Eye_End") -> float:
+    """A BVH subject's standing height (m): in the first frame (the rest pose of CMU files), the
+    highest joint named ``*{eye_suffix}`` over the lowest joint, over ``EYE_FRACTION``.  What a
+    user would give as ``--height``; the walk's own frames are not used (a walker's head sways
+    and the toes dip, which put CMU 07_03 5 cm taller than 16_15 with the same skeleton)."""
+    from .bvh import forward_kinematics, parse_bvh
+    from .bvh_joints import _metres_per_unit
+
+    b = parse_bvh(path)
+    eyes = [i for i, n in enumerate(b.names) if n.endswith(eye_suffix)]
+    if not eyes:
+        raise InputError(f"{path}: no joint named *{eye_suffix}, so no eye height for the standing height")
+    P = forward_kinematics(b)[0][0] * _metres_per_unit(units)
+    return float(P[eyes, 1].max() - P[:, 1].min()) / EYE_FRACTION
+
+
 def measured_body(joints: np.ndarray) -> BodyModel:
     """Segment lengths measured from the capture: the mean over frames (the torso is not rigid)."""
     return BodyModel.from_positions(joints)

@@ -7,6 +7,7 @@ import argparse
 import dataclasses
 import io
 import os
+import time
 
 import numpy as np
 
@@ -192,6 +193,26 @@ def _result(args, obs, interp, kp, camera, distortion, body) -> dict:
     return result
 
 
+def _lengths_second_pass(run_, args, kp, body, camera, head, settings, floor):
+    """``(body, seconds)``: the lengths from ``--height`` again, with the depths of a first
+    reconstruction (the whole pipeline) under the first estimate, which undo the perspective of
+    limbs nearer the camera than the torso (``estimate_lengths``'s ``depth``).  Not the discrete
+    path's depths: at 2 px they are off by 70 mm, root-relative, and made the lengths worse, so
+    the first pass refines even under ``--no-refine``."""
+    t0 = time.perf_counter()
+    first = dataclasses.replace(settings, refine=dataclasses.replace(settings.refine, enabled=True))
+    seen, depth = [], []
+    for (a, b), keep in zip(kp.segments, kp.kept):
+        if not keep:
+            continue
+        obs = Observations(kp.joints2d[a:b], kp.head2d[a:b], args.fps, kp.confidence[a:b], kp.head_confidence[a:b])
+        interp = run_.interpret(obs, body, camera, head, first, up=None if floor is None else floor.up)
+        seen.append(kp.joints2d[a:b])
+        depth.append(interp.best[..., 2])
+    body = estimate_lengths(np.concatenate(seen), camera, args.height, depth=np.concatenate(depth))
+    return body, time.perf_counter() - t0
+
+
 def run(args) -> int:
     run_ = Run(args, "gaitjax-recon")
     settings = settings_from(args, "reconstruct", FLAGS)
@@ -199,6 +220,9 @@ def run(args) -> int:
     camera, distortion, body, head, kp = _inputs(args)
     n = kp.joints2d.shape[0]
     done, results, continuous = [], [], []
+    first_pass_s = 0.0
+    if args.segments is None:
+        body, first_pass_s = _lengths_second_pass(run_, args, kp, body, camera, head, settings, floor)
     for (a, b), keep in zip(kp.segments, kp.kept):
         if not keep:
             continue
@@ -221,6 +245,8 @@ def run(args) -> int:
     for _, _, i in done:
         for k, v in i.timings.items():
             timings[k] = timings.get(k, 0.0) + v
+    if first_pass_s:
+        timings["lengths_first_pass"] = first_pass_s
     run_.stamp(result, timings)
 
     best = padded(done, n, lambda i: i.best)
