@@ -3,7 +3,8 @@
 Prints one markdown table per section on stdout (progress on stderr) and writes every
 measurement, with the machine description, as JSON.  ``python -m benchmarks fidelity ...`` runs
 the accuracy sweep instead (``benchmarks/fidelity.py``); ``python -m benchmarks e2e ...``
-``gaitjax reconstruct`` end to end against a baseline revision (``benchmarks/e2e.py``).
+``gaitjax reconstruct`` end to end against a baseline revision (``benchmarks/e2e.py``); ``python -m
+benchmarks lengths ...`` the segment lengths from the height alone (``benchmarks/lengths.py``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ def main(argv=None) -> int:
     if argv[:1] == ["e2e"]:
         from . import e2e
         return e2e.main(argv[1:])
+    if argv[:1] == ["lengths"]:
+        from . import lengths
+        return lengths.main(argv[1:])
     here = os.path.dirname(os.path.abspath(__file__))
     p = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     p.add_argument("--quick", action="store_true", help="small sizes, under a minute")
