@@ -84,6 +84,28 @@ def test_triple_rows_are_the_kernels_rows(seed):
             np.testing.assert_allclose(rows(i, a, b), F[a, b], rtol=1e-12)
 
 
+@pytest.mark.parametrize("budget", [0, 3000, None])
+def test_triple_rows_kept_halves_give_the_same_rows(budget):
+    """The rows from the kept ``Q(i, b)`` and the parent's ``Q(i - 1, a)[b]`` equal the kernel's
+    in any order of requests, whatever memory they may keep (none, a few entries, all); the
+    memory kept stays within the budget."""
+    rng = np.random.default_rng(5)
+    pos = rng.normal(size=(5, 6, 14, 3))
+    counts = np.array([6, 5, 6, 4, 6])
+    rows = TripleRows(pos, DT, counts, cache_bytes=budget)
+    ab = to_kernel_layout(pos)
+    F = [np.asarray(triple_costs(ab[i], ab[i + 1], ab[i + 2], DT)) for i in range(3)]
+    keys = [(i, a, b) for i in range(3) for a in range(6) for b in range(6)]
+    for t in rng.permutation(len(keys)):
+        i, a, b = keys[t]
+        got = rows.head(i, a, b)
+        assert got.shape == (counts[i + 2],)
+        np.testing.assert_allclose(got, F[i][a, b, :counts[i + 2]], rtol=1e-12)
+    kept = sum(q.nbytes for q in rows._kept.values())
+    assert kept <= (TripleRows.CACHE_BYTES if budget is None else budget)
+    assert (kept > 0) == (budget != 0)
+
+
 def test_stages_grouped_by_their_own_counts_give_the_same_minima(monkeypatch):
     """A long sequence whose frames keep 5 candidates except one that keeps 130: the stages run
     in groups padded to their own counts (more than one shape), with the enumeration's minima."""

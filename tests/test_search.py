@@ -114,6 +114,29 @@ def test_heuristic_is_admissible_and_monotone(kind):
                                 assert h(i, a, b) - h(i + 1, b, c) <= C_edge[i, a, b, c] + 1e-9
 
 
+def test_the_chained_heuristic_over_the_reachable_candidates_only_is_the_same():
+    """``heuristic_tables(..., counts)`` computes the chain over each frame's candidates with a
+    transition only (``reachable_counts``): on frames padded with unreachable candidates, the
+    same h on every node a search reaches as over all candidates, and the same optimum."""
+    from gaitjax._search.astar import heuristic_tables
+    from gaitjax._search.costs import reachable_counts
+
+    pos, mask, allowed, unary, pair = _instance(4, 6, 5, 0.0, 0.3, ties=False)
+    pair = pair.copy()
+    pair[:, 3:, :] = np.inf                     # candidates 3.. of frames 0..N-2 lose their way out
+    pair[:, :, 3:] = np.inf                     # and in
+    counts = reachable_counts(pair)
+    assert counts.max() <= 3
+    rowmin = stage_row_minima(np.asarray(to_kernel_layout(pos)), pair, unary, DT)
+    full, short = heuristic_tables(rowmin, kind="chain"), heuristic_tables(rowmin, kind="chain", counts=counts)
+    # the same h on every node the search can reach; +inf (never read) on the others
+    np.testing.assert_array_equal(short[1][:, :3], full[1][:, :3])
+    assert np.isfinite(short[1][:, :3]).all() and np.isinf(short[1][:-1, 3:]).all()
+    from gaitjax import astar
+    assert astar(pos, pair, unary, DT, rowmin, heuristic="chain").cost == \
+        pytest.approx(exact_dp(np.asarray(to_kernel_layout(pos)), pair, unary, DT)[0], rel=1e-6)
+
+
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(3, 5), m=st.integers(1, 4), p_forbid=st.sampled_from([0.0, 0.4]))
 def test_transition_costs_are_added_by_every_search(seed, n, m, p_forbid):

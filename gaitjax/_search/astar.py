@@ -53,7 +53,7 @@ class AStarResult:
 HEURISTICS = ("paper", "chain")
 
 
-def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0, kind: str = "paper"):
+def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0, kind: str = "paper", counts=None):
     """``(rowmin, togo)`` from ``rowmin [S, M, M]`` (``S = N - 2``), so that
     ``h(i, a, b) = rowmin[i, a, b] + togo[i + 1, b]`` below the goal stage S (``togo [S + 1, M]``,
     ``togo[S] = 0``).
@@ -64,9 +64,12 @@ def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0, kind: str = "paper"
     of the graph whose edge (j, b, c) costs its row minimum, so still admissible and monotone,
     and never below the paper's.
     ``slack`` shrinks every bound by that relative amount, to keep h admissible when the
-    minima were computed in float32 and g is accumulated in float64.
+    minima were computed in float32 and g is accumulated in float64.  ``counts [N]``
+    (``reachable_counts``): each frame's candidates with a transition, the only ones the chain
+    is computed over and minimised over (no path passes the others, so h stays admissible and
+    monotone; their ``togo`` is +inf and never read).
     """
-    rowmin = rowmin * (1.0 - slack)
+    rowmin = rowmin * (1.0 - slack) if slack else np.asarray(rowmin)
     s, m = rowmin.shape[0], rowmin.shape[1]
     togo = np.zeros((s + 1, m))
     if kind == "paper":
@@ -77,8 +80,11 @@ def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0, kind: str = "paper"
         tail = np.concatenate([np.cumsum(finite_g[::-1])[::-1], [0.0]])
         togo[:s] = first + tail[1:, None]
     elif kind == "chain":
+        counts = np.full(s + 2, m) if counts is None else np.asarray(counts)
         for j in range(s - 1, -1, -1):
-            togo[j] = np.min(rowmin[j] + togo[j + 1][None, :], axis=1)
+            kb, kc = int(counts[j]), int(counts[j + 1])
+            togo[j, :kb] = np.min(rowmin[j, :kb, :kc] + togo[j + 1, :kc][None, :], axis=1) if kc else np.inf
+            togo[j, kb:] = np.inf
     else:
         raise ValueError(f"kind must be one of {HEURISTICS}, got {kind!r}")
     return rowmin, togo
@@ -140,11 +146,14 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
     NoPathError   with ``throw``, when no path is feasible; names the first stage without an edge.
     """
     n, m = positions.shape[:2]
-    triple_row = TripleRows(positions, dt, reachable_counts(pair))
-    tables = heuristic_tables(rowmin, slack, heuristic)
-    best_g = np.full((n - 1, m, m), np.inf)
-    parent = np.full((n - 1, m, m), -1, dtype=np.int64)
-    closed = np.zeros((n - 1, m, m), dtype=bool)
+    counts = reachable_counts(pair)
+    triple_row = TripleRows(positions, dt, counts)
+    tables = heuristic_tables(rowmin, slack, heuristic, counts)
+    # per stage i, the nodes (a, b) over frame i's and frame i+1's candidates with a transition
+    shape = [(int(counts[i]), int(counts[i + 1])) for i in range(n - 1)]
+    best_g = [np.full(sh, np.inf) for sh in shape]
+    parent = [np.full(sh, -1, dtype=np.int64) for sh in shape]
+    closed = [np.zeros(sh, dtype=bool) for sh in shape]
     # Heap entries (f, -stage, tie, stage, a, b, g): at equal f prefer the deeper node (it is
     # closer to a goal), then first-in first-out by the counter so the order is deterministic
     # and tuples never compare the arrays behind them.
@@ -152,34 +161,35 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
     heap = []
     start_a, start_b = np.nonzero(np.isfinite(pair[0]))
     g0 = unary[0, start_a] + unary[1, start_b] + pair[0, start_a, start_b]
-    best_g[0, start_a, start_b] = g0
+    best_g[0][start_a, start_b] = g0
     f0 = g0 + (heuristic_stage(tables, 0)[start_a, start_b] if n > 2 else 0.0)
     for f, a, b, g in zip(f0.tolist(), start_a.tolist(), start_b.tolist(), g0.tolist()):
         heap.append((f, 0, next(counter), 0, a, b, g))
     heapq.heapify(heap)
     generated = len(heap)
     expanded = 0
+    rowmin_t, togo = tables
     while heap:
         _, _, _, i, a, b, g = heapq.heappop(heap)
-        if closed[i, a, b]:
+        if closed[i][a, b]:
             continue
-        closed[i, a, b] = True
+        closed[i][a, b] = True
         expanded += 1
         if i == n - 2:
             path = [a, b]
             for k in range(i, 0, -1):
-                a, b = int(parent[k, a, b]), a
+                a, b = int(parent[k][a, b]), a
                 path.insert(0, a)
             return AStarResult(float(g), np.array(path, dtype=np.int64), expanded, generated)
         row = triple_row.head(i, a, b)                     # the next frame's candidates 0..k-1
         k = len(row)
         g2 = g + (row + pair[i + 1, b, :k] + unary[i + 2, :k])
-        cs = np.flatnonzero((g2 < best_g[i + 1, b, :k]) & ~closed[i + 1, b, :k])
+        cs = np.flatnonzero((g2 < best_g[i + 1][b]) & ~closed[i + 1][b])
         if cs.size:
             g2 = g2[cs]
-            best_g[i + 1, b, cs] = g2
-            parent[i + 1, b, cs] = a
-            f2 = g2 + (tables[0][i + 1, b, cs] + tables[1][i + 2, cs] if i + 1 < n - 2 else 0.0)
+            best_g[i + 1][b, cs] = g2
+            parent[i + 1][b, cs] = a
+            f2 = g2 + (rowmin_t[i + 1, b, cs] + togo[i + 2, cs] if i + 1 < n - 2 else 0.0)
             for f, c, gc in zip(f2.tolist(), cs.tolist(), g2.tolist()):
                 heapq.heappush(heap, (f, -(i + 1), next(counter), i + 1, b, c, gc))
             generated += cs.size

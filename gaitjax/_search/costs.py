@@ -120,18 +120,27 @@ class TripleRows:
     expansions): ``rows(i, a, b) -> float64[M]``.
 
     ``positions [N, M, 14, 3]`` (m) are turned once into segment vectors stored component-major,
-    ``[N, 3, 17, M]``, so that a row is ``sum_s |AB_s(b) x (AB_s(a) + AB_s(c))|`` over
-    contiguous ``[17, M]`` planes: 2.7x faster than ``np.cross`` on ``[M, 17, 3]`` (146 against
-    400 us at M = 768).
+    ``[N, 3, 17, M]`` (contiguous ``[17, M]`` planes: 2.7x faster than ``np.cross`` on
+    ``[M, 17, 3]``).  A row is ``sum_s |AB_s(b) x AB_s(a) + AB_s(b) x AB_s(c)|``; its second term,
+    ``Q(i, b) = AB(b) x AB(c)`` over the next frame's candidates c, depends on the middle frame's
+    candidate only, so it is kept per ``(i, b)`` (up to ``cache_bytes``), and the first term is
+    ``-Q(i - 1, a)[b]``, read from the node's parent row when that is kept.  An A* expands many
+    nodes ``(i, a, b)`` per ``(i, b)``: at 2 px CMU 07_03 expands 90k nodes over 26 candidates a frame.
     """
 
-    def __init__(self, positions: np.ndarray, dt: float, counts: np.ndarray | None = None):
+    #: Memory for the kept ``Q(i, b)`` (bytes): 10 kB each at 26 candidates, 313 kB at 768.
+    CACHE_BYTES = 128 * 2 ** 20
+
+    def __init__(self, positions: np.ndarray, dt: float, counts: np.ndarray | None = None,
+                 cache_bytes: int | None = None):
         ab = segment_vectors(np.asarray(positions, dtype=np.float64))      # [N, M, 17, 3]
         self.ab = np.ascontiguousarray(np.moveaxis(ab, 1, -1).swapaxes(1, 2))  # [N, 3, 17, M]
         self.dt2 = dt * dt
         m = self.ab.shape[-1]
         #: candidates a row is computed over, per frame (the rest of a row is +inf)
         self.counts = np.full(len(ab), m) if counts is None else np.minimum(np.asarray(counts), m)
+        self._kept: dict = {}
+        self._room = self.CACHE_BYTES if cache_bytes is None else cache_bytes
 
     def __call__(self, i: int, a: int, b: int) -> np.ndarray:
         """``F_i[a, b, :]``: float64[M] (frames i, i+1, i+2); +inf beyond ``counts[i + 2]``."""
@@ -142,18 +151,38 @@ class TripleRows:
         out[: len(row)] = row
         return out
 
+    @staticmethod
+    def _cross(u: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """``u [3, 17, 1] x c [3, 17, k]`` per segment: ``[3, 17, k]``."""
+        out = np.empty(np.broadcast_shapes(u.shape, c.shape))
+        np.subtract(u[1] * c[2], u[2] * c[1], out=out[0])
+        np.subtract(u[2] * c[0], u[0] * c[2], out=out[1])
+        np.subtract(u[0] * c[1], u[1] * c[0], out=out[2])
+        return out
+
+    def _q(self, i: int, b: int) -> np.ndarray:
+        """``Q(i, b) = AB(b) x AB(c)``, b in frame i + 1, c over frame i + 2's first
+        ``counts[i + 2]``: ``[3, 17, k]``, kept while there is room."""
+        q = self._kept.get((i, b))
+        if q is None:
+            q = self._cross(self.ab[i + 1, :, :, b, None], self.ab[i + 2, :, :, : int(self.counts[i + 2])])
+            if q.nbytes <= self._room:
+                self._kept[i, b] = q
+                self._room -= q.nbytes
+        return q
+
     def head(self, i: int, a: int, b: int) -> np.ndarray:
         """``F_i[a, b, :counts[i + 2]]``: float64[counts[i + 2]], the row's candidates with a
         transition."""
-        k = int(self.counts[i + 2])
-        ua = self.ab[i, :, :, a, None]                                     # [3, 17, 1]
-        u = self.ab[i + 1, :, :, b, None]
-        c = self.ab[i + 2, :, :, :k]                                        # [3, 17, k]
-        v0, v1, v2 = ua[0] + c[0], ua[1] + c[1], ua[2] + c[2]
-        x = u[1] * v2 - u[2] * v1
-        y = u[2] * v0 - u[0] * v2
-        z = u[0] * v1 - u[1] * v0
-        return np.sqrt(x * x + y * y + z * z).sum(0) / self.dt2
+        q = self._q(i, b)
+        prev = self._kept.get((i - 1, a)) if i > 0 else None
+        if prev is not None and b < prev.shape[-1]:
+            p = prev[:, :, b, None]                                          # AB(a) x AB(b)
+        else:
+            p = self._cross(self.ab[i, :, :, a, None], self.ab[i + 1, :, :, b, None])
+        d = q - p
+        d *= d
+        return np.sqrt(d[0] + d[1] + d[2]).sum(0) / self.dt2
 
 
 def reachable(pair: np.ndarray) -> np.ndarray:
