@@ -77,7 +77,8 @@ def add_parser(sub) -> None:
                       help='segment lengths {"A-B": metres} for all 17 segments (e.g. "NCK-RSH")')
     body.add_argument("--height", type=positive_float, default=None,
                       help="person's height (m, 0.5-2.5) instead of --segments: the lengths are estimated from the "
-                      "sequence (reach bound, symmetry, proportions; result.json reports them)")
+                      "sequence (reach bound, symmetry, the girdles seen, proportions), then again over the depths "
+                      "of a first reconstruction, so the pipeline runs twice; result.json reports them")
     p.add_argument("--head-model", metavar="FILE.json", default=None,
                    help=f"head points {{name: [x, y, z]}} (m, any head-fixed frame) for {', '.join(HEAD_POINTS)}; "
                    "default: a standard head (scaled by --height when given)")
