@@ -6,12 +6,13 @@ same run given the true lengths.
 
 Per walk and seed, ``gaitjax evaluate --export-openpose`` writes the 2-D points (60 frames at
 30 fps, 5 m, Gaussian noise) with the true segments and head model; then ``gaitjax reconstruct``
-runs on those files three times, with its defaults otherwise (exact DP, refinement):
-- ``segments``: the true lengths (``--segments``) and the true head model;
+runs on those files four times, with its defaults otherwise (exact DP, refinement):
+- ``segments``: the true lengths (``--segments``) and the true head model (the one that made
+  the head points: ``evaluate`` attaches the standard head of a 1.75 m adult to every capture);
 - ``height``: ``--height`` only, the subject's standing height (``standing_height``: the rest
   pose's eye height / 0.936, 1.633 m for the one skeleton of the three walks), the true head;
-- ``height, default head``: ``--height`` and no head model, what a user without one runs (a
-  standard head scaled by the height);
+- ``height, default head``: ``--height`` and no head model, what a user without one runs (the
+  standard head scaled by the height: here 6.7 % smaller than the one that made the points);
 - ``leg-matched height``: a diagnostic, ``--height`` set to the true thigh + shank over the
   prior's 0.491 of the height (1.674 m), the height for which the anthropometric ratio holds, so
   that what is left is the estimator's error and not the prior's (the true head).
