@@ -216,7 +216,11 @@ def _lengths_second_pass(run_, args, kp, body, camera, head, settings, floor):
 
 def run(args) -> int:
     run_ = Run(args, "gaitjax-recon")
-    settings = settings_from(args, "reconstruct", FLAGS)
+    # --height without a head model: the standard head scaled by the height is a prior as the
+    # lengths are, and its size sets the depth its points pull the neck to; a head 6.7 % off
+    # (CMU, 2 px) put the root 169 mm off where leaving it out of the fit gave 120 mm
+    head_fit = {} if args.height is None or args.head_model is not None else {"refine": {"head": False}}
+    settings = settings_from(args, "reconstruct", FLAGS, **head_fit)
     floor = floor_from(args)
     camera, distortion, body, head, kp = _inputs(args)
     n = kp.joints2d.shape[0]
@@ -235,6 +239,9 @@ def run(args) -> int:
         results.append((a, b, _result(args, obs, interp, kp, camera, distortion, body)))
         continuous.append((a, b, extra, arrays))
     result = combine(results, n)
+    result["head_model"] = args.head_model if args.head_model is not None else \
+        "standard" + (f", scaled to --height {args.height:g}" if args.height is not None else "")
+    result["head_in_refinement"] = bool(settings.refine.head)
     extra, arrays = combine_continuous(continuous, n)
     result.update(extra)
     costs = {(a, b): i.cost for a, b, i in done}
