@@ -274,3 +274,10 @@ def test_height_alone_estimates_the_lengths_again_over_a_refined_first_pass(expo
     got = BodyModel.from_dict(result["segment_lengths_m"]).lengths
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
     assert np.abs(got - first.lengths).max() > 1e-4
+    assert result["head_in_refinement"] is True and result["head_model"].endswith("head_model.json")
+    # without a head model the standard one, scaled by the height, is a prior: left out of the fit
+    at = no_seg.index("--head-model")
+    no_head = no_seg[:at] + no_seg[at + 2:]
+    bare, _ = reconstruct((tmp, exp, no_head), capsys, exp / "keypoints", "rec_h_bare", "--height", "1.633",
+                          "--no-refine")
+    assert bare["head_in_refinement"] is False and bare["head_model"] == "standard, scaled to --height 1.633"
