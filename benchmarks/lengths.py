@@ -66,7 +66,8 @@ def one(walk: str, seed: int, noise: float, tmp: str) -> dict:
           "--export-openpose", os.path.join(d, "op"), "--out", os.path.join(d, "ev")])
     truth = np.load(os.path.join(d, "ev", "joints3d.npz"))["truth"]
     op = os.path.join(d, "op")
-    true_body = BodyModel.from_dict(json.load(open(os.path.join(op, "segments.json"))))
+    with open(os.path.join(op, "segments.json")) as f:
+        true_body = BodyModel.from_dict(json.load(f))
     height = standing_height(bvh)
     leg = true_body.as_dict()
     leg_height = (leg["RHP-RKN"] + leg["RKN-RAK"] + leg["LHP-LKN"] + leg["LKN-LAK"]) / 2 / (_TREE_FRACTIONS["RHP-RKN"] + _TREE_FRACTIONS["RKN-RAK"])

@@ -27,7 +27,8 @@ from .._model.body import SEGMENT_NAMES, BodyModel, HeadModel, segment_vectors
 from .._model.camera import Camera
 from .._model.frames import horizontal_torso_axes, world_to_walker
 from .._model.geometry import unit
-from .bvh_joints import BvhJoints
+from .bvh import forward_kinematics, parse_bvh
+from .bvh_joints import BvhJoints, _metres_per_unit
 from .walker import SyntheticSequence, camera_pose, observe, parse_view
 
 
@@ -65,9 +66,6 @@ def standing_height(path, units="cm", eye_suffix: str = "Eye_End") -> float:
     highest joint named ``*{eye_suffix}`` over the lowest joint, over ``EYE_FRACTION``.  What a
     user would give as ``--height``; the walk's own frames are not used (a walker's head sways
     and the toes dip, which put CMU 07_03 5 cm taller than 16_15 with the same skeleton)."""
-    from .bvh import forward_kinematics, parse_bvh
-    from .bvh_joints import _metres_per_unit
-
     b = parse_bvh(path)
     eyes = [i for i, n in enumerate(b.names) if n.endswith(eye_suffix)]
     if not eyes:

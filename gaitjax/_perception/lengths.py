@@ -26,8 +26,8 @@ times their foreshortening.  The estimate:
    for every detector and rig, the torso's ends do not (the OpenPose neck, COCO's shoulder
    midpoint and a mocap rig's neck joint differ by 5 cm).
 
-``reconstruct`` runs it twice: from the 2-D points alone, then with the depths of a discrete
-reconstruction (no refinement) under those lengths.  Returns a ``BodyModel`` (metres).  At least
+``reconstruct`` runs it twice: from the 2-D points alone, then with the depths of a whole,
+refined reconstruction under those lengths.  Returns a ``BodyModel`` (metres).  At least
 ``MIN_FRAMES`` frames with the torso and the segment seen are needed; a segment seen less is
 taken from the prior.
 """
@@ -39,7 +39,7 @@ import warnings
 import numpy as np
 
 from .._errors import InputError
-from .._model.body import _TREE_FRACTIONS, JOINT_INDEX, SEGMENT_NAMES, BodyModel
+from .._model.body import _TREE_FRACTIONS, JOINT_INDEX, SEG_A, SEG_B, SEGMENT_NAMES, BodyModel
 from .._model.camera import Camera
 from .tracks import track_sigma
 
@@ -73,14 +73,12 @@ def projected_ratios(joints2d: np.ndarray, camera: Camera, depth: np.ndarray | N
     the torso at 5 m, and looks 5 % longer)."""
     uv = np.asarray(joints2d, dtype=np.float64)
     xy = (uv - [camera.cx, camera.cy]) / [camera.fx, camera.fy]
-    names = SEGMENT_NAMES[:13]
-    a = [JOINT_INDEX[n.split("-")[0]] for n in names]
-    b = [JOINT_INDEX[n.split("-")[1]] for n in names]
+    a, b = SEG_A[:13], SEG_B[:13]                                       # the tree segments' ends
     p = np.linalg.norm(xy[:, b] - xy[:, a], axis=-1)                    # [N, 13]
     if depth is not None:
         z = np.asarray(depth, dtype=np.float64)
         p = p * 0.5 * (z[:, a] + z[:, b])
-    torso = _running_median(p[:, names.index("NCK-PEL")], TORSO_WINDOW)
+    torso = _running_median(p[:, SEGMENT_NAMES.index("NCK-PEL")], TORSO_WINDOW)
     return p / torso[:, None], torso
 
 
@@ -152,7 +150,7 @@ def estimate_lengths(joints2d: np.ndarray, camera: Camera, height: float,
     # a length's two ends each carry the points' noise; over the smoothed torso, in its units
     sigma = np.sqrt(2.0) * pixel_sigma / camera.fx / torso_len
     if depth is not None:
-        sigma = sigma[:, None] * np.asarray(depth, dtype=np.float64)[:, [JOINT_INDEX[n.split("-")[0]] for n in names]]
+        sigma = sigma[:, None] * np.asarray(depth, dtype=np.float64)[:, SEG_A[:13]]
     q = prior.copy()
     for n in SEEN:
         k = names.index(n)
