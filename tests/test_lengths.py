@@ -8,7 +8,7 @@ import pytest
 from gaitjax._data.bvh_joints import load_bvh_joints
 from gaitjax._data.mocap import mocap_sequence, standing_height
 from gaitjax._errors import InputError
-from gaitjax._model.body import JOINT_INDEX, SEGMENT_NAMES, TREE_EDGES, BodyModel
+from gaitjax._model.body import _TREE_FRACTIONS, JOINT_INDEX, SEGMENT_NAMES, TREE_EDGES, BodyModel
 from gaitjax._model.camera import Camera
 from gaitjax._perception.lengths import REACH_PERCENTILE, estimate_lengths, reach_bound, torso_shape
 
@@ -60,6 +60,19 @@ def test_the_torso_shape_is_read_from_the_image():
         assert shoulder == pytest.approx(0.088, abs=0.003) and hip == pytest.approx(-0.050, abs=0.007), view
         if view != "side":         # the side view sees neither width: the ratio leans to the prior's
             assert ratio == pytest.approx(0.115 / 0.088, rel=0.05), view
+
+
+def test_hips_seen_edge_on_give_the_prior_s_width_ratio():
+    """Hip joints that coincide across the torso's axis in every frame (no width to see): the
+    prior's ratio and finite lengths, not a division by zero."""
+    seq = _walk("07_03", 0.0)
+    uv = seq.joints2d.copy()
+    mid = 0.5 * (uv[:, JOINT_INDEX["RHP"]] + uv[:, JOINT_INDEX["LHP"]])
+    uv[:, JOINT_INDEX["RHP"]] = uv[:, JOINT_INDEX["LHP"]] = mid
+    _, _, ratio = torso_shape(uv, seq.camera, 1.0)
+    assert ratio == _TREE_FRACTIONS["NCK-RSH"] / _TREE_FRACTIONS["PEL-RHP"]
+    body = estimate_lengths(uv, seq.camera, 1.633)
+    assert np.isfinite(body.lengths).all() and body.as_dict()["RSH-LSH"] < 0.5
 
 
 def test_the_reach_bound_takes_the_noise_out_of_the_percentile():

@@ -127,8 +127,10 @@ def torso_shape(joints2d: np.ndarray, camera: Camera, pixel_sigma: float) -> tup
     hip_drop = float(np.median(along(0.5 * (j["RHP"] + j["LHP"]) - j["PEL"])))
     ws, wh = width(j["RSH"] - j["LSH"]), width(j["RHP"] - j["LHP"])
     floor = ws.size * 0.5 * (pixel_sigma / camera.fx) ** 2 / float(np.median(length)) ** 2
-    ratio = float((np.dot(ws, wh) + floor * prior_ratio) / (np.dot(wh, wh) + 1e-300))
-    return shoulder_drop, hip_drop, ratio
+    seen = float(np.dot(wh, wh))
+    if seen <= floor:                       # no hip width above the noise: the prior's ratio
+        return shoulder_drop, hip_drop, prior_ratio
+    return shoulder_drop, hip_drop, float((np.dot(ws, wh) + floor * prior_ratio) / seen)
 
 
 def estimate_lengths(joints2d: np.ndarray, camera: Camera, height: float,
