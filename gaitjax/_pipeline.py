@@ -14,7 +14,7 @@ import numpy as np
 
 from ._candidates.candidate_set import CandidateSet, CandidateSummary, build_candidates
 from ._candidates.knowledge import default_knowledge
-from ._candidates.transitions import fr_rule, k_nearest, path_stance_cost, stance_cost, with_cost
+from ._candidates.transitions import add_stance_cost, fr_rule, k_nearest, path_stance_cost
 from ._continuous.refine import RefineResult, refine
 from ._errors import InputError
 from ._model.body import JOINTS, BodyModel, HeadModel
@@ -266,7 +266,7 @@ def _transitions(cands: CandidateSet, settings: SearchSettings) -> np.ndarray:
     """The allowed transitions (the FR rule or the k nearest), with the stance cost where asked for."""
     pair = fr_rule(cands, settings.fr_threshold) if settings.transitions == "fr" else k_nearest(cands, settings.k)
     if settings.stance_weight > 0:
-        pair = with_cost(pair, stance_cost(cands, settings.stance_weight))
+        pair = add_stance_cost(pair, cands, settings.stance_weight)
     return pair
 
 

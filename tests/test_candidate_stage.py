@@ -9,7 +9,7 @@ from gaitjax import synthetic_walk
 from gaitjax._candidates import candidate_set
 from gaitjax._candidates.candidate_set import build_candidates
 from gaitjax._candidates.knowledge import default_knowledge
-from gaitjax._candidates.transitions import stance_cost
+from gaitjax._candidates.transitions import add_stance_cost, fr_rule, stance_cost, with_cost
 from gaitjax._candidates.tree import TREE_SIZE, _BITS, enumerate_tree
 from gaitjax._model.body import D, JOINT_INDEX
 from gaitjax._model.geometry import positions_for_labels
@@ -73,6 +73,19 @@ def test_stance_cost_is_the_slower_ankle_pair_by_pair():
                 p, q = c.positions[j, a], c.positions[j + 1, b]
                 want = 1000.0 * min(np.linalg.norm(q[r] - p[r]), np.linalg.norm(q[l] - p[l]))
                 assert cost[j, a, b] == pytest.approx(want, rel=1e-12, abs=1e-12)
+
+
+def test_stance_cost_in_place_is_the_same_transition_set():
+    """``add_stance_cost`` (the pipeline's, frame by frame into the transition set) gives
+    ``with_cost(pair, stance_cost(...))`` to the bit, forbidden pairs and padding included."""
+    seq = synthetic_walk("front", frames=6, noise_px=2.0, seed=3)
+    rays, neck = seq.camera.rays(seq.joints2d), seq.joints3d[:, 0]
+    c = build_candidates(rays, neck, seq.body, default_knowledge(rules="off"), 0.01, relax=True)
+    pair = fr_rule(c, 0.05)
+    assert np.isinf(pair[c.mask[:-1, :, None] & c.mask[1:, None, :]]).any()   # some pairs forbidden
+    want = with_cost(pair, stance_cost(c, 1000.0))
+    got = add_stance_cost(pair.copy(), c, 1000.0)
+    np.testing.assert_array_equal(got, want)
 
 
 @pytest.mark.parametrize("rules", ["walker", "both"])

@@ -156,6 +156,19 @@ def stance_cost(cands: CandidateSet, weight: float) -> np.ndarray:
     return out
 
 
+def add_stance_cost(pair: np.ndarray, cands: CandidateSet, weight: float) -> np.ndarray:
+    """``with_cost(pair, stance_cost(cands, weight))`` computed into ``pair`` itself, a frame at a
+    time: the same numbers without the two other ``[N-1, M, M]`` arrays (a window of 32 frames
+    at 416 candidates holds 43 MB in each).  The padding is left as it is (forbidden in a
+    transition set).  Returns ``pair``."""
+    ank = np.moveaxis(cands.positions[:, :, list(_ANKLES)], -1, 0)   # [3, N, M, 2]
+    for j in range(cands.frames - 1):
+        ma, mb = int(cands.counts[j]), int(cands.counts[j + 1])
+        block = pair[j, :ma, :mb]                     # a view: forbidden (+inf) stays +inf
+        block += _slower_ankle(ank[:, j, :ma, None], ank[:, j + 1, None, :mb], weight)
+    return pair
+
+
 def path_stance_cost(joints3d: np.ndarray, weight: float) -> np.ndarray:
     """``stance_cost`` of one path's consecutive postures ``joints3d [N, 14, 3]``: float64[N-1]."""
     ank = np.moveaxis(joints3d[:, list(_ANKLES)], -1, 0)            # [3, N, 2]
