@@ -1,5 +1,7 @@
-"""``_memory.release``: freed heap pages go back to the operating system (glibc)."""
+"""``_memory``: freed heap pages go back to the operating system (glibc); arrays spilled to a
+temporary file come back unchanged."""
 
+import numpy as np
 import pytest
 
 from gaitjax import _memory
@@ -23,3 +25,20 @@ def test_release_hands_freed_heap_memory_back():
     before = _rss_mib()
     _memory.release()
     assert before - _rss_mib() > 100.0
+
+
+def test_spilled_arrays_come_back_bit_for_bit():
+    rng = np.random.default_rng(0)
+    arrays = [rng.normal(size=(37, 41)).astype(np.float32), np.full((5, 5), np.inf),
+              rng.integers(-9, 9, (3, 4, 2)).astype(np.int16), np.zeros((0, 7)),
+              np.asfortranarray(rng.normal(size=(6, 9)))]
+    with _memory.Spill() as store:
+        assert store.nbytes == 0
+        handles = [store.put(a) for a in arrays]
+        assert store.nbytes == sum(a.nbytes for a in arrays)
+        for a, h in reversed(list(zip(arrays, handles))):          # any order, any number of times
+            for _ in range(2):
+                b = h.load()
+                assert b.dtype == a.dtype and b.shape == a.shape
+                np.testing.assert_array_equal(b, a)
+    assert store.nbytes == 0                                       # closed: the file is gone

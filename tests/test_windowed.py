@@ -1,5 +1,6 @@
 """The windowed DP: the whole sequence's optimum, a window at a time, whatever the windows."""
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -93,14 +94,19 @@ def test_windows_beyond_the_budget_are_rebuilt_once_by_groups_and_agree(monkeypa
     whole = windowed_dp(60, build, DT, length=8)
     assert len(calls) == n_windows and whole.stats.rebuilt == 0
     calls.clear()
-    per_window = 6 * 9 * 9 * 2 + 0                      # int16 back-pointers; the extra is a dict of ints
+    v_bytes = 9 * 9 * np.dtype(jnp.result_type(float)).itemsize      # a window's entry values
+    per_window = 6 * 9 * 9 * 2 + v_bytes                # int16 back-pointers; the extra is a dict of ints
     got = []
     again = windowed_dp(60, build, DT, length=8, budget=kept_windows * per_window,
                         take=lambda s, e, extra, p: got.append((s, extra["s"])))
     rebuilt = n_windows - kept_windows
     assert again.stats.rebuilt == rebuilt and len(calls) == n_windows + rebuilt
-    assert sorted(calls[n_windows:]) == spans(60, 8)[kept_windows:]     # each once
+    assert sorted(calls[n_windows:]) == spans(60, 8)[:rebuilt]         # the first ones, each once
     assert [s for s, _ in got] == [s for s, _ in reversed(spans(60, 8))] and all(s == x for s, x in got)
+    # the kept windows are freed before a group is rebuilt, and the groups' entry values wait on
+    # disk: the budget (plus the new window before the oldest is dropped) or a group, not both
+    assert again.stats.held <= max(kept_windows + 1, group) * per_window
+    assert again.stats.held >= max(min(kept_windows, 1), group if rebuilt else 0) * 6 * 9 * 9 * 2
     for r in (whole, again):
         np.testing.assert_array_equal(r.path, ref.path)
         assert r.cost == pytest.approx(ref.cost, rel=1e-12)

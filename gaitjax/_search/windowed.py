@@ -10,11 +10,15 @@ sequence's, ``dp.exact_dp``'s, with ties going to the smallest index as there.  
   not to the sequence's.  Real walks keep from 26 to 768 candidates a frame, and a stage's work
   is ``M^3`` (``M^2`` x the rows visited in the bounded DP).
 - **Memory.** ``build(s, e)`` makes a window's graph when the forward pass reaches it, so a long
-  recording never holds all its candidates at once.  The back-pointers (and ``build``'s extra) of
-  the windows are kept up to ``budget`` bytes.  For every other window the backtrack calls
-  ``build`` again and reruns the forward pass, a group of ``GROUP`` windows at a time, from the
-  values the group began with.  Memory is then ``budget`` plus ``GROUP`` windows' graphs plus
-  the entry values of the groups (``M^2`` floats every ``GROUP x (length - 2)`` frames).
+  recording never holds all its candidates at once.  The back-pointers (and ``build``'s extra and
+  entry values) of the *latest* windows are kept up to ``budget`` bytes: when a new window does
+  not fit, the oldest kept ones are dropped, so the dropped windows are always the first ones.
+  The backtrack meets the kept windows first and frees them as it passes; for the dropped ones it
+  calls ``build`` again and reruns the forward pass, a group of ``GROUP`` windows at a time, from
+  the values the group began with, which wait in a temporary file (``_memory.Spill``: ``M^2``
+  floats every ``GROUP x (length - 2)`` frames).  The windows held at once are then at most
+  ``budget`` bytes or ``GROUP`` windows, whichever is more (not their sum), whatever the
+  recording's length.
 """
 
 from __future__ import annotations
@@ -83,12 +87,16 @@ class WindowedStats:
     methods : list of str                     "full" or "bounded", per window
     padded : list of int                      the candidate count each window ran at
     rebuilt : int                             windows whose graph the backtrack built again
+    held : int                                the most bytes of windows' back-pointers, extras
+                                              and entry values held at once (forward pass or
+                                              backtrack)
     """
 
     spans: list
     methods: list
     padded: list
     rebuilt: int
+    held: int = 0
 
     @property
     def method(self) -> str:
@@ -115,10 +123,15 @@ class _Window:
     e: int
     method: str
     padded: int
-    v_in: np.ndarray | None      # the entry values of a group's first window (None: window 0)
+    v_in: object                 # entry values [m, m]: a kept window's, or a group's first's
+    #                              (a ``_memory.Spilled``); None for window 0 and the others
     back: np.ndarray | None
     extra: object
     first: bool = False          # the first window of a group rebuilt together (``GROUP``)
+
+    @property
+    def nbytes(self) -> int:
+        return _nbytes(self.back) + _nbytes(self.extra) + _nbytes(self.v_in)
 
 
 def _run(method: str, ab, pair, unary, dt, dtype, v_in, padded):
@@ -175,10 +188,16 @@ def windowed_dp(n: int, build: Callable, dt: float, *, length: int = WINDOW, met
     Returns ``WindowedDPResult(cost, path, stats)``: the cost in the kernel's dtype and
     ``int64[n]`` candidate indices, as ``exact_dp``.
     """
+    with _memory.Spill() as store:
+        return _windowed_dp(n, build, dt, length, method, bounded_from, BUDGET if budget is None else budget,
+                            dtype, throw, take, progress, label, store)
+
+
+def _windowed_dp(n, build, dt, length, method, bounded_from, budget, dtype, throw, take, progress, label,
+                 store) -> WindowedDPResult:
     windows = spans(n, length)
-    budget = BUDGET if budget is None else budget
     tick = _progress.stage(progress, label, n)
-    done, kept, v, dropped = [], 0, None, 0
+    done, kept, v, dropped, held = [], [], None, 0, 0
     for s, e in windows:
         ab, pair, unary, extra = build(s, e)
         m = ab.shape[-1]
@@ -191,16 +210,18 @@ def windowed_dp(n: int, build: Callable, dt: float, *, length: int = WINDOW, met
                 raise (no_path_error(pair) if v_in is None else
                        no_path_error(pair[1:], first=s + 1, reach=np.isfinite(v_in).any(0)))
             return WindowedDPResult(np.inf, failed_path(n), WindowedStats(windows, [], [], 0))
-        w = _Window(s, e, how, padded, None, None, None)
-        size = back.nbytes + _nbytes(extra)
-        if not dropped and kept + size <= budget:
-            kept += size
-            w.back, w.extra = back, extra
-        else:                                                  # this and every later window
-            w.first = dropped % GROUP == 0
-            w.v_in = v_in if w.first else None
-            dropped += 1
+        w = _Window(s, e, how, padded, v_in, back, extra)
+        kept.append(w)
         done.append(w)
+        size = sum(x.nbytes for x in kept)
+        held = max(held, size)
+        while kept and size > budget:                       # drop the oldest: a prefix of the windows
+            old = kept.pop(0)
+            size -= old.nbytes
+            old.first = dropped % GROUP == 0
+            old.back = old.extra = None
+            old.v_in = store.put(old.v_in) if old.first and old.v_in is not None else None
+            dropped += 1
         _memory.release()
         if tick is not None:
             tick(e - (s if v_in is None else s + 2))
@@ -213,7 +234,7 @@ def windowed_dp(n: int, build: Callable, dt: float, *, length: int = WINDOW, met
     for k in range(len(done) - 1, -1, -1):
         w = done[k]
         if w.back is None:
-            _rerun(done, k, build, dt, dtype, again)
+            held = max(held, _rerun(done, k, build, dt, dtype, again))
         b, c = path[w.e - 2], path[w.e - 1]
         for j in range(w.e - w.s - 3, -1, -1):
             a = int(w.back[j, b, c])
@@ -223,21 +244,23 @@ def windowed_dp(n: int, build: Callable, dt: float, *, length: int = WINDOW, met
             take(w.s, w.e, w.extra, path[w.s:w.e].copy())
         w.back = w.extra = w.v_in = None                  # free as the backtrack passes
     _memory.release()
-    stats = WindowedStats(windows, [w.method for w in done], [w.padded for w in done], len(rebuilt))
+    stats = WindowedStats(windows, [w.method for w in done], [w.padded for w in done], len(rebuilt), held)
     return WindowedDPResult(cost, path, stats)
 
 
-def _rerun(done: list, k: int, build, dt, dtype, again) -> None:
+def _rerun(done: list, k: int, build, dt, dtype, again) -> int:
     """Rebuild the group of windows that ends with window ``k``: its graphs, and its forward pass
-    from the entry values of its first window, keeping each window's back-pointers and extra."""
+    from the entry values of its first window, keeping each window's back-pointers and extra.
+    Returns the bytes the windows up to ``k`` then hold (the group's)."""
     g = k
     while not done[g].first:
         g -= 1
     v = None
     for w in done[g:k + 1]:
         ab, pair, unary, w.extra = build(w.s, w.e)
-        v_in = w.v_in if w.first else _fit(v, ab.shape[-1])
+        v_in = (w.v_in.load() if isinstance(w.v_in, _memory.Spilled) else w.v_in) if w.first else _fit(v, ab.shape[-1])
         v, w.back = _run(w.method, ab, pair, unary, dt, dtype, v_in, w.padded)
         _memory.release()
         if again is not None:
             again(w.e - w.s)
+    return sum(x.nbytes for x in done[:k + 1])
