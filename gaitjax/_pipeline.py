@@ -15,7 +15,7 @@ import numpy as np
 from ._candidates.candidate_set import CandidateSet, CandidateSummary, build_candidates
 from ._candidates.knowledge import default_knowledge
 from ._candidates.transitions import add_stance_cost, fr_rule, k_nearest, path_stance_cost
-from ._continuous.refine import RefineResult, refine
+from ._continuous.refine import RefineResult, compile_ahead, refine
 from ._errors import InputError
 from ._model.body import JOINTS, BodyModel, HeadModel
 from ._model.camera import Camera
@@ -185,6 +185,12 @@ def interpret(
                                                  head_confidence=None), body, camera, head, settings.candidates, neck)
     frame = frame_from_head(pose.neck, pose.R, up, window_half(obs.fps))
     timings["head_pose_s"] = time.perf_counter() - t0
+    if settings.refine.enabled:                       # its compilation, while the heap is small
+        t0 = time.perf_counter()
+        compile_ahead(obs.frames, body, camera, obs.fps, settings.refine, head=head,
+                      use_head=settings.refine.head and head is not None and obs.head2d is not None,
+                      progress=progress)
+        timings["refine_compile_s"] = time.perf_counter() - t0
 
     walker = frame if settings.candidates.walking_rules == "walker" and settings.candidates.knowledge is None else None
     dt = 1.0 / obs.fps

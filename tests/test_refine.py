@@ -316,3 +316,35 @@ def test_floor_holds_on_real_walks_and_sees_a_stance_ankle_moved_in_depth(walk_n
     moved = x.copy()
     moved[np.arange(n), stance] *= (x[np.arange(n), stance, 2] + 0.25)[:, None] / x[np.arange(n), stance, 2:3]
     assert np.all(r - floor_rows(moved) > 3.0)
+
+
+@pytest.mark.parametrize("head", [True, False])
+def test_interpret_compiles_the_refinement_before_the_search(monkeypatch, head):
+    """``interpret`` compiles every program its refinement will run (``compile_ahead``) before the
+    search, while the heap is small: the refinement then compiles nothing of its own."""
+    from gaitjax import Observations, Settings, interpret
+
+    seq = synthetic_walk("front-right", frames=12, noise_px=1.0, seed=2)
+    calls, ahead = [], [False]
+    real_program, real_ahead = refine_module._program, refine_module.compile_ahead
+
+    def program(args):
+        calls.append(("ahead" if ahead[0] else "refine", refine_module._key(*args)))
+        return real_program(args)
+
+    def compile_ahead(*a, **kw):
+        ahead[0] = True
+        try:
+            return real_ahead(*a, **kw)
+        finally:
+            ahead[0] = False
+
+    monkeypatch.setattr(refine_module, "_program", program)
+    monkeypatch.setattr("gaitjax._pipeline.compile_ahead", compile_ahead)
+    settings = Settings(refine=RefineSettings(head=head, rounds=1))
+    interp = interpret(Observations(seq.joints2d, seq.head2d, seq.fps), seq.body, seq.camera, seq.head, settings)
+    assert interp.refined is not None and "refine_compile_s" in interp.timings
+    kinds = [k for k, _ in calls]
+    assert kinds[0] == "ahead" and "refine" in kinds and kinds.index("refine") > max(
+        i for i, k in enumerate(kinds) if k == "ahead")
+    assert {key for k, key in calls if k == "refine"} <= {key for k, key in calls if k == "ahead"}

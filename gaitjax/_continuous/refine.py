@@ -36,7 +36,9 @@ the residuals couple at most three consecutive frames, so the normal equations a
 block-pentadiagonal (``O(N P^3)`` per step).  Long sequences are refined in overlapping windows
 of ``window`` frames, blended over their ``overlap``; windows are padded to a multiple of 64
 frames so that they share compilations.  The answer is kept if its objective is not above the
-start's (it never is, except on a failed solve, which ``strict`` makes an error).
+start's (it never is, except on a failed solve, which ``strict`` makes an error).  The solves are
+compiled ahead of time, one program per padded size (``_program``); ``compile_ahead`` compiles
+them before a run's search, where XLA's compilation (about 570 MiB) meets a small heap.
 """
 
 from __future__ import annotations
@@ -44,18 +46,19 @@ from __future__ import annotations
 import dataclasses
 import warnings
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from .. import _memory
+from .. import _memory, _progress
 from .._errors import InputError, RefineError, Result
 from .._model.body import JOINT_INDEX, JOINTS, SEG_A, SEG_B, SEGMENT_NAMES, BodyModel, HeadModel
 from .._model.camera import Camera
 from .._perception.tracks import track_sigma
 from .._perception.walker_frame import frame_from_posture, window_half
 from .._settings import RefineSettings, check_number
-from .refine_problem import HELD, N_JOINTS, Problem, joints_of, solve, stance_height
+from .refine_problem import HELD, LEVEL, N_JOINTS, Problem, joints_of, solve, stance_height
 
 #: Acceleration tolerance per joint (m/s^2, per axis), ``JOINTS`` order.  On the three CMU walks
 #: at 30 fps the joints' RMS acceleration is 3-15 m/s^2 (norm) at 1.0-1.1 m/s and about twice that
@@ -221,6 +224,58 @@ def _problem(a: int, b: int, size: int, d: _Data, body: BodyModel, camera: Camer
 
 
 
+#: The refinement's compiled programs, by ``_key``: ``solve`` compiled ahead of time, so that
+#: ``compile_ahead`` can compile what a run will need before the search.
+_PROGRAMS: dict = {}
+
+
+def _key(y0, p: Problem, max_steps: int, tol: float) -> tuple:
+    """What a compiled ``solve`` is specific to: every array's shape and dtype, and the statics."""
+    leaves = jax.tree_util.tree_leaves((y0, p))
+    return tuple((x.shape, str(x.dtype)) for x in leaves) + (max_steps, tol)
+
+
+def _program(args):
+    """``solve`` compiled for ``args = (y0, problem, max_steps, tol)``, compiled on first use."""
+    key = _key(*args)
+    if key not in _PROGRAMS:
+        _PROGRAMS[key] = solve.lower(*args).compile()
+        _memory.release()
+    return _PROGRAMS[key]
+
+
+def compile_ahead(frames: int, body: BodyModel, camera: Camera, fps: float, settings: RefineSettings | None = None,
+                  *, head: HeadModel | None = None, use_head: bool = False, progress=None) -> int:
+    """Compile now what ``refine`` of ``frames`` frames will run: one program per padded window
+    size.  Returns how many programs that is.
+
+    XLA's compilation of the refinement takes about 570 MiB (``benchmarks/RESULTS.md``, "Memory
+    of long runs"), whatever the length.  ``interpret`` calls this before the search, while the
+    heap is small, rather than after it, on a heap that holds the DP's leftovers.  With the
+    persistent compilation cache (the CLI's default) it loads the programs instead.  Only the
+    arrays' shapes matter, so the data are zeros.  ``use_head`` as ``refine`` decides it
+    (``settings.head``, and a head model, its points and its pose).  ``progress``: the
+    ``_progress`` protocol; stage "refinement's compilation" counts the programs.
+    """
+    s = settings or RefineSettings()
+    n_head = len(head.points) if use_head else 0
+    uv = np.zeros((frames, N_JOINTS, 2))
+    d = _data(uv, np.zeros(uv.shape[:2]), head, np.zeros((frames, n_head, 2)), None,
+              np.broadcast_to(np.eye(3), (frames, 3, 3)), use_head)
+    up, forward = np.array([0.0, -1.0, 0.0]), np.tile([0.0, 0.0, -1.0], (frames, 1))
+    first = {}                                       # a window of each padded size
+    for a, b in windows(frames, s.window, s.overlap):
+        first.setdefault(-(-(b - a) // PAD_TO) * PAD_TO, (a, b))
+    tick = _progress.stage(progress, "refinement's compilation", len(first))
+    for size, (a, b) in first.items():
+        y0 = np.zeros((size, LEVEL + 1 + (3 if use_head else 0)))
+        p = _problem(a, b, size, d, body, camera, fps, 1.0, up, forward, ACCEL_REFERENCE_SPEED, y0, s)
+        _program((jnp.asarray(y0, dtype=p.uv.dtype), p, int(s.max_steps), float(s.tol)))
+        if tick is not None:
+            tick(1)
+    return len(first)
+
+
 def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: RefineSettings, use_head: bool,
                    progress=None):
     """One round: every window solved from ``x``; ``(x, steps, converged, objectives)``.
@@ -234,7 +289,8 @@ def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: Refine
         y0 = np.concatenate([x[a:b].reshape(b - a, -1), level, np.zeros((b - a, 3 if use_head else 0))], -1)
         y0 = np.concatenate([y0, np.repeat(y0[-1:], size - (b - a), 0)], 0)
         p = _problem(a, b, size, d, body, camera, fps, sigma, up, forward, speed, y0, s)
-        y, result, k, o0, o1 = solve(jnp.asarray(y0, dtype=p.uv.dtype), p, int(s.max_steps), float(s.tol))
+        args = (jnp.asarray(y0, dtype=p.uv.dtype), p, int(s.max_steps), float(s.tol))
+        y, result, k, o0, o1 = _program(args)(*args)
         o0, o1 = float(o0), float(o1)
         xw = np.asarray(joints_of(y), dtype=np.float64)[: b - a]
         _memory.release()

@@ -258,7 +258,10 @@ def _rerun(done: list, k: int, build, dt, dtype, again) -> int:
     v = None
     for w in done[g:k + 1]:
         ab, pair, unary, w.extra = build(w.s, w.e)
-        v_in = (w.v_in.load() if isinstance(w.v_in, _memory.Spilled) else w.v_in) if w.first else _fit(v, ab.shape[-1])
+        if w.first:                                  # None (window 0), or read back from the spill
+            v_in = w.v_in.load() if isinstance(w.v_in, _memory.Spilled) else w.v_in
+        else:
+            v_in = _fit(v, ab.shape[-1])
         v, w.back = _run(w.method, ab, pair, unary, dt, dtype, v_in, w.padded)
         _memory.release()
         if again is not None:
