@@ -320,8 +320,9 @@ def test_floor_holds_on_real_walks_and_sees_a_stance_ankle_moved_in_depth(walk_n
 
 @pytest.mark.parametrize("head", [True, False])
 def test_interpret_compiles_the_refinement_before_the_search(monkeypatch, head):
-    """``interpret`` compiles every program its refinement will run (``compile_ahead``) before the
-    search, while the heap is small: the refinement then compiles nothing of its own."""
+    """Without a persistent compilation cache (as under pytest), ``interpret`` compiles every
+    program its refinement will run (``compile_ahead``) before the search, while the heap is
+    small: the refinement then compiles nothing of its own."""
     from gaitjax import Observations, Settings, interpret
 
     seq = synthetic_walk("front-right", frames=12, noise_px=1.0, seed=2)
@@ -339,6 +340,7 @@ def test_interpret_compiles_the_refinement_before_the_search(monkeypatch, head):
         finally:
             ahead[0] = False
 
+    monkeypatch.setattr(refine_module, "_persistent_cache", lambda: False)   # as under pytest
     monkeypatch.setattr(refine_module, "_program", program)
     monkeypatch.setattr("gaitjax._pipeline.compile_ahead", compile_ahead)
     settings = Settings(refine=RefineSettings(head=head, rounds=1))
@@ -348,3 +350,11 @@ def test_interpret_compiles_the_refinement_before_the_search(monkeypatch, head):
     assert kinds[0] == "ahead" and "refine" in kinds and kinds.index("refine") > max(
         i for i, k in enumerate(kinds) if k == "ahead")
     assert {key for k, key in calls if k == "refine"} <= {key for k, key in calls if k == "ahead"}
+
+
+def test_with_a_persistent_cache_nothing_is_compiled_ahead(monkeypatch, walk):
+    """With the cache the refinement loads its programs from it; loading them ahead would hold
+    them through the search."""
+    monkeypatch.setattr(refine_module, "_persistent_cache", lambda: True)
+    monkeypatch.setattr(refine_module, "_program", lambda args: pytest.fail("compiled ahead"))
+    assert refine_module.compile_ahead(len(walk.joints3d), walk.body, walk.camera, walk.fps) == 0

@@ -37,8 +37,9 @@ block-pentadiagonal (``O(N P^3)`` per step).  Long sequences are refined in over
 of ``window`` frames, blended over their ``overlap``; windows are padded to a multiple of 64
 frames so that they share compilations.  The answer is kept if its objective is not above the
 start's (it never is, except on a failed solve, which ``strict`` makes an error).  The solves are
-compiled ahead of time, one program per padded size (``_program``); ``compile_ahead`` compiles
-them before a run's search, where XLA's compilation (about 570 MiB) meets a small heap.
+compiled ahead of time, one program per padded size (``_program``); without a persistent
+compilation cache ``compile_ahead`` compiles them before a run's search, where XLA's compilation
+(about 570 MiB) meets a small heap.
 """
 
 from __future__ import annotations
@@ -246,17 +247,20 @@ def _program(args):
 
 def compile_ahead(frames: int, body: BodyModel, camera: Camera, fps: float, settings: RefineSettings | None = None,
                   *, head: HeadModel | None = None, use_head: bool = False, progress=None) -> int:
-    """Compile now what ``refine`` of ``frames`` frames will run: one program per padded window
-    size.  Returns how many programs that is.
+    """Compile now what ``refine`` of ``frames`` frames will run, one program per padded window
+    size, unless JAX keeps a persistent compilation cache.  Returns how many programs it compiled.
 
     XLA's compilation of the refinement takes about 570 MiB (``benchmarks/RESULTS.md``, "Memory
     of long runs"), whatever the length.  ``interpret`` calls this before the search, while the
     heap is small, rather than after it, on a heap that holds the DP's leftovers.  With the
-    persistent compilation cache (the CLI's default) it loads the programs instead.  Only the
-    arrays' shapes matter, so the data are zeros.  ``use_head`` as ``refine`` decides it
+    persistent cache (the CLI's default) the refinement loads its programs from it, and loading
+    them here instead would hold 60-80 MiB more through the search, so this does nothing.  Only
+    the arrays' shapes matter, so the data are zeros.  ``use_head`` as ``refine`` decides it
     (``settings.head``, and a head model, its points and its pose).  ``progress``: the
     ``_progress`` protocol; stage "refinement's compilation" counts the programs.
     """
+    if _persistent_cache():
+        return 0
     s = settings or RefineSettings()
     n_head = len(head.points) if use_head else 0
     uv = np.zeros((frames, N_JOINTS, 2))
@@ -274,6 +278,11 @@ def compile_ahead(frames: int, body: BodyModel, camera: Camera, fps: float, sett
         if tick is not None:
             tick(1)
     return len(first)
+
+
+def _persistent_cache() -> bool:
+    """Whether JAX writes compiled programs to a persistent cache (the CLI turns it on)."""
+    return bool(jax.config.jax_enable_compilation_cache and jax.config.jax_compilation_cache_dir)
 
 
 def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: RefineSettings, use_head: bool,
