@@ -63,6 +63,11 @@ def test_interpret_opens_one_stage_each_and_a_bare_callable_hears_the_candidates
     rec = Record()
     settings = Settings(window=window)
     a = interpret(obs, seq.body, seq.camera, seq.head, settings, progress=rec)
+    # without a persistent compilation cache (pytest) the refinement is compiled first, unless
+    # an earlier test of this process compiled its one program already
+    compiled = [s for s in rec.stages if s[0] == "refinement's compilation"]
+    assert [(s[1], sum(s[2])) for s in compiled] in ([], [(1, 1)]) and rec.stages[:len(compiled)] == compiled
+    rec.stages = rec.stages[len(compiled):]
     names = [s[0] for s in rec.stages]
     assert names == ["candidates", "exact DP", "refinement"]
     for name, total, steps in rec.stages:

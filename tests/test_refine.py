@@ -341,6 +341,7 @@ def test_interpret_compiles_the_refinement_before_the_search(monkeypatch, head):
             ahead[0] = False
 
     monkeypatch.setattr(refine_module, "_persistent_cache", lambda: False)   # as under pytest
+    monkeypatch.setattr(refine_module, "_PROGRAMS", {})      # nothing compiled by earlier tests
     monkeypatch.setattr(refine_module, "_program", program)
     monkeypatch.setattr("gaitjax._pipeline.compile_ahead", compile_ahead)
     settings = Settings(refine=RefineSettings(head=head, rounds=1))

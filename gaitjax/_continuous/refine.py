@@ -248,7 +248,8 @@ def _program(args):
 def compile_ahead(frames: int, body: BodyModel, camera: Camera, fps: float, settings: RefineSettings | None = None,
                   *, head: HeadModel | None = None, use_head: bool = False, progress=None) -> int:
     """Compile now what ``refine`` of ``frames`` frames will run, one program per padded window
-    size, unless JAX keeps a persistent compilation cache.  Returns how many programs it compiled.
+    size, unless JAX keeps a persistent compilation cache.  Returns how many programs it compiled
+    (0 for those compiled before).
 
     XLA's compilation of the refinement takes about 570 MiB (``benchmarks/RESULTS.md``, "Memory
     of long runs"), whatever the length.  ``interpret`` calls this before the search, while the
@@ -257,7 +258,8 @@ def compile_ahead(frames: int, body: BodyModel, camera: Camera, fps: float, sett
     them here instead would hold 60-80 MiB more through the search, so this does nothing.  Only
     the arrays' shapes matter, so the data are zeros.  ``use_head`` as ``refine`` decides it
     (``settings.head``, and a head model, its points and its pose).  ``progress``: the
-    ``_progress`` protocol; stage "refinement's compilation" counts the programs.
+    ``_progress`` protocol; stage "refinement's compilation" counts the programs (no stage when
+    there are none to compile).
     """
     if _persistent_cache():
         return 0
@@ -270,14 +272,19 @@ def compile_ahead(frames: int, body: BodyModel, camera: Camera, fps: float, sett
     first = {}                                       # a window of each padded size
     for a, b in windows(frames, s.window, s.overlap):
         first.setdefault(-(-(b - a) // PAD_TO) * PAD_TO, (a, b))
-    tick = _progress.stage(progress, "refinement's compilation", len(first))
+    missing = []
     for size, (a, b) in first.items():
         y0 = np.zeros((size, LEVEL + 1 + (3 if use_head else 0)))
         p = _problem(a, b, size, d, body, camera, fps, 1.0, up, forward, ACCEL_REFERENCE_SPEED, y0, s)
-        _program((jnp.asarray(y0, dtype=p.uv.dtype), p, int(s.max_steps), float(s.tol)))
+        args = (jnp.asarray(y0, dtype=p.uv.dtype), p, int(s.max_steps), float(s.tol))
+        if _key(*args) not in _PROGRAMS:
+            missing.append(args)
+    tick = _progress.stage(progress, "refinement's compilation", len(missing)) if missing else None
+    for args in missing:
+        _program(args)
         if tick is not None:
             tick(1)
-    return len(first)
+    return len(missing)
 
 
 def _persistent_cache() -> bool:
