@@ -15,7 +15,7 @@ import numpy as np
 from ._candidates.candidate_set import CandidateSet, CandidateSummary, build_candidates
 from ._candidates.knowledge import default_knowledge
 from ._candidates.transitions import add_stance_cost, fr_rule, k_nearest, path_stance_cost
-from ._continuous.refine import RefineResult, compile_ahead, refine
+from ._continuous.refine import RefineResult, compile_ahead, refine, uses_head
 from ._errors import InputError
 from ._model.body import JOINTS, BodyModel, HeadModel
 from ._model.camera import Camera
@@ -188,7 +188,7 @@ def interpret(
     if settings.refine.enabled:                       # its compilation, while the heap is small
         t0 = time.perf_counter()
         compile_ahead(obs.frames, body, camera, obs.fps, settings.refine, head=head,
-                      use_head=settings.refine.head and head is not None and obs.head2d is not None,
+                      use_head=uses_head(settings.refine, head, obs.head2d, pose.R),
                       progress=progress)
         timings["refine_compile_s"] = time.perf_counter() - t0
 

@@ -148,12 +148,7 @@ def stance_cost(cands: CandidateSet, weight: float) -> np.ndarray:
     translation.  Noise-free CMU 07_03 from the front went from 18 to 4.9 mm (oracle 4.6) at
     ``weight = 1000`` (per metre).
     """
-    ank = np.moveaxis(cands.positions[:, :, list(_ANKLES)], -1, 0)   # [3, N, M, 2]
-    out = np.zeros((cands.frames - 1, cands.size, cands.size))
-    for j in range(cands.frames - 1):            # the real candidates only, not the padding
-        ma, mb = int(cands.counts[j]), int(cands.counts[j + 1])
-        out[j, :ma, :mb] = _slower_ankle(ank[:, j, :ma, None], ank[:, j + 1, None, :mb], weight)
-    return out
+    return add_stance_cost(np.zeros((cands.frames - 1, cands.size, cands.size)), cands, weight)
 
 
 def add_stance_cost(pair: np.ndarray, cands: CandidateSet, weight: float) -> np.ndarray:
@@ -162,7 +157,7 @@ def add_stance_cost(pair: np.ndarray, cands: CandidateSet, weight: float) -> np.
     at 416 candidates holds 43 MB in each).  The padding is left as it is (forbidden in a
     transition set).  Returns ``pair``."""
     ank = np.moveaxis(cands.positions[:, :, list(_ANKLES)], -1, 0)   # [3, N, M, 2]
-    for j in range(cands.frames - 1):
+    for j in range(cands.frames - 1):                 # the real candidates only, not the padding
         ma, mb = int(cands.counts[j]), int(cands.counts[j + 1])
         block = pair[j, :ma, :mb]                     # a view: forbidden (+inf) stays +inf
         block += _slower_ankle(ank[:, j, :ma, None], ank[:, j + 1, None, :mb], weight)

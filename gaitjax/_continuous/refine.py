@@ -287,6 +287,12 @@ def compile_ahead(frames: int, body: BodyModel, camera: Camera, fps: float, sett
     return len(missing)
 
 
+def uses_head(settings: RefineSettings, head, head2d, head_R) -> bool:
+    """Whether ``refine`` fits the head: ``settings.head``, and a head model, its points and its
+    pose (``compile_ahead`` must be told the same)."""
+    return bool(settings.head and head is not None and head2d is not None and head_R is not None)
+
+
 def _persistent_cache() -> bool:
     """Whether JAX writes compiled programs to a persistent cache (the CLI turns it on)."""
     return bool(jax.config.jax_enable_compilation_cache and jax.config.jax_compilation_cache_dir)
@@ -362,7 +368,7 @@ def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, sett
     uv = np.asarray(joints2d, dtype=np.float64)
     conf = np.ones(uv.shape[:2]) if confidence is None else np.asarray(confidence, dtype=np.float64)
     _check(x, uv, conf, fps)
-    use_head = s.head and head is not None and head2d is not None and head_R is not None
+    use_head = uses_head(s, head, head2d, head_R)
     d = _data(uv, conf, head, head2d, head_confidence, head_R, use_head)
     sigma = s.pixel_sigma if s.pixel_sigma is not None else track_sigma(uv, d.weight > 0)
     steps, ok, obj = 0, True, (0.0, 0.0)
