@@ -10,7 +10,7 @@ from gaitjax._data.corruption import corrupt
 from gaitjax._metrics import (DECISIVE_M, decisive_limb_label_accuracy, depth_separation, error_budget,
                               field_metrics, procrustes_align)
 from gaitjax._model.body import JOINT_INDEX, LABELLED_JOINTS
-from gaitjax._model.walker_priors import FOREARM_RESIDUALS, N_RESIDUALS, WalkerPriors, walker_residuals
+from gaitjax._model.walker_priors import ARM_RESIDUALS, FOREARM_RESIDUALS, N_RESIDUALS, WalkerPriors, walker_residuals
 from gaitjax._perception.tracks import clean_tracks, fill_gaps, pixel_noise
 from gaitjax._perception.walker_frame import estimate_up, frame_from_posture, track_velocity, walker_frame
 from gaitjax._pipeline import Observations
@@ -171,6 +171,30 @@ def test_forearm_knowledge_holds_on_real_walks_and_sees_a_wrist_mirrored_in_dept
             own = slice(2 * k, 2 * k + 2)
             gain = (r2[:, own] ** 2).sum(1) - (r[:, own] ** 2).sum(1)
             assert gain[apart].mean() > 4.0, (yaw, k)
+
+
+@pytest.mark.parametrize("walk_name", ["07_03", "08_08", "16_15"])
+def test_upper_arm_knowledge_is_the_torsos_so_a_walker_leaning_sideways_keeps_both_arms_in_band(walk_name):
+    """The upper arms' outwards is the torso's (forward x the pelvis-neck axis), not gravity's.
+    On every real walk, in the camera frame with gravity's up (what the pipeline estimates), each
+    arm's mean residual lies within one tolerance (against gravity's right, CMU 16_15, leaning 2.7
+    degrees, reads its arms 2.2 and 9.0 degrees out).  Rolling the whole walker about its forward
+    leaves the residuals as they were; against gravity's right they move by 1.3 tolerances."""
+    import pathlib
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._data.mocap import mocap_sequence
+    path = pathlib.Path(__file__).parent / "data" / "cmu" / f"{walk_name}.bvh"
+    bvh = load_bvh_joints(path, "cmu-daz", units="cm", fps=30.0, start_frame=10, frames=60)
+    x = mocap_sequence(bvh, 40.0, distance=5.0, height=1.0)[0].joints3d
+    gravity = np.array([0.0, -1.0, 0.0])                  # the camera looks horizontally: image y is down
+    fwd = frame_from_posture(x, up=gravity)[1]
+    r = walker_residuals(x, gravity, fwd)[:, ARM_RESIDUALS]
+    assert np.abs(r.mean(0)).max() <= 1.0, r.mean(0)
+    pel = x[:, JOINT_INDEX["PEL"]][:, None]
+    for k in range(0, len(x), 15):                      # a sideways roll of 6 degrees about forward
+        roll = Rotation.from_rotvec(np.radians(6.0) * fwd[k]).as_matrix()
+        rolled = (x[k] - pel[k]) @ roll.T + pel[k]
+        np.testing.assert_allclose(walker_residuals(rolled, gravity, fwd[k])[ARM_RESIDUALS], r[k], atol=1e-9)
 
 
 def test_corruption_model_shares_and_confidences():

@@ -1,7 +1,8 @@
 """Knowledge in the walker's own frame, one formula for the discrete and the continuous stage.
 
 ``up`` (unit) and ``forward`` (unit, horizontal) come from the sequence (``walker_frame``);
-``lateral = forward x up`` is the walker's right.  Each residual is an angle (radians, as the
+``lateral = forward x up`` is the walker's right (the upper arms take the torso's,
+``forward x`` the pelvis-neck axis).  Each residual is an angle (radians, as the
 sine of it) in units of its tolerance; the discrete stage adds ``weight x 0.5 x sum r^2`` to a
 candidate's unary cost, the continuous refinement takes the residuals themselves.
 
@@ -10,7 +11,12 @@ residuals              what holds on real walking (CMU 07_03, 08_08, 16_15)     
 =====================  ======================================================  ==================
 legs (4)               thigh and shank out of the sagittal plane: -7..0 deg      5.7 deg
                        mean, 2-6 deg spread
-arms (2)               upper arm outwards of the sagittal plane: 2-10 deg        8 +- 4.6 deg
+arms (2)               upper arm outwards of the torso's sagittal plane (its     6.5 +- 4.6 deg
+                       right: forward x the pelvis-neck axis; the arm hangs
+                       from the girdle, so a walker leaning sideways does not
+                       read as one arm in, one out): 4.1-10.6 deg mean, pooled
+                       6.6, spread 1.7-3.9.  Against gravity's right, CMU
+                       16_15 (leaning 2.7 deg) reads 2.2 and 9.0 deg
 forearms (2 + 2)       forearm (elbow to wrist) outwards of the sagittal         6 +- 12 deg
                        plane: -4..14 deg mean, 2-15 deg spread; and the          (bend: none
                        elbow bends forwards (the forearm minus the upper         behind, 6 deg)
@@ -50,6 +56,8 @@ FOREARMS = ((J["RSH"], J["REB"], J["RWR"], 1.0), (J["LSH"], J["LEB"], J["LWR"], 
 GIRDLES = ((J["RSH"], J["LSH"]), (J["RHP"], J["LHP"]))
 #: The pairs whose mean fore-aft swing is held (upper arms, thighs): ``(right, left)`` segments.
 SWINGS = (((J["RSH"], J["REB"]), (J["LSH"], J["LEB"])), ((J["RHP"], J["RKN"]), (J["LHP"], J["LKN"])))
+#: Where the upper arms' residuals (right, left) lie in ``walker_residuals``.
+ARM_RESIDUALS = slice(len(LEGS), len(LEGS) + len(ARMS))
 #: Where the forearms' residuals (plane, bend; right then left) lie in ``walker_residuals``.
 FOREARM_RESIDUALS = slice(len(LEGS) + len(ARMS), len(LEGS) + len(ARMS) + 2 * len(FOREARMS))
 N_RESIDUALS = len(LEGS) + len(ARMS) + 2 * len(FOREARMS) + 2 + 3 * len(GIRDLES) + len(SWINGS)
@@ -60,7 +68,7 @@ class WalkerPriors:
     """Tolerances (degrees) of the walker-frame knowledge; see the module docstring."""
 
     plane_deg: float = 5.7
-    arm_out_deg: float = 8.0
+    arm_out_deg: float = 6.5
     arm_deg: float = 4.6
     lean_deg: float = 3.4
     lean_forward_deg: float = 1.15
@@ -102,15 +110,17 @@ def walker_residuals(pos, up, forward, priors: WalkerPriors = WalkerPriors(), xp
     out = []
     for a, b, sign in LEGS:
         out.append(sign * xp.sum(seg(a, b) * lat, -1) / (priors.plane_deg * rad))
+    t = seg(J["PEL"], J["NCK"])
+    # an upper arm hangs from the shoulder girdle: its outwards is the torso's, not gravity's
+    lat_torso = unit(xp.cross(forward, t), xp)
     for a, b, sign in ARMS:
-        s = sign * xp.sum(seg(a, b) * lat, -1)
+        s = sign * xp.sum(seg(a, b) * lat_torso, -1)
         out.append((s - xp.sin(priors.arm_out_deg * rad)) / (priors.arm_deg * rad))
     for a, b, c, sign in FOREARMS:
         fore = seg(b, c)
         out.append((sign * xp.sum(fore * lat, -1) - xp.sin(priors.forearm_out_deg * rad)) / (priors.forearm_deg * rad))
         # the elbow bends forwards: the forearm is ahead of the upper arm's line, never behind it
         out.append(xp.maximum(-xp.sum((fore - seg(a, b)) * forward, -1), 0.0) / (priors.elbow_back_deg * rad))
-    t = seg(J["PEL"], J["NCK"])
     out.append(xp.sum(t * lat, -1) / (priors.lean_deg * rad))
     out.append((xp.sum(t * forward, -1) - xp.sin(priors.lean_forward_deg * rad)) / (priors.lean_deg * rad))
     for a, b in GIRDLES:
