@@ -344,7 +344,8 @@ def main(argv=None) -> int:
             results = json.load(f)["runs"]
         meta = {}
     else:
-        from ._util import machine
+        from ._util import code_version, machine
+        commit = code_version()        # before the runs: the code they measure
         specs = yaw_runs(args.quick, args.full) if args.yaws else runs(args.quick)
         t0 = time.perf_counter()
         n = [0]
@@ -357,11 +358,15 @@ def main(argv=None) -> int:
                   f"{' corrupted' if r['missing'] else ''}: {what}", file=sys.stderr, flush=True)
 
         results = sweep(specs, args.workers, progress, os.path.join(out, f"{name}.partial.jsonl"))
-        meta = {"machine": machine(), "total_s": time.perf_counter() - t0, "workers": args.workers}
+        meta = {"machine": machine(), "commit": commit, "total_s": time.perf_counter() - t0,
+                "workers": args.workers}
         _write(os.path.join(out, f"{name}.json"), json.dumps(dict(meta, runs=results), indent=1) + "\n")
         if os.path.exists(os.path.join(out, f"{name}.partial.jsonl")):
             os.remove(os.path.join(out, f"{name}.partial.jsonl"))   # a finished sweep is never resumed
     md = tab(results)
+    if meta.get("commit"):
+        title, rest = md.split("\n", 1)
+        md = f"{title}\n\nMeasured at commit {meta['commit']}.\n{rest}"
     _write(os.path.join(out, md_name), md + "\n")
     fig(results, os.path.join(out, f"{name}.png"))
     print(md)

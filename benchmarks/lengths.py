@@ -32,7 +32,6 @@ import contextlib
 import io
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -132,9 +131,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=HERE, help="folder of LENGTHS.md and lengths.json")
     args = p.parse_args(argv)
     os.environ.setdefault("GAITJAX_NO_CACHE", "1")
-    commit = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True).stdout.strip() or "unknown"
-    from ._util import machine
+    from ._util import code_version, machine
+    commit = code_version()
 
     rows = []
     with tempfile.TemporaryDirectory(prefix="gaitjax-lengths-") as tmp:
