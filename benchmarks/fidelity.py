@@ -341,8 +341,8 @@ def main(argv=None) -> int:
     md_name = "YAWS.md" if args.yaws else "FIDELITY.md"
     if args.from_json:
         with open(args.from_json) as f:
-            results = json.load(f)["runs"]
-        meta = {}
+            saved = json.load(f)
+        results, meta = saved["runs"], {"commit": saved.get("commit")}
     else:
         from ._util import code_version, machine
         commit = code_version()        # before the runs: the code they measure
