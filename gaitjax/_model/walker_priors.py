@@ -11,12 +11,14 @@ residuals              what holds on real walking (CMU 07_03, 08_08, 16_15)     
 =====================  ======================================================  ==================
 legs (4)               thigh and shank out of the sagittal plane: -7..0 deg      5.7 deg
                        mean, 2-6 deg spread
-arms (2)               upper arm outwards of the torso's sagittal plane (its     6.5 +- 4.6 deg
+arms (2)               upper arm outwards of the torso's sagittal plane (its     6.5 +- 6 deg
                        right: forward x the pelvis-neck axis; the arm hangs
                        from the girdle, so a walker leaning sideways does not
                        read as one arm in, one out): 4.1-10.6 deg mean, pooled
-                       6.6, spread 1.7-3.9.  Against gravity's right, CMU
-                       16_15 (leaning 2.7 deg) reads 2.2 and 9.0 deg
+                       6.6, spread 1.7-3.9 (the walks' means differ as much:
+                       at 4.6 deg, 07_03's arms, 9-10.6 out, were mirrored).
+                       Against gravity's right, CMU 16_15 (leaning 2.7 deg)
+                       reads 2.2 and 9.0 deg
 forearms (2 + 2)       forearm (elbow to wrist) outwards of the sagittal         6 +- 12 deg
                        plane: -4..14 deg mean, 2-15 deg spread; and the          (bend: none
                        elbow bends forwards (the forearm minus the upper         behind, 6 deg)
@@ -69,7 +71,7 @@ class WalkerPriors:
 
     plane_deg: float = 5.7
     arm_out_deg: float = 6.5
-    arm_deg: float = 4.6
+    arm_deg: float = 6.0
     lean_deg: float = 3.4
     lean_forward_deg: float = 1.15
     girdle_deg: float = 5.7
