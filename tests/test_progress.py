@@ -49,7 +49,9 @@ def test_the_dp_reports_every_stage_as_it_runs_and_finds_the_same_optimum(search
 def test_the_refinement_reports_rounds_times_frames_window_by_window():
     seq = synthetic_walk("front-right", frames=50)
     got = []
-    kw = dict(window=24, overlap=6, rounds=2)
+    # 300 steps a round: in float64 (these tests) a window of the synthetic walker took 100-200
+    # since the upper arms' prior widened to 6 degrees; this test is about the reports
+    kw = dict(window=24, overlap=6, rounds=2, max_steps=300)
     a = refine(seq.joints3d, seq.joints2d, seq.body, seq.camera, seq.fps, progress=got.append, **kw)
     b = refine(seq.joints3d, seq.joints2d, seq.body, seq.camera, seq.fps, **kw)
     assert sum(got) == 2 * 50 and len(got) == 2 * 3           # three windows a round

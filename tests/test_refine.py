@@ -344,7 +344,9 @@ def test_interpret_compiles_the_refinement_before_the_search(monkeypatch, head):
     monkeypatch.setattr(refine_module, "_PROGRAMS", {})      # nothing compiled by earlier tests
     monkeypatch.setattr(refine_module, "_program", program)
     monkeypatch.setattr("gaitjax._pipeline.compile_ahead", compile_ahead)
-    settings = Settings(refine=RefineSettings(head=head, rounds=1))
+    # 300 steps: in float64 (these tests) this walk took more than 100 steps since the upper arms'
+    # prior widened to 6 degrees; this test is about what is compiled when
+    settings = Settings(refine=RefineSettings(head=head, rounds=1, max_steps=300))
     interp = interpret(Observations(seq.joints2d, seq.head2d, seq.fps), seq.body, seq.camera, seq.head, settings)
     assert interp.refined is not None and "refine_compile_s" in interp.timings
     kinds = [k for k, _ in calls]
