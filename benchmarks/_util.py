@@ -60,10 +60,13 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+#: The repository's root (the children run there, and git asks there).
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
 def code_version() -> str:
     """The repository's commit (short), with "+changes" when the tree differs from it."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    git = ["git", "-C", root]
+    git = ["git", "-C", ROOT]
     commit = subprocess.run(git + ["rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     if not commit:
         return "unknown"
@@ -105,7 +108,7 @@ def run_child(module: str, args: dict, timeout: float) -> dict:
     try:
         proc = subprocess.run([sys.executable, "-m", module, json.dumps(args)], capture_output=True,
                               text=True, timeout=timeout, env=env,
-                              cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+                              cwd=ROOT)
     except subprocess.TimeoutExpired:
         return {"error": f"timed out after {timeout:.0f} s"}
     wall = time.perf_counter() - t0
