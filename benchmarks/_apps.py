@@ -84,6 +84,20 @@ def _bench_refine(quick: bool):
 
 
 # ----------------------------------------------------------------------------- CLI cache
+#: ``gaitjax`` with the cache's threshold of before 2026-12-21 (programs compiled in under 0.2 s
+#: not cached), for the side-by-side row.
+_THRESHOLD_02 = """
+import sys, jax, gaitjax.cli as cli
+enable = cli.enable_compilation_cache
+def patched(*a, **k):
+    out = enable(*a, **k)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    return out
+cli.enable_compilation_cache = patched
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
 def bench_cli_cache(quick: bool):
     exe = os.path.join(os.path.dirname(sys.executable), "gaitjax")
     cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "gaitjax.cli"]
@@ -102,6 +116,13 @@ def bench_cli_cache(quick: bool):
         subprocess.run(cmd + ["demo", "--quiet", "--frames", frames, "--out", os.path.join(tmp, "o2")],
                        env=env_off, check=True, capture_output=True)
         times["cache disabled"] = time.perf_counter() - t0
+        # the previous threshold: programs that compiled in under 0.2 s were not cached
+        env_02 = dict(env, GAITJAX_CACHE_DIR=os.path.join(tmp, "cache02"))
+        for label in ("first, cache over 0.2 s only", "warm, cache over 0.2 s only"):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", _THRESHOLD_02, "demo", "--quiet", "--frames", frames, "--out",
+                            os.path.join(tmp, "o3")], env=env_02, check=True, capture_output=True)
+            times[label] = time.perf_counter() - t0
     rows = [[k, v, times["first (empty cache)"] / v] for k, v in times.items()]
     md = table(f"CLI compilation cache: `gaitjax demo --quiet --frames {frames}` wall (s), fresh processes",
                ["run", "wall s", "first / this"], rows)

@@ -32,6 +32,9 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     except OSError:
         return None
     jax.config.update("jax_compilation_cache_dir", path)
-    # Cache every program that took a noticeable time to compile (the default is 1 s).
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    # Cache every program, however fast it compiled (JAX's default keeps those over 1 s).  With
+    # 0.2 s a 60-frame reconstruct still recompiled about a second of small programs in every
+    # process (13.9 -> 12.8 s a run; benchmarks/RESULTS.md, "CLI compilation cache"); the whole
+    # cache of such a run is 68 entries, 1.3 MB.
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     return path
