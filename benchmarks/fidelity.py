@@ -54,8 +54,9 @@ LIMBS = ("right_arm", "left_arm", "right_leg", "left_leg")
 
 def yaw_runs(quick: bool, full: bool = False) -> list[dict]:
     """The view sweep's runs (see the module docstring); ``quick``: one walk, every 45 degrees,
-    noise-free; ``full``: every walk for every camera and noise level (81 runs, about an hour on
-    two cores; the default runs the 2.5 m camera and the 2 px rows on the first walk only)."""
+    noise-free; ``full``: every walk for every camera and noise level (81 runs, 34 minutes on two
+    quiet cores, what ``YAWS.md`` holds; the default runs the 2.5 m camera and the 2 px rows on
+    the first walk only, 53 runs)."""
     if quick:
         return [dict(walk="07_03", view=str(y), yaw=y, height=1.0, pitch=0.0, sigma=0.0, seed=0,
                      missing=0.0, outliers=0.0) for y in YAWS[::3]]
@@ -76,6 +77,7 @@ def yaw_runs(quick: bool, full: bool = False) -> list[dict]:
 
 def yaw_tables(results: list[dict]) -> str:
     """The Markdown report of the view sweep, against the views issue's goals."""
+    full = len({r["walk"] for r in results if r["height"] != CAMERAS[0][0]}) > 1
     md = ["# View sweep", "",
           "MPJPE of the answer (refined), mm, per yaw (0: walking towards the camera, 90: the right side, 180: "
           "walking away), mean (worst) over the three CMU walks; oracle: the best candidate's (the discrete "
@@ -83,7 +85,7 @@ def yaw_tables(results: list[dict]) -> str:
           "the decisive ones (whose two depths lie more than 30 mm apart, `gaitjax._metrics.depth_separation`; "
           "nearer, the label is a coin between two postures a few mm apart). Goals, noise-free: "
           "MPJPE <= 10 mm and <= 2x the oracle, limb label accuracy >= 0.95; at 2 px the worst yaw <= 1.5x "
-          "the best. `python -m benchmarks fidelity --yaws` reruns it.", ""]
+          f"the best. `python -m benchmarks fidelity --yaws{' --full' if full else ''}` reruns it.", ""]
     for h, pitch in CAMERAS:
         cam = f"camera {h:g} m, " + ("looking horizontally" if pitch == 0.0 else "looking down at the walk")
         md += [f"## {cam}", "", "| yaw | MPJPE σ = 0 | oracle | worst limb accuracy | decisive labels | goals met | "
