@@ -160,6 +160,8 @@ def test_compilation_cache_is_off_in_tests_and_with_the_opt_out(monkeypatch, tmp
     try:
         assert enable_compilation_cache(str(tmp_path / "c")) == str(tmp_path / "c")
         assert (tmp_path / "c").is_dir() and jax.config.jax_compilation_cache_dir == str(tmp_path / "c")
+        # every program is kept: at 0.2 s a warm 60-frame reconstruct recompiled a second of them
+        assert jax.config.jax_persistent_cache_min_compile_time_secs == 0.0
     finally:
         jax.config.update("jax_compilation_cache_dir", old)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", old_t)
