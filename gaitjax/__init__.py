@@ -21,8 +21,8 @@ One public namespace over private stage subpackages, in the order the data flows
 - ``_report``: figures (``plot_sticks``), tables, atomic output.
 
 ``interpret`` (``_pipeline``) ties the stages together under one ``Settings`` (``_settings``);
-``evaluate`` (``_metrics``) measures a result against the truth; ``gaitjax.cli`` is the command
-line.  docs/design.md describes the method and the conventions.
+``evaluate`` (``_metrics``) measures a result against the truth, ``cost_terms`` (``_explain``)
+splits its cost by term; ``gaitjax.cli`` is the command line.  docs/design.md describes the method and the conventions.
 
 Failure (docs/design.md, "Failure"): every error raised on purpose is a ``GaitjaxError``, bad
 input an ``InputError``; each search takes ``throw=True`` and, with ``throw=False``, returns
@@ -49,6 +49,7 @@ from ._data.openpose import openpose_frames, read_openpose
 from ._data.people import Detections, Keypoints, assemble, track
 from ._data.walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
 from ._errors import GaitjaxError, InputError, NoCandidateError, NoPathError, RefineError, Result
+from ._explain import cost_terms, with_labels_of
 from ._metrics import error_budget, evaluate, field_metrics, joint_errors, procrustes_align
 from ._model.body import (
     D, F, HEAD_POINTS, JOINTS, LABELLED_JOINTS, LIMBS, R, SEGMENT_NAMES, SEGMENTS, TREE_EDGES,
@@ -102,7 +103,7 @@ __all__ = [
     # the pipeline, its settings, evaluation
     "Settings", "CandidateSettings", "SearchSettings", "RuleSettings", "RefineSettings", "Observations",
     "Interpretation", "interpret", "evaluate", "joint_errors", "field_metrics", "procrustes_align",
-    "error_budget",
+    "error_budget", "cost_terms", "with_labels_of",
     # data
     "VIEWS", "WalkerParams", "SyntheticSequence", "synthetic_walk", "BvhJoints", "parse_bvh",
     "load_bvh_joints", "mocap_sequence", "corrupt", "Keypoints", "read_openpose", "openpose_frames", "read_camera",

@@ -1,0 +1,102 @@
+"""``python -m benchmarks decide WALK YAW [--height M] [--pitch DEG|aim] [--noise-px S] [--seed K]``:
+what decides each limb's labels, on a CMU walk (``tests/data/cmu``) seen from a yaw.
+
+Runs the discrete stage (``evaluate``'s defaults, the exact DP, no refinement), then for each limb
+puts only that limb's labels right (the best candidate's, frame by frame:
+``gaitjax._explain.with_labels_of``) and prints how the path's cost changes, term by term
+(``cost_terms``): the paper's smoothness, the transitions (the stance foot), each penalty of the
+knowledge and the walker-frame residuals by group.  Where the limb's right labels are cheaper
+the search would have found them; where they are dearer, the rise names the knowledge that chose
+the wrong ones, and a fall in smoothness says the paper's cost alone preferred the truth
+(docs/design.md, "What smoothness can and cannot decide").  A measurement, not a test: it takes
+30 s to a few minutes a view.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import warnings
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+#: The limbs and the joints whose labels they carry (the shoulder's and hip's are the torso's).
+LIMB_JOINTS = {"right arm": ("REB", "RWR"), "left arm": ("LEB", "LWR"), "right leg": ("RKN", "RAK"),
+               "left leg": ("LKN", "LAK")}
+
+
+def decide(walk: str, yaw: float, height: float = 1.0, pitch="0", noise_px: float = 0.0, seed: int = 0) -> str:
+    """The report (Markdown) of one walk and view."""
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._data.mocap import mocap_sequence
+    from gaitjax._explain import cost_terms, with_labels_of
+    from gaitjax._metrics import DECISIVE_M, depth_separation
+    from gaitjax._model.body import JOINTS, LABELLED_JOINTS
+    from gaitjax._pipeline import interpret
+    from gaitjax.cli import build_parser
+    from gaitjax.cli._options import settings_from
+    from gaitjax.cli.evaluate import DEFAULT_START_FRAME, FLAGS, observations
+
+    bvh = load_bvh_joints(os.path.join(os.path.dirname(HERE), "tests", "data", "cmu", f"{walk}.bvh"), "cmu-daz",
+                          units="cm", fps=30.0, start_frame=DEFAULT_START_FRAME, frames=60)
+    seq, _ = mocap_sequence(bvh, str(yaw), distance=5.0, height=height, focal_px=1000.0, noise_px=noise_px,
+                            seed=seed, pitch_deg=pitch if pitch == "aim" else float(pitch))
+    args = build_parser().parse_args(["evaluate", "walk.bvh", "--solver", "dp", "--no-refine", "--seed", str(seed)])
+    settings = settings_from(args, "evaluate", FLAGS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        interp = interpret(observations(seq, args), seq.body, seq.camera, seq.head, settings, truth=seq.joints3d)
+    c, fr = interp.candidates, np.arange(interp.candidates.frames)
+    best = c.truth["best"]
+    decisive = depth_separation(seq.joints3d) > DECISIVE_M
+    mm = lambda p: 1e3 * float(np.linalg.norm(c.positions[fr, p] - seq.joints3d, axis=-1).mean())   # noqa: E731
+    chosen = cost_terms(interp, seq.body, settings)
+    rows, heads = {}, []
+    for limb, joints in LIMB_JOINTS.items():
+        slots = [LABELLED_JOINTS.index(JOINTS.index(j)) for j in joints]
+        wrong = np.any((c.labels[fr, interp.path][:, slots] != c.labels[fr, best][:, slots]) & decisive[:, slots], 1)
+        mixed = with_labels_of(interp, joints)
+        heads.append(f"{limb} ({int(wrong.sum())} wrong, {int((mixed != interp.path).sum())} relabelled)")
+        terms = cost_terms(interp, seq.body, settings, mixed)
+        for name in chosen:
+            rows.setdefault(name, []).append(terms[name] - chosen[name])
+        rows.setdefault("total", []).append(sum(v - chosen[k] for k, v in terms.items() if ":" not in k))
+        rows.setdefault("MPJPE, mm", []).append(mm(mixed) - mm(interp.path))
+    view = f"{walk} from {yaw:g} degrees, camera {height:g} m (pitch {pitch}), {noise_px:g} px"
+    md = [f"### What decides the limbs: {view}", "",
+          f"The discrete path: {mm(interp.path):.1f} mm (the best candidates': {mm(best):.1f} mm), cost "
+          f"{interp.cost:.1f}. Each column puts one limb's labels right (the best candidate's) and gives the change "
+          "of each term: wrong, the frames where a decisive label of the limb is wrong; relabelled, those where a "
+          "candidate with the right labels survived the knowledge. A positive total: the search had a reason; its "
+          "largest rises name the knowledge.", "",
+          "| term | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
+    for name, values in rows.items():
+        if name != "MPJPE, mm" and all(abs(v) < 0.05 for v in values):
+            continue
+        md.append(f"| {name} | " + " | ".join(f"{v:+.1f}" for v in values) + " |")
+    return "\n".join(md)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks decide", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("walk", choices=("07_03", "08_08", "16_15"), help="the CMU walk")
+    p.add_argument("yaw", type=float, help="camera yaw from the walking direction (degrees; 0: walking towards it)")
+    p.add_argument("--height", type=float, default=1.0, help="camera height (m)")
+    p.add_argument("--pitch", default="0", help="camera pitch below the horizontal (degrees), or 'aim'")
+    p.add_argument("--noise-px", type=float, default=0.0, help="Gaussian pixel noise (px)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    args = p.parse_args(argv)
+    if args.pitch != "aim":
+        try:
+            float(args.pitch)
+        except ValueError:
+            p.error(f"--pitch: {args.pitch!r} is neither a number of degrees nor 'aim'")
+    print(decide(args.walk, args.yaw, args.height, args.pitch, args.noise_px, args.seed))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
