@@ -85,7 +85,9 @@ def cost_terms(interp: Interpretation, body: BodyModel, settings: Settings = Set
     pos = c.positions[fr, path]                                         # [N, 14, 3]
     out = {"smoothness": path_cost_np(c.positions, path, interp.dt),
            "transitions": float(np.asarray(interp.pair, np.float64)[fr[:-1], path[:-1], path[1:]].sum())}
-    knowledge = settings.candidates.knowledge or default_knowledge(rules=settings.candidates.walking_rules)
+    knowledge = settings.candidates.knowledge
+    if knowledge is None:
+        knowledge = default_knowledge(rules=settings.candidates.walking_rules)
     ctx = {}
     if interp.head_pose is not None:
         ctx["forward"] = np.broadcast_to(walking_direction(interp.head_pose), (c.frames, 3))[:, None, :]
