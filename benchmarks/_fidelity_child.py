@@ -17,12 +17,11 @@ import time
 import warnings
 
 
-def main(spec: dict) -> dict:
-    t0 = time.perf_counter()
+def setup(spec: dict, *flags: str):
+    """``(sequence, observations, settings)`` of a run SPEC: the walk seen by its camera, and
+    ``evaluate``'s settings with the exact DP (and ``flags``, e.g. ``--no-refine``)."""
     from gaitjax._data.bvh_joints import load_bvh_joints
     from gaitjax._data.mocap import mocap_sequence
-    from gaitjax._metrics import evaluate
-    from gaitjax._pipeline import interpret
     from gaitjax.cli import build_parser
     from gaitjax.cli._options import settings_from
     from gaitjax.cli.evaluate import DEFAULT_START_FRAME, FLAGS, observations
@@ -33,9 +32,16 @@ def main(spec: dict) -> dict:
     seq, _ = mocap_sequence(bvh, spec["view"], distance=5.0, height=spec.get("height", 1.2), focal_px=1000.0,
                             noise_px=spec["sigma"], seed=spec["seed"], pitch_deg=spec.get("pitch", 0.0))
     args = build_parser().parse_args(["evaluate", "walk.bvh", "--solver", "dp", "--missing", str(spec["missing"]),
-                                      "--outliers", str(spec["outliers"]), "--seed", str(spec["seed"])])
-    obs = observations(seq, args)
-    settings = settings_from(args, "evaluate", FLAGS)
+                                      "--outliers", str(spec["outliers"]), "--seed", str(spec["seed"]), *flags])
+    return seq, observations(seq, args), settings_from(args, "evaluate", FLAGS)
+
+
+def main(spec: dict) -> dict:
+    t0 = time.perf_counter()
+    from gaitjax._metrics import evaluate
+    from gaitjax._pipeline import interpret
+
+    seq, obs, settings = setup(spec)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         interp = interpret(obs, seq.body, seq.camera, seq.head, settings, truth=seq.joints3d)

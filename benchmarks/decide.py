@@ -15,50 +15,40 @@ the wrong ones, and a fall in smoothness says the paper's cost alone preferred t
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import warnings
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-#: The limbs and the joints whose labels they carry (the shoulder's and hip's are the torso's).
-LIMB_JOINTS = {"right arm": ("REB", "RWR"), "left arm": ("LEB", "LWR"), "right leg": ("RKN", "RAK"),
-               "left leg": ("LKN", "LAK")}
 
 
 def decide(walk: str, yaw: float, height: float = 1.0, pitch="0", noise_px: float = 0.0, seed: int = 0) -> str:
     """The report (Markdown) of one walk and view."""
-    from gaitjax._data.bvh_joints import load_bvh_joints
-    from gaitjax._data.mocap import mocap_sequence
     from gaitjax._explain import cost_terms, with_labels_of
-    from gaitjax._metrics import DECISIVE_M, depth_separation
-    from gaitjax._model.body import JOINTS, LABELLED_JOINTS
+    from gaitjax._metrics import DECISIVE_M, depth_separation, field_metrics
+    from gaitjax._model.body import JOINTS, LABELLED_JOINTS, LIMBS
     from gaitjax._pipeline import interpret
-    from gaitjax.cli import build_parser
-    from gaitjax.cli._options import settings_from
-    from gaitjax.cli.evaluate import DEFAULT_START_FRAME, FLAGS, observations
 
-    bvh = load_bvh_joints(os.path.join(os.path.dirname(HERE), "tests", "data", "cmu", f"{walk}.bvh"), "cmu-daz",
-                          units="cm", fps=30.0, start_frame=DEFAULT_START_FRAME, frames=60)
-    seq, _ = mocap_sequence(bvh, str(yaw), distance=5.0, height=height, focal_px=1000.0, noise_px=noise_px,
-                            seed=seed, pitch_deg=pitch if pitch == "aim" else float(pitch))
-    args = build_parser().parse_args(["evaluate", "walk.bvh", "--solver", "dp", "--no-refine", "--seed", str(seed)])
-    settings = settings_from(args, "evaluate", FLAGS)
+    from ._fidelity_child import setup
+
+    spec = dict(walk=walk, view=str(yaw), height=height, pitch=pitch if pitch == "aim" else float(pitch),
+                sigma=noise_px, seed=seed, missing=0.0, outliers=0.0)
+    seq, obs, settings = setup(spec, "--no-refine")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        interp = interpret(observations(seq, args), seq.body, seq.camera, seq.head, settings, truth=seq.joints3d)
+        interp = interpret(obs, seq.body, seq.camera, seq.head, settings, truth=seq.joints3d)
     c, fr = interp.candidates, np.arange(interp.candidates.frames)
     best = c.truth["best"]
     decisive = depth_separation(seq.joints3d) > DECISIVE_M
-    mm = lambda p: 1e3 * float(np.linalg.norm(c.positions[fr, p] - seq.joints3d, axis=-1).mean())   # noqa: E731
+    mm = lambda p: field_metrics(c.positions[fr, p], seq.joints3d)["mpjpe_mm"]   # noqa: E731
     chosen = cost_terms(interp, seq.body, settings)
     rows, heads = {}, []
-    for limb, joints in LIMB_JOINTS.items():
+    for limb, chain in LIMBS.items():
+        joints = tuple(JOINTS[j] for j in chain[2:])           # the elbow and wrist, the knee and ankle
         slots = [LABELLED_JOINTS.index(JOINTS.index(j)) for j in joints]
         wrong = np.any((c.labels[fr, interp.path][:, slots] != c.labels[fr, best][:, slots]) & decisive[:, slots], 1)
         mixed = with_labels_of(interp, joints)
-        heads.append(f"{limb} ({int(wrong.sum())} wrong, {int((mixed != interp.path).sum())} relabelled)")
+        heads.append(f"{limb.replace('_', ' ')} ({int(wrong.sum())} wrong, {int((mixed != interp.path).sum())} relabelled)")
         terms = cost_terms(interp, seq.body, settings, mixed)
         for name in chosen:
             rows.setdefault(name, []).append(terms[name] - chosen[name])

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._candidates.candidate_set import knowledge_context
 from ._candidates.knowledge import DISCRETE_PRIORS, default_knowledge
 from ._errors import InputError
 from ._model.body import JOINTS, LABELLED_JOINTS, BodyModel
@@ -88,12 +89,8 @@ def cost_terms(interp: Interpretation, body: BodyModel, settings: Settings = Set
     knowledge = settings.candidates.knowledge
     if knowledge is None:
         knowledge = default_knowledge(rules=settings.candidates.walking_rules)
-    ctx = {}
-    if interp.head_pose is not None:
-        ctx["forward"] = np.broadcast_to(walking_direction(interp.head_pose), (c.frames, 3))[:, None, :]
-    if interp.walker_frame is not None:
-        ctx["up"] = np.asarray(interp.walker_frame[0], np.float64)
-        ctx["walker_forward"] = np.broadcast_to(interp.walker_frame[1], (c.frames, 3))[:, None, :]
+    forward = walking_direction(interp.head_pose) if interp.head_pose is not None else None
+    ctx = knowledge_context(c.frames, forward, interp.walker_frame)
     residual = np.zeros((c.frames, 1, len(LABELLED_JOINTS)))
     for k in knowledge:
         if k.mode == "filter":

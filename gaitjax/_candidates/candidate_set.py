@@ -145,12 +145,7 @@ def build_candidates(
         stop = min(n, start + chunk)
         tree = enumerate_tree(rays[start:stop], neck[start:stop], body.tree_lengths, merge_below)
         tree_counts[start:stop] = tree.valid.sum(1)
-        ctx = {}
-        if forward is not None:
-            ctx["forward"] = np.broadcast_to(forward, (n, 3))[start:stop][:, None, :]
-        if walker_frame is not None:
-            ctx["up"] = np.asarray(walker_frame[0], dtype=np.float64)
-            ctx["walker_forward"] = np.broadcast_to(walker_frame[1], (n, 3))[start:stop][:, None, :]
+        ctx = knowledge_context(n, forward, walker_frame, start, stop)
         alive, unary = _prune(tree, knowledge, body, ctx, relax, start, report, relaxed, first_frame)
         if truth is not None:
             _tree_truth(tree, alive, truth[start:stop], truth_out, start)
@@ -170,6 +165,19 @@ def build_candidates(
 #: ``_prune`` evaluates the next piece of knowledge on the surviving postures only, gathered per
 #: frame, once the most that survive in a frame is below this share of the postures evaluated.
 COMPACT_BELOW = 0.6
+
+
+def knowledge_context(n: int, forward=None, walker_frame=None, start: int = 0, stop: int | None = None) -> dict:
+    """The ``ctx`` the knowledge is evaluated with (``Knowledge``) for frames ``[start, stop)`` of
+    ``n``: the reference ``forward`` and the walker's ``up`` and ``forward``, each ``[F, 1, 3]``
+    (against the postures' axis) where given."""
+    ctx = {}
+    if forward is not None:
+        ctx["forward"] = np.broadcast_to(forward, (n, 3))[start:stop][:, None, :]
+    if walker_frame is not None:
+        ctx["up"] = np.asarray(walker_frame[0], dtype=np.float64)
+        ctx["walker_forward"] = np.broadcast_to(walker_frame[1], (n, 3))[start:stop][:, None, :]
+    return ctx
 
 
 def _prune(tree: Tree, knowledge, body: BodyModel, ctx: dict, relax: bool, start: int, report: dict,
