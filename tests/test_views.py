@@ -91,3 +91,37 @@ def test_the_walking_direction_of_a_straight_real_walk_does_not_follow_the_steps
         line -= (line @ up) * up
         err = np.degrees(np.arccos(np.clip(fwd @ (line / np.linalg.norm(line)), -1, 1)))
         assert err.max() < 6.0, (fps, err.max())
+
+
+@pytest.mark.parametrize("walk_name", ["07_03", "08_08", "16_15"])
+def test_neck_ahead_holds_on_real_walks_and_sees_both_shoulders_at_their_other_depth(walk_name):
+    """The one-sided shoulder rule (``neck_ahead``) costs nothing on any frame of a real walk, nor
+    for a neck at the shoulders' midpoint (OpenPose, COCO), and sees the pair of shoulders taken at
+    their other depth head-on from 2.5 m (which keeps every length) on every frame, by 2-4 cm."""
+    import pathlib
+    from gaitjax import default_knowledge
+    from gaitjax._candidates.candidate_set import knowledge_context
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._data.mocap import mocap_sequence
+    from gaitjax._model.geometry import two_depths, unit
+    path = pathlib.Path(__file__).parent / "data" / "cmu" / f"{walk_name}.bvh"
+    bvh = load_bvh_joints(path, "cmu-daz", units="cm", fps=30.0, start_frame=10, frames=60)
+    seq, _ = mocap_sequence(bvh, 0.0, distance=5.0, height=2.5, pitch_deg="aim")
+    x = seq.joints3d
+    rule = next(k for k in default_knowledge(rules="walker") if k.name == "neck_ahead")
+    assert rule.mode == "penalty" and rule.unit == "m"
+    ctx = knowledge_context(len(x), walker_frame=frame_from_posture(x)[:2])
+    body, res = seq.body, np.zeros((len(x), 1, 13))
+    assert np.all(rule.violation(x[:, None], res, body, ctx) == 0.0)
+    mid = x.copy()
+    mid[:, JOINT_INDEX["NCK"]] = 0.5 * (x[:, JOINT_INDEX["RSH"]] + x[:, JOINT_INDEX["LSH"]])
+    assert np.all(rule.violation(mid[:, None], res, body, ctx) == 0.0)
+    flipped = x.copy()
+    for s in ("RSH", "LSH"):
+        ray, neck = unit(x[:, JOINT_INDEX[s]]), x[:, JOINT_INDEX["NCK"]]
+        near, far, _ = two_depths(ray, neck, np.linalg.norm(x[:, JOINT_INDEX[s]] - neck, axis=-1))
+        depth = np.linalg.norm(x[:, JOINT_INDEX[s]], axis=-1)
+        flipped[:, JOINT_INDEX[s]] = np.where(np.abs(depth - near) < np.abs(depth - far), far, near)[:, None] * ray
+    v = rule.violation(flipped[:, None], res, body, ctx)[:, 0]
+    assert np.all((v > 0.02) & (v < 0.04)), (v.min(), v.max())
+    assert np.all(rule.violation(x[:, None], res, body, {}) == 0.0)

@@ -216,6 +216,29 @@ def _walker_frame(pos, residual, body, tol, ctx):
     return 0.5 * np.sum(r * r, axis=-1)
 
 
+def _neck_ahead(pos, residual, body, tol, ctx):
+    """The shoulders' midpoint does not lie ahead of the neck: metres by which it lies more than
+    ``tol`` in front of NCK along the walker's forward ``ctx["walker_forward"]``; 0 without one.
+
+    Both shoulders taken at their other depth keep every held length, the girdle along the
+    walker's left and the torso's lean, so nothing else sees the pair; seen head-on from above
+    it is what the smoothest path took for CMU 16_15 (docs/design.md, "Accuracy").  It moves the
+    shoulders' midpoint from 1.6 cm behind CMU's neck joint to 3.8 cm ahead of it.  The rule
+    holds for a neck at or ahead of the shoulder line (CMU, OpenPose, COCO and MediaPipe's
+    synthesised neck), not for one placed at C7, behind the shoulders."""
+    forward = ctx.get("walker_forward")
+    if forward is None:
+        return np.zeros(pos.shape[:-2])
+    mid = 0.5 * (pos[..., J["RSH"], :] + pos[..., J["LSH"], :]) - pos[..., J["NCK"], :]
+    return np.maximum(np.sum(mid * forward, axis=-1) - tol, 0.0)
+
+
+#: The one-sided shoulder rule (``_neck_ahead``) of ``rules="walker"``: tolerance (m) and unary
+#: cost per metre beyond it.  At 1000 per metre, the pair of flipped shoulders of CMU 16_15 seen
+#: head-on from 2.5 m pays about 28 a frame (3.8 cm ahead, less the 1 cm tolerance).
+NECK_AHEAD_TOL, NECK_AHEAD_WEIGHT = 0.01, 1000.0
+
+
 #: Unary cost per unit of the walker-frame knowledge (``_walker_frame``) with ``rules="walker"``.
 #: At 10 a girdle taken the wrong way round (the far shoulder for the near one) costs ~400, a
 #: thigh 10 degrees out of the sagittal plane ~15: noise-free CMU 07_03 from the side went from
@@ -243,7 +266,8 @@ def default_knowledge(
     the thighs' plane of motion, rule 4), penalties that hold on real captured walking, where
     the torso leans and rules 1-2 relative to the torso's frontal plane fail; ``"walker"`` adds
     to those the knowledge in the walker's own frame (``_walker_frame``, weight
-    ``WALKER_WEIGHT``), which needs the frame (``build_candidates(walker_frame=...)``).
+    ``WALKER_WEIGHT``, and the shoulders behind the neck, ``_neck_ahead``), which needs the frame
+    (``build_candidates(walker_frame=...)``).
     Penalties are the default because real walkers bend the rules (docs/design.md, "What
     smoothness can and cannot decide"): a hard
     filter tight enough to see a small swing removes the true posture of a slow walk.
@@ -276,4 +300,5 @@ def default_knowledge(
                 for name, fn, tol, weight in REAL_WALKING_PENALTIES]
     if rules == "walker":
         out.append(Knowledge("walker_frame", _walker_frame, 0.0, "sigma^2", "penalty", WALKER_WEIGHT * rule_weight))
+        out.append(Knowledge("neck_ahead", _neck_ahead, NECK_AHEAD_TOL, "m", "penalty", NECK_AHEAD_WEIGHT * rule_weight))
     return tuple(out)
