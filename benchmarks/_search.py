@@ -192,3 +192,82 @@ def bench_bounded(quick: bool):
     return md, out
 
 
+
+
+def _walk_instance(walk: str, view, noise_px: float = 0.0, frames: int = 60):
+    """The graph ``evaluate`` searches for a CMU walk in tests/data/cmu (defaults, no refinement):
+    an ``Interpretation`` that kept its candidates and transitions."""
+    import warnings
+
+    from gaitjax import interpret
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._data.mocap import mocap_sequence
+    from gaitjax.cli import build_parser
+    from gaitjax.cli._options import settings_from
+    from gaitjax.cli.evaluate import DEFAULT_START_FRAME, FLAGS, observations
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    bvh = load_bvh_joints(os.path.join(here, "tests", "data", "cmu", f"{walk}.bvh"), "cmu-daz", units="cm",
+                          fps=30.0, start_frame=DEFAULT_START_FRAME, frames=frames)
+    seq, _ = mocap_sequence(bvh, view, noise_px=noise_px, seed=0)
+    args = build_parser().parse_args(["evaluate", "walk.bvh", "--no-refine", "--no-prune"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return interpret(observations(seq, args), seq.body, seq.camera, seq.head, settings_from(args, "evaluate", FLAGS))
+
+
+def bench_pruned(quick: bool):
+    """The exact DP as the pipeline runs it (windows, bounded from BOUNDED_FROM candidates), pruned
+    by the cost to go against not pruned, side by side on the same graphs; same path asserted."""
+    from gaitjax import Observations, RefineSettings, Settings, interpret, synthetic_walk
+    from gaitjax._search.cost_to_go import cost_to_go
+    from gaitjax._search.windowed import windowed_dp
+    from gaitjax._settings import BOUNDED_FROM, PRUNE_FROM
+
+    cases = []
+    if quick:
+        seq = synthetic_walk(frames=30, view="front", noise_px=1.0, seed=0)
+        cases.append(("synthetic front, 1 px, 30 frames", interpret(
+            Observations(seq.joints2d, seq.head2d, seq.fps), seq.body, seq.camera, seq.head,
+            Settings(solver="dp", refine=RefineSettings(enabled=False), prune=False))))
+    else:
+        for walk, view, px in (("07_03", "front-right", 0.0), ("08_08", "front-right", 0.0),
+                               ("16_15", "front-right", 0.0), ("07_03", "front-right", 2.0),
+                               ("07_03", "front", 0.0), ("07_03", "side", 0.0)):
+            cases.append((f"CMU {walk} {view}, {px:g} px, 60 frames", _walk_instance(walk, view, px)))
+    out, rows = [], []
+    for name, interp in cases:
+        c = interp.candidates
+        ab = np.asarray(to_kernel_layout(c.positions), np.float64)
+        pair, unary, dt = np.asarray(interp.pair), c.unary, interp.dt
+
+        def build(s, e):
+            m = int(c.counts[s:e].max())
+            return ab[s:e, ..., :m], pair[s:e - 1, :m, :m], unary[s:e, :m], None
+
+        def plain():
+            return windowed_dp(c.frames, build, dt, bounded_from=BOUNDED_FROM)
+
+        def pruned():
+            return windowed_dp(c.frames, build, dt, bounded_from=BOUNDED_FROM, togo=cost_to_go(ab, pair, unary, dt))
+
+        ref, res = plain(), pruned()                     # also the compilation
+        assert np.array_equal(ref.path, res.path), name
+        t_plain = timeit(plain, repeats=2, warmup=0)
+        t_pruned = timeit(pruned, repeats=2, warmup=0)
+        t0 = time.perf_counter()
+        togo = cost_to_go(ab, pair, unary, dt)
+        t_togo = time.perf_counter() - t0
+        r = {"case": name, "m_max": int(c.counts.max()), "m_median": float(np.median(c.counts)),
+             "plain": t_plain, "pruned": t_pruned, "cost_to_go_s": t_togo, "tries": res.stats.tries,
+             "lower_over_optimum": togo.lower / ref.cost, "upper_over_optimum": togo.upper / ref.cost,
+             "cost": ref.cost, "pipeline_prunes": bool(np.median(c.counts) >= PRUNE_FROM),
+             "speedup": t_plain["wall_s"] / t_pruned["wall_s"]}
+        out.append(r)
+        rows.append([name, int(np.median(c.counts)), r["m_max"], t_plain["wall_s"], t_pruned["wall_s"], t_togo,
+                     r["speedup"], res.stats.tries, r["lower_over_optimum"], r["upper_over_optimum"],
+                     "yes" if r["pipeline_prunes"] else "no"])
+    md = table("Exact DP pruned by the cost to go vs not pruned (windows of 32, float32, warm; same path asserted)",
+               ["instance", "cands/frame (median)", "M (max)", "not pruned s", "pruned s", "of which cost to go s",
+                "x faster", "tries", "lower bound / optimum", "beam / optimum", "interpret prunes"], rows)
+    return md, out

@@ -28,8 +28,9 @@ from ._search.astar import AStarResult, astar, heuristic_slack
 from ._search.costs import path_cost_np, to_kernel_layout
 from ._search.row_minima import row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar
+from ._search.cost_to_go import cost_to_go
 from ._search.windowed import windowed_dp
-from ._settings import BOUNDED_FROM, CandidateSettings, RefineSettings, SearchSettings, Settings
+from ._settings import BOUNDED_FROM, PRUNE_FROM, CandidateSettings, RefineSettings, SearchSettings, Settings
 
 
 @dataclasses.dataclass(frozen=True)
@@ -293,8 +294,13 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
             m = int(cands.counts[s:e].max())
             return ab[s:e, ..., :m], pair[s:e - 1, :m, :m], cands.unary[s:e, :m], None
 
+        togo = None
+        if settings.prune and settings.dp != "full" and np.median(cands.counts) >= PRUNE_FROM:
+            t1 = time.perf_counter()
+            togo = cost_to_go(ab, pair, cands.unary, dt)
+            timings["cost_to_go_s"] = time.perf_counter() - t1
         res = windowed_dp(cands.frames, build, dt, length=settings.window, method=settings.dp,
-                          bounded_from=BOUNDED_FROM, progress=progress)
+                          bounded_from=BOUNDED_FROM, progress=progress, togo=togo)
         dp_method = res.stats.method
         exact = (path_cost_np(cands.positions, res.path, dt, cands.unary, pair), res.path)
         timings["dp_s"] = time.perf_counter() - t0

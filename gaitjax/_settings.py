@@ -37,6 +37,13 @@ WalkingRules = Literal["both", "filter", "penalty", "off", "real", "walker"]
 #: (front view) the bounded search is about 10x faster (benchmarks/RESULTS.md).
 BOUNDED_FROM = 64
 
+#: The median candidates per frame from which ``SearchSettings(prune=True)`` prunes the bounded
+#: DP by the cost to go (``_search.cost_to_go``).  Measured side by side on CMU walks, 60 frames
+#: (benchmarks/RESULTS.md, "pruned"): noise-free, median 128-384, the DP ran 1.9-4.9x faster
+#: pruned; at 2 px, median 25, its bound is looser (0.89 of the optimum) and computing it cost
+#: more than it saved (0.7x).
+PRUNE_FROM = 64
+
 
 def option(default, help: str, *, flag: str | None = None, scale: float | None = None,
            check: str | None = None, metavar: str | None = None, negate: bool = False):
@@ -165,6 +172,11 @@ class SearchSettings:
     stance_weight : a transition's cost per metre moved by the ankle that moves less (the stance
         foot's): on level ground one foot stays put, so a leg mirrored in depth, whose ankle would
         slide at twice the walking speed, pays (``stance_cost``)
+    prune : drop, in the bounded DP, the biframe nodes that a lower bound on their cost to the end
+        (``_search.cost_to_go``) proves off every optimal path, where the median candidate count
+        reaches ``PRUNE_FROM``; the optimum and its path are the same.  The bound needs the whole
+        sequence's graph, so the DP that builds it a window at a time
+        (``interpret(keep_graph=False)``, as ``reconstruct`` runs) does not prune yet
     window : frames per window of the exact DP (``_search.windowed``): each window is padded to
         its own candidate count, and the DP's state is carried across, so the optimum is the
         whole sequence's whatever the window
@@ -189,6 +201,8 @@ class SearchSettings:
     stance_weight: float = option(0.0, "cost per metre that the slower ankle moves between frames (the stance "
                                   "foot stays on the floor; 0: off)", flag="--stance-weight", check="nonneg",
                                   metavar="W")
+    prune: bool = option(True, "do not prune the bounded DP by the cost to go (the same optimum, slower; "
+                         "for comparison)", flag="--no-prune", negate=True)
     window: int = option(32, "frames per window of the exact DP (each padded to its own candidate count; "
                          "the DP's state is carried across windows, so the optimum does not depend on it)",
                          flag="--dp-window", check="int>=3", metavar="FRAMES")

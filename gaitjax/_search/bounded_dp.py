@@ -155,44 +155,68 @@ def bounds_matrix(tables, maps, stage: int) -> np.ndarray:
     return out
 
 
+def _argsort_t(v):
+    """``argsort(v, axis=0).T``, stable, in numpy: 3x faster than XLA's CPU sort."""
+    return np.ascontiguousarray(np.argsort(np.asarray(v), axis=0, kind="stable").T.astype(np.int32))
+
+
 def _stage(V: Float[Array, "M M"], ab_prev: Float[Array, "17 3 M"], ab_mid: Float[Array, "17 3 M"],
            ab_next: Float[Array, "17 3 M"], bound: Float[Array, "M M"], pair_next: Float[Array, "M M"],
-           unary_next: Float[Array, " M"], dt, block: int):
-    """``V [M_a, M_b]`` -> (V' [M_b, M_c], back-pointers, rows visited)."""
+           unary_next: Float[Array, " M"], dt, block: int, prune=None):
+    """``V [M_a, M_b]`` -> (V' [M_b, M_c], back-pointers, rows visited).
+
+    ``prune = (h_in [M_a, M_b], h_out [M_b, M_c], ub)``: lower bounds on the nodes' costs to go
+    (``cost_to_go``) and an upper bound on the optimum.  Nodes ``(a, b)`` with ``V + h_in > ub``
+    are dropped, and targets ``(b, c)`` whose value cannot get below ``ub - h_out``: their V' is
+    +inf, and no predecessor is visited for them."""
     m = V.shape[0]
     nblk = m // block
-    order = jnp.argsort(V, axis=0, stable=True).astype(jnp.int32)         # [rank, b]
-    vsort = jnp.take_along_axis(V, order, axis=0)
+    alive = jnp.ones((m, m), bool)
+    if prune is not None:
+        h_in, h_out, ub = prune
+        V = jnp.where(V + h_in > ub, jnp.inf, V)
+        low = jnp.min(V, axis=0)                                            # [b]
+        alive = low[:, None] + bound * (1 - _REL) + pair_next + unary_next[None, :] + h_out <= ub
+    # Each row b visits its predecessors in increasing V(a, b).  The sort runs in numpy: XLA's
+    # CPU sort took most of a stage's time (113 against 38 ms at M = 576).
+    order = jax.pure_callback(_argsort_t, jax.ShapeDtypeStruct((m, m), jnp.int32), V)   # [b, rank]
+    vsort = jnp.take_along_axis(V.T, order, axis=1)
     lb = bound * (1 - _REL)
     inf = jnp.asarray(jnp.inf, V.dtype)
     tol = jnp.asarray(1e-6, V.dtype)
 
     def per_b(b):
+        ord_b, vs_b, lb_b, alive_b = order[b], vsort[b], lb[b], alive[b]
         u = lax.dynamic_slice_in_dim(ab_mid, b, 1, axis=2)                # AB(b): [17, 3, 1]
-        w1 = pair_tensor(u, ab_next)                                       # AB(b) x AB(c): [17, 3, 1, M]
-        w0 = pair_tensor(ab_prev, u)                                       # AB(a) x AB(b): [17, 3, M, 1]
-        ord_b, vs_b, lb_b = order[:, b], vsort[:, b], lb[b]
 
         def go_on(state):
             k, best, _ = state
             v = vs_b[jnp.minimum(k * block, m - 1)]
-            return (k < nblk) & jnp.isfinite(v) & jnp.any(v + lb_b <= best + tol * jnp.abs(best))
+            return (k < nblk) & jnp.isfinite(v) & jnp.any(alive_b & (v + lb_b <= best + tol * jnp.abs(best)))
 
-        def body(state):
-            k, best, arg = state
-            rows = lax.dynamic_slice_in_dim(ord_b, k * block, block)
-            vs = lax.dynamic_slice_in_dim(vs_b, k * block, block)
-            tot = vs[:, None] + triple_rows(w0[:, :, rows], w1, dt)[:, 0]   # [block, M_c]
-            low = jnp.min(tot, axis=0)
-            first = jnp.min(jnp.where(tot == low[None], rows[:, None], m), axis=0)
-            better = (low < best) | ((low == best) & (first < arg))
-            return k + 1, jnp.where(better, low, best), jnp.where(better, first, arg)
+        def run(state):
+            w1 = pair_tensor(u, ab_next)                                   # AB(b) x AB(c): [17, 3, 1, M]
 
-        k, best, arg = lax.while_loop(go_on, body, (jnp.int32(0), jnp.full((m,), inf), jnp.zeros((m,), jnp.int32)))
+            def body(state):
+                k, best, arg = state
+                rows = lax.dynamic_slice_in_dim(ord_b, k * block, block)
+                vs = lax.dynamic_slice_in_dim(vs_b, k * block, block)
+                w0 = pair_tensor(jnp.take(ab_prev, rows, axis=2), u)       # AB(a) x AB(b): [17, 3, block, 1]
+                tot = vs[:, None] + triple_rows(w0, w1, dt)[:, 0]           # [block, M_c]
+                low = jnp.min(tot, axis=0)
+                first = jnp.min(jnp.where(tot == low[None], rows[:, None], m), axis=0)
+                better = (low < best) | ((low == best) & (first < arg))
+                return k + 1, jnp.where(better, low, best), jnp.where(better, first, arg)
+
+            return lax.while_loop(go_on, body, state)
+
+        start = (jnp.int32(0), jnp.full((m,), inf), jnp.zeros((m,), jnp.int32))
+        # A row with nothing to visit (its predecessors or its targets all dropped) costs nothing.
+        k, best, arg = lax.cond(go_on(start), run, lambda x: x, start)
         return best, arg, k
 
     best, arg, visited = lax.map(per_b, jnp.arange(m))
-    return best + pair_next + unary_next[None, :], arg, visited.sum() * block
+    return jnp.where(alive, best + pair_next + unary_next[None, :], jnp.inf), arg, visited.sum() * block
 
 
 def _stage_bound(tables, maps_mid, maps_next):
@@ -204,28 +228,47 @@ def _stage_bound(tables, maps_mid, maps_next):
     return out
 
 
+def _togo_matrix(tables, maps_b, maps_c, chain):
+    """``h(b, c) = sum_G H_G[map_G(b), map_G(c)] + chain(c)`` of one node: [M_b, M_c]."""
+    out = chain[None, :]
+    for t, mb, mc in zip(tables, maps_b, maps_c):
+        out = out + t[mb][:, mc]
+    return out
+
+
 @functools.partial(jax.jit, static_argnames=("block", "report"))
 def _scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"],
           tables: tuple, maps: tuple, dt, block: int, report: bool = False,
-          v0: Float[Array, "M M"] | None = None) -> tuple[Float[Array, "M M"], Int[Array, "N-2 M M"], Array]:
+          v0: Float[Array, "M M"] | None = None, togo: tuple | None = None,
+          ub=None) -> tuple[Float[Array, "M M"], Int[Array, "N-2 M M"], Array]:
     """ab [N, 17, 3, M], pair [N-1, M, M], unary [N, M], group tables [N-2, U, U] and maps
     [N, M] (tuples, one per group) -> (V_last, back, rows visited per stage).  ``report`` and
-    ``v0``: as ``dp.streamed_dp``'s."""
+    ``v0``: as ``dp.streamed_dp``'s.  ``togo = (tables [N-1, U, U], maps [N, M], chain [N-1, M])``
+    (``cost_to_go.CostToGo``'s) and ``ub``: prune by the cost to go (``_stage``)."""
     if v0 is None:
         v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
     m = ab.shape[-1]
 
     def step(carry, xs):
         V, ab_prev, ab_mid = carry
-        i, ab_next, pair_next, unary_next, tabs, mid, nxt = xs
+        i, ab_next, pair_next, unary_next, tabs, mid, nxt, hx = xs
         bound = _stage_bound(tabs, mid, nxt) if tabs else jnp.zeros((m, m), V.dtype)
-        V, arg, visited = _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block)
+        prune = None
+        if togo is not None:
+            (ht0, ht1, hm0, hm1, hm2, hc0, hc1) = hx
+            prune = (_togo_matrix(ht0, hm0, hm1, hc0), _togo_matrix(ht1, hm1, hm2, hc1), ub)
+        V, arg, visited = _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block, prune)
         if report:
             jax.debug.callback(_progress.tick, i, V[0, 0])
         return (V, ab_mid, ab_next), (arg, visited)
 
+    hx = None
+    if togo is not None:
+        ht, hm, hc = togo
+        hx = (tuple(t[:-1] for t in ht), tuple(t[1:] for t in ht), tuple(x[:-2] for x in hm),
+              tuple(x[1:-1] for x in hm), tuple(x[2:] for x in hm), hc[:-1], hc[1:])
     xs = (jnp.arange(ab.shape[0] - 2), ab[2:], pair[1:], unary[2:], tables, tuple(mp[1:-1] for mp in maps),
-          tuple(mp[2:] for mp in maps))
+          tuple(mp[2:] for mp in maps), hx)
     (v_last, _, _), (back, visited) = lax.scan(step, (v0, ab[0], ab[1]), xs)
     return v_last, back, visited
 
@@ -248,9 +291,13 @@ def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, d
 
 
 def bounded_forward(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None, block: int = 16, *,
-                    v0=None, m_pad: int | None = None, progress=None):
+                    v0=None, m_pad: int | None = None, progress=None, togo=None, ub: float = math.inf):
     """The bounded DP's forward pass: ``(V_last [M, M], back int32[N-2, M, M], rows visited
-    int[N-2], padded M)``, as ``dp.forward`` (``v0``, ``m_pad`` and ``progress`` alike)."""
+    int[N-2], padded M)``, as ``dp.forward`` (``v0``, ``m_pad`` and ``progress`` alike).
+
+    ``togo`` (a ``cost_to_go.CostToGo`` of these frames) and ``ub``: drop the nodes whose value
+    plus cost to go exceeds ``ub``.  Every path that costs at most ``ub`` keeps its values and
+    back-pointers; the rest may come out +inf (``pruned_dp``)."""
     m = ab.shape[-1]
     valid = reachable(pair)
     tables, maps = stage_bounds(np.asarray(ab, np.float64), valid, dt)
@@ -260,10 +307,16 @@ def bounded_forward(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: flo
         ab, pair, unary = pad_candidates(mp, pair, unary, ab)
         maps = [np.pad(x, ((0, 0), (0, mp - m))) for x in maps]
         v0 = None if v0 is None else np.pad(v0, ((0, mp - m), (0, mp - m)), constant_values=np.inf)
+    hx = None
+    if togo is not None and math.isfinite(ub):
+        togo = togo.window(0, ab.shape[0], mp)
+        hx = (tuple(jnp.asarray(t, dtype) for t in togo.tables), tuple(jnp.asarray(x, jnp.int32) for x in togo.maps),
+              jnp.asarray(togo.chain, dtype))
     with _progress.reporting(progress):
         v_last, back, visited = _scan(
             jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype),
             tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),
-            dt, block=block, report=progress is not None, v0=None if v0 is None else jnp.asarray(v0, dtype))
+            dt, block=block, report=progress is not None, v0=None if v0 is None else jnp.asarray(v0, dtype),
+            togo=hx, ub=None if hx is None else jnp.asarray(ub, dtype))
         v_last, back, visited = np.asarray(v_last), np.asarray(back), np.asarray(visited)
     return v_last[:m, :m], back[:, :m, :m], np.asarray(visited, np.int64), mp

@@ -32,6 +32,7 @@ import numpy as np
 from .. import _memory, _progress
 from .._errors import Result
 from .bounded_dp import bounded_forward
+from .cost_to_go import ABS, REL
 from .dp import forward
 from .failure import failed_path, no_path_error
 
@@ -90,6 +91,8 @@ class WindowedStats:
     held : int                                the most bytes of windows' back-pointers, extras
                                               and entry values held at once (forward pass or
                                               backtrack)
+    tries : int                               forward passes run: more than 1 where an upper
+                                              bound of the pruning was below the optimum
     """
 
     spans: list
@@ -97,6 +100,7 @@ class WindowedStats:
     padded: list
     rebuilt: int
     held: int = 0
+    tries: int = 1
 
     @property
     def method(self) -> str:
@@ -134,10 +138,12 @@ class _Window:
         return _nbytes(self.back) + _nbytes(self.extra) + _nbytes(self.v_in)
 
 
-def _run(method: str, ab, pair, unary, dt, dtype, v_in, padded):
-    """One window's forward pass: ``(V_last [m, m], back [w-2, m, m])``."""
+def _run(method: str, ab, pair, unary, dt, dtype, v_in, padded, prune=None):
+    """One window's forward pass: ``(V_last [m, m], back [w-2, m, m])``; ``prune = (CostToGo of
+    the window, ub)`` for a bounded window."""
     if method == "bounded":
-        v_last, back, _, _ = bounded_forward(ab, pair, unary, dt, dtype, v0=v_in, m_pad=padded)
+        togo, ub = prune if prune is not None else (None, math.inf)
+        v_last, back, _, _ = bounded_forward(ab, pair, unary, dt, dtype, v0=v_in, m_pad=padded, togo=togo, ub=ub)
     else:
         v_last, back = forward(ab, pair, unary, dt, dtype, v0=v_in, m_pad=padded)
     small = np.int16 if ab.shape[-1] <= np.iinfo(np.int16).max else np.int32
@@ -165,7 +171,8 @@ def _nbytes(x) -> int:
 
 def windowed_dp(n: int, build: Callable, dt: float, *, length: int = WINDOW, method: str = "auto",
                 bounded_from: int = 64, budget: int | None = None, dtype=None, throw: bool = True,
-                take: Callable | None = None, progress=None, label: str = "exact DP") -> WindowedDPResult:
+                take: Callable | None = None, progress=None, label: str = "exact DP",
+                togo=None) -> WindowedDPResult:
     """The exact optimum of an ``n``-frame sequence whose graph ``build`` makes a window at a time.
 
     Parameters
@@ -181,6 +188,10 @@ def windowed_dp(n: int, build: Callable, dt: float, *, length: int = WINDOW, met
     take : callable(s, e, extra, path int64[w]), optional
         Called once per window as the backtrack passes it, last window first, with the path's
         candidates in frames ``s .. e-1``.
+    togo : ``cost_to_go.CostToGo`` of all ``n`` frames, optional
+        Prune the bounded windows by it, below ``togo.upper``, a real path's cost: the optimum and
+        its path are then the unpruned DP's.  Should the optimum found lie above that bound (it
+        cannot, but for rounding), the forward pass runs again unpruned (``stats.tries``).
     progress : ``_progress`` protocol; stage ``label`` counts the frames of the forward pass,
         stage "backtrack" those of the windows built again
     throw : as ``exact_dp``'s
@@ -188,24 +199,37 @@ def windowed_dp(n: int, build: Callable, dt: float, *, length: int = WINDOW, met
     Returns ``WindowedDPResult(cost, path, stats)``: the cost in the kernel's dtype and
     ``int64[n]`` candidate indices, as ``exact_dp``.
     """
-    with _memory.Spill() as store:
-        return _windowed_dp(n, build, dt, length, method, bounded_from, BUDGET if budget is None else budget,
-                            dtype, throw, take, progress, label, store)
+    tries = (math.inf,) if togo is None or not math.isfinite(togo.upper) else (togo.upper, math.inf)
+    for k, ub in enumerate(tries):
+        last = k == len(tries) - 1
+        prune = None if not math.isfinite(ub) else (togo, ub)
+        with _memory.Spill() as store:
+            res = _windowed_dp(n, build, dt, length, method, bounded_from, BUDGET if budget is None else budget,
+                               dtype, throw and last, take, progress, label, store, prune)
+        if res is not None and (last or math.isfinite(res.cost)):
+            return res._replace(stats=dataclasses.replace(res.stats, tries=k + 1))
+    raise AssertionError("the last try prunes nothing")       # pragma: no cover
 
 
 def _windowed_dp(n, build, dt, length, method, bounded_from, budget, dtype, throw, take, progress, label,
-                 store) -> WindowedDPResult:
+                 store, prune=None) -> WindowedDPResult | None:
+    """One forward pass and the backtrack; with ``prune = (togo, ub)``, None when the optimum
+    found lies above ``ub`` (it is then not proven), before the backtrack calls ``take``."""
     windows = spans(n, length)
     tick = _progress.stage(progress, label, n)
     done, kept, v, dropped, held = [], [], None, 0, 0
+    cut = None if prune is None else (prune[0], prune[1] * (1 + REL) + ABS)
     for s, e in windows:
         ab, pair, unary, extra = build(s, e)
         m = ab.shape[-1]
         how = method if method != "auto" else ("bounded" if m >= bounded_from else "full")
         v_in = None if v is None else _fit(v, m)
         padded = bucket(m)
-        v, back = _run(how, ab, pair, unary, dt, dtype, v_in, padded)
+        here = None if cut is None or how != "bounded" else (cut[0].window(s, e, m), cut[1])
+        v, back = _run(how, ab, pair, unary, dt, dtype, v_in, padded, here)
         if not np.isfinite(v).any():
+            if prune is not None:
+                return None
             if throw:
                 raise (no_path_error(pair) if v_in is None else
                        no_path_error(pair[1:], first=s + 1, reach=np.isfinite(v_in).any(0)))
@@ -227,6 +251,8 @@ def _windowed_dp(n, build, dt, length, method, bounded_from, budget, dtype, thro
             tick(e - (s if v_in is None else s + 2))
     flat = int(np.argmin(v))
     cost = float(v.flat[flat])
+    if prune is not None and not cost <= cut[1]:
+        return None
     path = np.zeros(n, dtype=np.int64)
     path[n - 2], path[n - 1] = divmod(flat, v.shape[0])
     rebuilt = [w for w in done if w.back is None]
@@ -234,7 +260,7 @@ def _windowed_dp(n, build, dt, length, method, bounded_from, budget, dtype, thro
     for k in range(len(done) - 1, -1, -1):
         w = done[k]
         if w.back is None:
-            held = max(held, _rerun(done, k, build, dt, dtype, again))
+            held = max(held, _rerun(done, k, build, dt, dtype, again, cut))
         b, c = path[w.e - 2], path[w.e - 1]
         for j in range(w.e - w.s - 3, -1, -1):
             a = int(w.back[j, b, c])
@@ -248,7 +274,7 @@ def _windowed_dp(n, build, dt, length, method, bounded_from, budget, dtype, thro
     return WindowedDPResult(cost, path, stats)
 
 
-def _rerun(done: list, k: int, build, dt, dtype, again) -> int:
+def _rerun(done: list, k: int, build, dt, dtype, again, cut=None) -> int:
     """Rebuild the group of windows that ends with window ``k``: its graphs, and its forward pass
     from the entry values of its first window, keeping each window's back-pointers and extra.
     Returns the bytes the windows up to ``k`` then hold (the group's)."""
@@ -262,7 +288,8 @@ def _rerun(done: list, k: int, build, dt, dtype, again) -> int:
             v_in = w.v_in.load() if isinstance(w.v_in, _memory.Spilled) else w.v_in
         else:
             v_in = _fit(v, ab.shape[-1])
-        v, w.back = _run(w.method, ab, pair, unary, dt, dtype, v_in, w.padded)
+        here = None if cut is None or w.method != "bounded" else (cut[0].window(w.s, w.e, ab.shape[-1]), cut[1])
+        v, w.back = _run(w.method, ab, pair, unary, dt, dtype, v_in, w.padded, here)
         _memory.release()
         if again is not None:
             again(w.e - w.s)

@@ -1,0 +1,110 @@
+"""The cost to go that prunes the bounded DP: a lower bound on every node's true cost to the end
+(against the dense triple costs of ``verify``), and a pruned DP whose optimum and path are the
+exact DP's, also when an upper bound tried lies below the optimum."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import gaitjax_verify as verify
+from gaitjax import SEGMENTS, exact_dp, to_kernel_layout
+from gaitjax._search.bounded_dp import bounded_forward
+from gaitjax._search.cost_to_go import cost_to_go
+from gaitjax._search.windowed import windowed_dp
+
+from test_bounded_dp import DT, _tree_instance
+
+
+def _true_cost_to_go(pos, mask, allowed, unary):
+    """``G[i][b, c]``: the cheapest cost from node (b at frame i, c at i + 1) to the end, by a
+    backward Viterbi over ``verify``'s dense triple costs (+inf where no path goes on)."""
+    C = verify.dense_triple_costs(pos, mask, SEGMENTS, DT, allowed=allowed, unary=unary)
+    n, m = unary.shape
+    C[0] -= (unary[0][:, None] + unary[1][None, :])[:, :, None]      # the prefix's own unaries
+    G = [np.zeros((m, m))]
+    for i in range(n - 3, -1, -1):
+        G.append(np.min(C[i] + G[-1][None, :, :], axis=2))
+    G = G[::-1]
+    ok = np.isfinite(np.where(mask[:-1, :, None] & mask[1:, None, :], 0.0, np.inf))
+    return G, ok
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.sampled_from([3, 4, 6]), m=st.sampled_from([2, 9]),
+       p_forbid=st.sampled_from([0.0, 0.4]))
+def test_cost_to_go_bounds_the_true_cost_to_go_from_every_node(seed, n, m, p_forbid):
+    pos, mask, allowed, unary, pair = _tree_instance(seed, n, m, p_forbid)
+    ab = np.asarray(to_kernel_layout(pos), np.float64)
+    togo = cost_to_go(ab, pair, unary, DT)
+    G, ok = _true_cost_to_go(pos, mask, allowed, unary)
+    for i in range(n - 1):
+        h = togo.matrix(i)
+        sel = ok[i] & np.isfinite(G[i])
+        assert np.all(h[sel] <= G[i][sel] * (1 + 1e-9) + 1e-9), i
+    ref, _ = exact_dp(ab, pair, unary, DT)
+    assert togo.lower <= ref * (1 + 1e-9) + 1e-9
+    # Tight where it can be: with one candidate a frame the bound is the cost itself.
+    if m == 2 and p_forbid == 0.0 and n == 3:
+        one = cost_to_go(ab[..., :1], pair[:, :1, :1], unary[:, :1], DT)
+        r1, _ = exact_dp(ab[..., :1], pair[:, :1, :1], unary[:, :1], DT)
+        assert one.lower == pytest.approx(r1, rel=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.sampled_from([4, 7, 11]), m=st.sampled_from([5, 12]),
+       p_forbid=st.sampled_from([0.0, 0.5]), length=st.sampled_from([3, 5, 32]),
+       upper=st.sampled_from([None, 0.5, 1.0]))
+def test_pruned_windowed_dp_equals_exact_dp(seed, n, m, p_forbid, length, upper):
+    """Same cost and path (ties to the smallest index), by the beam's upper bound (``None``), or
+    by one forced to half the optimum (a second, unpruned pass: ``stats.tries``), or to the
+    optimum itself."""
+    pos, mask, allowed, unary, pair = _tree_instance(seed, n, m, p_forbid)
+    ab = np.asarray(to_kernel_layout(pos), np.float64)
+    ref_cost, ref_path = exact_dp(ab, pair, unary, DT)
+    togo = cost_to_go(ab, pair, unary, DT)
+    assert togo.lower <= ref_cost * (1 + 1e-9) + 1e-9 and togo.upper >= ref_cost * (1 - 1e-9)
+    if upper is not None:
+        togo = dataclasses.replace(togo, upper=upper * ref_cost)
+
+    def build(s, e):
+        return ab[s:e], pair[s:e - 1], unary[s:e], None
+
+    res = windowed_dp(n, build, DT, length=length, method="bounded", togo=togo)
+    np.testing.assert_array_equal(res.path, ref_path)
+    assert res.cost == pytest.approx(ref_cost, rel=1e-5)
+    assert res.stats.tries == (2 if upper == 0.5 and ref_cost > 0.01 else 1)
+
+
+def test_pruning_visits_fewer_predecessors_and_keeps_the_optimum():
+    """On a tree instance with many candidates, an upper bound at the optimum leaves the bounded
+    DP's optimum and back-pointers along the path as they were, with fewer rows visited."""
+    pos, mask, allowed, unary, pair = _tree_instance(7, 12, 48, 0.0)
+    ab = np.asarray(to_kernel_layout(pos), np.float64)
+    ref_cost, ref_path = exact_dp(ab, pair, unary, DT)
+    togo = cost_to_go(ab, pair, unary, DT)
+    v0, b0, vis0, _ = bounded_forward(ab, pair, unary, DT)
+    v1, b1, vis1, _ = bounded_forward(ab, pair, unary, DT, togo=togo, ub=ref_cost * (1 + 1e-4))
+    assert vis1.sum() < 0.8 * vis0.sum(), (vis1.sum(), vis0.sum())        # 5376 against 8112
+    assert np.min(v1) == pytest.approx(np.min(v0), rel=1e-6)
+    for j in range(len(ref_path) - 2):                 # back-pointers along the optimal path
+        assert b1[j, ref_path[j + 1], ref_path[j + 2]] == ref_path[j]
+    assert np.sum(np.isfinite(v1)) < np.sum(np.isfinite(v0))
+
+
+def test_interpret_prunes_where_candidates_are_many_and_finds_the_same_path():
+    """The pipeline prunes by the cost to go from ``PRUNE_FROM`` candidates a frame (median), and
+    ``prune=False`` finds the same path and cost."""
+    from gaitjax import Observations, RefineSettings, Settings, interpret, synthetic_walk
+    from gaitjax._settings import PRUNE_FROM
+
+    seq = synthetic_walk(frames=12, view="front")
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    runs = {p: interpret(obs, seq.body, seq.camera, seq.head,
+                         Settings(solver="dp", refine=RefineSettings(enabled=False), prune=p)) for p in (True, False)}
+    assert np.median(runs[True].candidates.counts) >= PRUNE_FROM
+    assert "cost_to_go_s" in runs[True].timings and "cost_to_go_s" not in runs[False].timings
+    np.testing.assert_array_equal(runs[True].path, runs[False].path)
+    assert runs[True].cost == pytest.approx(runs[False].cost, rel=1e-9)
