@@ -39,9 +39,9 @@ BOUNDED_FROM = 64
 
 #: The median candidates per frame from which ``SearchSettings(prune=True)`` prunes the bounded
 #: DP by the cost to go (``_search.cost_to_go``).  Measured side by side on CMU walks, 60 frames
-#: (benchmarks/RESULTS.md, "pruned"): noise-free, median 128-384, the DP ran 1.9-4.9x faster
-#: pruned; at 2 px, median 25, its bound is looser (0.89 of the optimum) and computing it cost
-#: more than it saved (0.7x).
+#: (benchmarks/RESULTS.md, "Pruning by the cost to go"): noise-free, median 128-384, the DP ran
+#: 2.1-6.3x faster pruned; at 2 px, median 25, its bound is looser (0.89 of the optimum) and
+#: computing it cost more than it saved (0.90x).
 PRUNE_FROM = 64
 
 
