@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 import gaitjax_verify as verify
 from gaitjax import SEGMENTS, exact_dp, to_kernel_layout
 from gaitjax._search.bounded_dp import bounded_forward
-from gaitjax._search.cost_to_go import cost_to_go
+from gaitjax._search.cost_to_go import ABS, REL, cost_to_go
 from gaitjax._search.windowed import windowed_dp
 
 from test_bounded_dp import DT, _tree_instance
@@ -75,7 +75,11 @@ def test_pruned_windowed_dp_equals_exact_dp(seed, n, m, p_forbid, length, upper)
     res = windowed_dp(n, build, DT, length=length, method="bounded", togo=togo)
     np.testing.assert_array_equal(res.path, ref_path)
     assert res.cost == pytest.approx(ref_cost, rel=1e-5)
-    assert res.stats.tries == (2 if upper == 0.5 and ref_cost > 0.01 else 1)
+    cut = togo.upper * (1 + REL) + ABS                        # windowed's threshold
+    if cut < ref_cost * (1 - 1e-5):
+        assert res.stats.tries == 2
+    elif cut > ref_cost * (1 + 1e-5):
+        assert res.stats.tries == 1
 
 
 def test_pruning_visits_fewer_predecessors_and_keeps_the_optimum():
