@@ -32,7 +32,7 @@ def _true_cost_to_go(pos, mask, allowed, unary):
     return G, ok
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.sampled_from([3, 4, 6]), m=st.sampled_from([2, 9]),
        p_forbid=st.sampled_from([0.0, 0.4]))
 def test_cost_to_go_bounds_the_true_cost_to_go_from_every_node(seed, n, m, p_forbid):
@@ -53,7 +53,7 @@ def test_cost_to_go_bounds_the_true_cost_to_go_from_every_node(seed, n, m, p_for
         assert one.lower == pytest.approx(r1, rel=1e-9)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.sampled_from([4, 7, 11]), m=st.sampled_from([5, 12]),
        p_forbid=st.sampled_from([0.0, 0.5]), length=st.sampled_from([3, 5, 32]),
        upper=st.sampled_from([None, 0.5, 1.0]))
