@@ -230,10 +230,8 @@ def _stage_bound(tables, maps_mid, maps_next):
 
 def _togo_matrix(tables, maps_b, maps_c, chain):
     """``h(b, c) = sum_G H_G[map_G(b), map_G(c)] + chain(c)`` of one node: [M_b, M_c]."""
-    out = chain[None, :]
-    for t, mb, mc in zip(tables, maps_b, maps_c):
-        out = out + t[mb][:, mc]
-    return out
+    groups = _stage_bound(tables, maps_b, maps_c)
+    return chain[None, :] if groups is None else chain[None, :] + groups
 
 
 @functools.partial(jax.jit, static_argnames=("block", "report"))
