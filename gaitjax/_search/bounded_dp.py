@@ -118,16 +118,24 @@ def group_states(ab: np.ndarray, valid: np.ndarray, group) -> tuple[np.ndarray, 
     return states, state_ok, index
 
 
+def group_costs(s0: Float[Array, "U G 3"], s1: Float[Array, "U G 3"], s2: Float[Array, "U G 3"], dt):
+    """``f[a, u, w] = sum_s |s1[u]_s x (s0[a]_s + s2[w]_s)| / dt^2`` over one group's states of
+    three frames: [U, U, U].  The cross product is written out per component: ``jnp.cross`` on
+    broadcast operands ran 3.5-8x slower on XLA's CPU backend (U = 32-96)."""
+    summ = s0[:, None] + s2[None, :]                                       # [a, w, G, 3]
+    mx, my, mz = (s1[None, :, None, :, k] for k in range(3))               # [1, u, 1, G]
+    sx, sy, sz = (summ[:, None, :, :, k] for k in range(3))                # [a, 1, w, G]
+    cx, cy, cz = my * sz - mz * sy, mz * sx - mx * sz, mx * sy - my * sx
+    return jnp.sqrt(cx * cx + cy * cy + cz * cz).sum(-1) / (dt * dt)
+
+
 @jax.jit
 def _group_min_tables(states: Float[Array, "N U G 3"], state_ok: Array, dt) -> Float[Array, "N-2 U U"]:
     """``T[i, u, w] = min_{a ok} sum_s |S_{i+1}(u) x (S_i(a) + S_{i+2}(w))| / dt^2``: [N-2, U, U].
 
     One stage at a time (``lax.map``), so memory is ``O(U^3 |G|)``."""
     def one(i):
-        s0, s1, s2 = states[i], states[i + 1], states[i + 2]             # [U, G, 3]
-        summ = s0[:, None, None] + s2[None, None, :]                       # [a, 1, w, G, 3]
-        cr = jnp.cross(jnp.broadcast_to(s1[None, :, None], summ.shape[:1] + s1.shape[:1] + summ.shape[2:]), summ)
-        f = jnp.sqrt(jnp.sum(cr * cr, axis=-1)).sum(-1) / (dt * dt)      # [a, u, w]
+        f = group_costs(states[i], states[i + 1], states[i + 2], dt)      # [a, u, w]
         return jnp.min(jnp.where(state_ok[i][:, None, None], f, jnp.inf), axis=0)
 
     return lax.map(one, jnp.arange(states.shape[0] - 2))
@@ -248,26 +256,26 @@ def _scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Fl
     m = ab.shape[-1]
 
     def step(carry, xs):
-        V, ab_prev, ab_mid = carry
+        V, ab_prev, ab_mid, h_in = carry
         i, ab_next, pair_next, unary_next, tabs, mid, nxt, hx = xs
         bound = _stage_bound(tabs, mid, nxt) if tabs else jnp.zeros((m, m), V.dtype)
-        prune = None
-        if togo is not None:
-            (ht0, ht1, hm0, hm1, hm2, hc0, hc1) = hx
-            prune = (_togo_matrix(ht0, hm0, hm1, hc0), _togo_matrix(ht1, hm1, hm2, hc1), ub)
+        prune = h_out = None
+        if togo is not None:               # h of the node (mid, next), the next stage's h_in
+            h_out = _togo_matrix(*hx)
+            prune = (h_in, h_out, ub)
         V, arg, visited = _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block, prune)
         if report:
             jax.debug.callback(_progress.tick, i, V[0, 0])
-        return (V, ab_mid, ab_next), (arg, visited)
+        return (V, ab_mid, ab_next, h_out), (arg, visited)
 
-    hx = None
+    hx = h0 = None
     if togo is not None:
         ht, hm, hc = togo
-        hx = (tuple(t[:-1] for t in ht), tuple(t[1:] for t in ht), tuple(x[:-2] for x in hm),
-              tuple(x[1:-1] for x in hm), tuple(x[2:] for x in hm), hc[:-1], hc[1:])
+        h0 = _togo_matrix(tuple(t[0] for t in ht), tuple(x[0] for x in hm), tuple(x[1] for x in hm), hc[0])
+        hx = (tuple(t[1:] for t in ht), tuple(x[1:-1] for x in hm), tuple(x[2:] for x in hm), hc[1:])
     xs = (jnp.arange(ab.shape[0] - 2), ab[2:], pair[1:], unary[2:], tables, tuple(mp[1:-1] for mp in maps),
           tuple(mp[2:] for mp in maps), hx)
-    (v_last, _, _), (back, visited) = lax.scan(step, (v0, ab[0], ab[1]), xs)
+    (v_last, _, _, _), (back, visited) = lax.scan(step, (v0, ab[0], ab[1], h0), xs)
     return v_last, back, visited
 
 
