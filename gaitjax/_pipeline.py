@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
+import jax.numpy as jnp
 import numpy as np
 
 from ._candidates.candidate_set import CandidateSet, CandidateSummary, build_candidates
@@ -28,9 +29,10 @@ from ._search.astar import AStarResult, astar, heuristic_slack
 from ._search.costs import path_cost_np, to_kernel_layout
 from ._search.row_minima import row_minima
 from ._search.revised_astar import RevisedAStarResult, revised_astar
-from ._search.cost_to_go import cost_to_go
-from ._search.windowed import windowed_dp
-from ._settings import BOUNDED_FROM, PRUNE_FROM, CandidateSettings, RefineSettings, SearchSettings, Settings
+from ._memory import Spill
+from ._search.cost_to_go import cost_to_go, windowed_cost_to_go
+from ._search.windowed import Cached, spans, windowed_dp
+from ._settings import BOUNDED_FROM, PRUNE_FROM, PRUNE_REBUILT_FROM, CandidateSettings, RefineSettings, SearchSettings, Settings
 
 
 @dataclasses.dataclass(frozen=True)
@@ -326,7 +328,7 @@ def _streamed(rays, neck, body: BodyModel, settings: Settings, forward, walker, 
     The cost is re-evaluated in float64 on the path, as ``_search`` does."""
     n = rays.shape[0]
     joints3d, labels, unary_on_path = np.zeros((n, len(JOINTS), 3)), np.zeros((n, 13), np.int8), np.zeros(n)
-    parts, built = {}, [0.0]
+    parts, counts, built = {}, {}, [0.0]
 
     def build(s, e):
         t0 = time.perf_counter()
@@ -335,6 +337,7 @@ def _streamed(rays, neck, body: BodyModel, settings: Settings, forward, walker, 
         pair = _transitions(c, settings.search)
         if s not in parts:                            # the first build of a window: its new frames
             parts[s] = c.summary.frames(0 if s == 0 else 2, e - s)
+            counts[s] = c.counts
         built[0] += time.perf_counter() - t0
         return np.asarray(to_kernel_layout(c.positions), np.float64), pair, c.unary, (c.positions, c.labels, c.unary)
 
@@ -344,10 +347,28 @@ def _streamed(rays, neck, body: BodyModel, settings: Settings, forward, walker, 
         joints3d[s:e], labels[s:e], unary_on_path[s:e] = positions[f, p], lab[f, p], unary[f, p]
 
     t0 = time.perf_counter()
-    res = windowed_dp(n, build, dt, length=settings.search.window, method=settings.search.dp,
-                      bounded_from=BOUNDED_FROM, take=take, progress=progress, label="candidates and exact DP")
+    cached = Cached(build, dtype=np.dtype(jnp.result_type(float)))
+    with Spill() as store:
+        togo = None
+        if settings.search.prune and settings.search.dp != "full":
+            # Prune where the last window (built first, and kept) has many candidates a frame.  The
+            # bound's two passes build a window again unless all fit ``Cached``'s budget; that pays
+            # only from more candidates a frame (``PRUNE_REBUILT_FROM``).
+            windows = spans(n, settings.search.window)
+            cached(*windows[-1])
+            many = np.median(counts[windows[-1][0]])
+            if many >= PRUNE_FROM and (cached.fits(n) or many >= PRUNE_REBUILT_FROM):
+                togo = windowed_cost_to_go(windows, cached, dt, store, progress=progress)
+                timings["cost_to_go_s"] = time.perf_counter() - t0 - built[0]
+            else:
+                cached.on = False                     # the DP's pass alone: keep the one window
+        t1, b1 = time.perf_counter(), built[0]
+        res = windowed_dp(n, cached, dt, length=settings.search.window, method=settings.search.dp,
+                          bounded_from=BOUNDED_FROM, take=take, progress=progress, label="candidates and exact DP",
+                          togo=togo)
+        cached.clear()
     timings["candidates_s"] = built[0]
-    timings["dp_s"] = time.perf_counter() - t0 - built[0]
+    timings["dp_s"] = time.perf_counter() - t1 - (built[0] - b1)
     # The path's transitions are allowed (0), plus the stance cost where it is on.
     moves = path_stance_cost(joints3d, settings.search.stance_weight) if settings.search.stance_weight > 0 else 0.0
     cost = path_cost_np(joints3d[:, None], np.zeros(n, np.int64), dt) + float(unary_on_path.sum() + np.sum(moves))

@@ -44,6 +44,13 @@ BOUNDED_FROM = 64
 #: computing it cost more than it saved (0.90x).
 PRUNE_FROM = 64
 
+#: Where the DP builds the graph a window at a time (``reconstruct``) and a recording's windows do
+#: not all fit ``windowed.GRAPH_BUDGET``, the bound's two passes build each window again: it
+#: prunes then only from this median (the last window's).  On CMU 07_03, 60 frames, the two
+#: builds more cost about 2.2 s front-right (median 181), as much as the pruning saves there (DP
+#: 3.0 s against 1.1 s with its bound); seen head-on (median 384) they cost 3.8 s and save 20 s.
+PRUNE_REBUILT_FROM = 256
+
 
 def option(default, help: str, *, flag: str | None = None, scale: float | None = None,
            check: str | None = None, metavar: str | None = None, negate: bool = False):
@@ -174,9 +181,9 @@ class SearchSettings:
         slide at twice the walking speed, pays (``stance_cost``)
     prune : drop, in the bounded DP, the biframe nodes that a lower bound on their cost to the end
         (``_search.cost_to_go``) proves off every optimal path, where the median candidate count
-        reaches ``PRUNE_FROM``; the optimum and its path are the same.  The bound needs the whole
-        sequence's graph, so the DP that builds it a window at a time
-        (``interpret(keep_graph=False)``, as ``reconstruct`` runs) does not prune yet
+        reaches ``PRUNE_FROM``; the optimum and its path are the same.  Where the DP builds the
+        graph a window at a time (``interpret(keep_graph=False)``, as ``reconstruct`` runs), the
+        bound is too (``cost_to_go.windowed_cost_to_go``), and the median is its last window's
     window : frames per window of the exact DP (``_search.windowed``): each window is padded to
         its own candidate count, and the DP's state is carried across, so the optimum is the
         whole sequence's whatever the window

@@ -106,9 +106,82 @@ def test_interpret_prunes_where_candidates_are_many_and_finds_the_same_path():
 
     seq = synthetic_walk(frames=12, view="front")
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
-    runs = {p: interpret(obs, seq.body, seq.camera, seq.head,
-                         Settings(solver="dp", refine=RefineSettings(enabled=False), prune=p)) for p in (True, False)}
+    settings = {p: Settings(solver="dp", refine=RefineSettings(enabled=False), prune=p) for p in (True, False)}
+    runs = {p: interpret(obs, seq.body, seq.camera, seq.head, settings[p]) for p in (True, False)}
     assert np.median(runs[True].candidates.counts) >= PRUNE_FROM
     assert "cost_to_go_s" in runs[True].timings and "cost_to_go_s" not in runs[False].timings
     np.testing.assert_array_equal(runs[True].path, runs[False].path)
     assert runs[True].cost == pytest.approx(runs[False].cost, rel=1e-9)
+    # Streamed (``reconstruct``'s): windows of 5 frames, pruned by the bound a window at a time.
+    streamed = dataclasses.replace(settings[True], search=dataclasses.replace(settings[True].search, window=5))
+    run = interpret(obs, seq.body, seq.camera, seq.head, streamed, keep_graph=False)
+    assert run.candidates is None and "cost_to_go_s" in run.timings
+    np.testing.assert_array_equal(run.path, runs[False].path)
+    assert run.cost == pytest.approx(runs[False].cost, rel=1e-9)
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.sampled_from([5, 9, 12]), m=st.sampled_from([4, 9]),
+       p_forbid=st.sampled_from([0.0, 0.5]), length=st.sampled_from([3, 4, 7]), held=st.sampled_from([0, None]))
+def test_windowed_cost_to_go_bounds_the_true_cost_to_go_and_prunes_to_the_exact_optimum(seed, n, m, p_forbid,
+                                                                                       length, held):
+    """The bound a window at a time (``reconstruct``'s): below the true cost to go from every node;
+    the whole graph's bound itself where every window sees the same moves (no transition
+    forbidden); the same whether its windows stay in memory or wait in the spill (``held=0``); and
+    the DP it prunes finds the exact optimum and path."""
+    from gaitjax._memory import Spill
+    from gaitjax._search.cost_to_go import windowed_cost_to_go
+    from gaitjax._search.windowed import spans
+
+    pos, mask, allowed, unary, pair = _tree_instance(seed, n, m, p_forbid)
+    ab = np.asarray(to_kernel_layout(pos), np.float64)
+    ref_cost, ref_path = exact_dp(ab, pair, unary, DT)
+    whole = cost_to_go(ab, pair, unary, DT)
+    G, ok = _true_cost_to_go(pos, mask, allowed, unary)
+    built = []
+
+    def build(s, e):
+        built.append((s, e))
+        return ab[s:e], pair[s:e - 1], unary[s:e], None
+
+    windows = spans(n, length)
+    with Spill() as store:
+        togo = windowed_cost_to_go(windows, build, DT, store, held=held)
+        assert built == windows[::-1] + windows[1:]           # backwards, then the beam forwards
+        for s, e in windows:
+            part = togo.window(s, e, m)
+            for j in range(e - s - 1):
+                h, sel = part.matrix(j), ok[s + j] & np.isfinite(G[s + j])
+                assert np.all(h[sel] <= G[s + j][sel] * (1 + 1e-9) + 1e-9), (s, j)
+                if p_forbid == 0.0:
+                    np.testing.assert_allclose(h[sel], whole.matrix(s + j)[sel], rtol=1e-12, atol=1e-9)
+        assert togo.lower <= ref_cost * (1 + 1e-9) + 1e-9 and togo.upper >= ref_cost * (1 - 1e-9)
+        if p_forbid == 0.0:
+            assert togo.lower == pytest.approx(whole.lower, rel=1e-12)
+        assert (store.nbytes > 0) == (held == 0)
+        res = windowed_dp(n, build, DT, length=length, method="bounded", togo=togo)
+    np.testing.assert_array_equal(res.path, ref_path)
+    assert res.cost == pytest.approx(ref_cost, rel=1e-5)
+
+
+def test_streamed_dp_prunes_with_windows_built_again_only_from_many_candidates(monkeypatch):
+    """Where a recording's windows do not all fit ``Cached``'s budget, the streamed DP prunes only
+    from ``PRUNE_REBUILT_FROM`` candidates a frame (the bound's passes then build each window
+    again), and finds the same path either way."""
+    import gaitjax._pipeline as pipeline
+    from gaitjax import Observations, RefineSettings, SearchSettings, Settings, interpret, synthetic_walk
+    from gaitjax._search import windowed
+
+    seq = synthetic_walk(frames=12, view="front")
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    settings = Settings(refine=RefineSettings(enabled=False), search=SearchSettings(window=5))
+    ref = interpret(obs, seq.body, seq.camera, seq.head,
+                    Settings(refine=RefineSettings(enabled=False), search=SearchSettings(window=5, prune=False)),
+                    keep_graph=False)
+    monkeypatch.setattr(windowed, "GRAPH_BUDGET", 1)                 # no window fits
+    for rebuilt_from, prunes in ((10**6, False), (0, True)):
+        monkeypatch.setattr(pipeline, "PRUNE_REBUILT_FROM", rebuilt_from)
+        run = interpret(obs, seq.body, seq.camera, seq.head, settings, keep_graph=False)
+        assert ("cost_to_go_s" in run.timings) is prunes
+        np.testing.assert_array_equal(run.path, ref.path)
+        assert run.cost == pytest.approx(ref.cost, rel=1e-9)

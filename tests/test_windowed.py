@@ -208,3 +208,27 @@ def test_window_setting_is_checked():
     for bad in (2, 0, 3.5, True):
         with pytest.raises(InputError, match="window"):
             Settings(window=bad)
+
+
+def test_cached_keeps_every_window_while_they_fit_and_none_once_they_do_not():
+    """``Cached`` builds each window once while all fit its budget; past it, it keeps none from
+    then on (a long recording's memory stays bounded), and every call gives the same arrays, the
+    transitions cast to the kernel's dtype."""
+    pos, mask, allowed, unary, pair, counts = _instance(3, 20, 6, 0.3)
+    calls = []
+    ab, build = _builder(pos, pair, unary, counts, calls)
+    windows = spans(20, 6)
+    per_window = max(windowed._nbytes(build(s, e)) for s, e in windows)
+    for budget, rebuilt in ((10 * per_window, False), (2 * per_window, True)):
+        calls.clear()
+        cached = windowed.Cached(build, budget=budget, dtype=np.float32)
+        first = [cached(s, e) for s, e in windows]
+        again = [cached(s, e) for s, e in windows]
+        assert cached.on is not rebuilt
+        assert calls == windows * (2 if rebuilt else 1)
+        for a, b in zip(first, again):
+            assert b[1].dtype == np.float32
+            for x, y in zip(a[:3], b[:3]):
+                np.testing.assert_array_equal(x, y)
+        res = windowed_dp(20, cached, DT, length=6)
+        np.testing.assert_array_equal(res.path, exact_dp(ab, pair, unary, DT)[1])

@@ -53,6 +53,51 @@ BUDGET = 128 * 2**20
 GROUP = 8
 
 
+#: Bytes of built windows ``Cached`` keeps for the passes after the first.  60 frames of a front
+#: view (two windows of up to 768 candidates) take about 170 MB with float32 transitions.
+GRAPH_BUDGET = 256 * 2**20
+
+
+class Cached:
+    """``build`` with its windows kept, so that the passes after the first (the cost to go's
+    backward pass and beam, the DP's forward pass, its backtrack) do not build them again, while
+    they all fit in ``budget`` bytes.  Once they do not, none is kept from then on: a long
+    recording builds each window once a pass, and its memory stays bounded.  The transitions are
+    cast to ``dtype`` (the DP kernel's), kept or not, so that every call gives the same arrays.
+    ``budget``: bytes (default ``GRAPH_BUDGET``); ``on = False`` keeps no more windows."""
+
+    def __init__(self, build: Callable, budget: int | None = None, dtype=None):
+        self._build, self._budget, self._dtype = build, GRAPH_BUDGET if budget is None else budget, dtype
+        self._kept, self._size, self._frames, self.on = {}, 0, 0, True
+
+    def __call__(self, s: int, e: int):
+        out = self._kept.get((s, e))
+        if out is not None:
+            return out
+        ab, pair, unary, extra = self._build(s, e)
+        if self._dtype is not None:
+            pair = np.asarray(pair, self._dtype)
+        out = (ab, pair, unary, extra)
+        if self.on:
+            self._size += _nbytes(out)
+            self._frames += e - s
+            if self._size <= self._budget:
+                self._kept[(s, e)] = out
+            else:
+                self.clear()
+                self.on = False
+        return out
+
+    def fits(self, frames: int) -> bool:
+        """Whether ``frames`` frames would fit the budget, at the kept windows' bytes a frame."""
+        return self._frames > 0 and self._size / self._frames * frames <= self._budget
+
+    def clear(self) -> None:
+        """Drop every window kept."""
+        self._kept, self._size, self._frames = {}, 0, 0
+        _memory.release()
+
+
 def bucket(m: int) -> int:
     """``m`` rounded up to 8, 10, 12 or 14 times a power of two up to 128, and to a multiple of
     32 beyond: at most 25 % padding, and few distinct shapes to compile."""
