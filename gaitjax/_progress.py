@@ -7,11 +7,12 @@ the stage then calls with each increment.  The command line's ``Progress`` (a tq
 shows the rate and the time left) is such an object.
 
 The pipeline's DP reports once a window of frames (``_search.windowed``), from Python.  Called
-on their own, ``exact_dp`` and ``bounded_dp`` report each stage from inside their jitted
-``lax.scan`` by ``jax.debug.callback`` to ``tick``, one fixed module function, so that the
-compiled program does not depend on who listens; ``reporting`` says who does, for the duration
-of a call.  A program with a host callback is not written to JAX 0.10's persistent compilation
-cache, which is why the pipeline does not use it.
+on its own, ``exact_dp`` reports each stage from inside its jitted ``lax.scan`` by
+``jax.debug.callback`` to ``tick``, one fixed module function, so that the compiled program does
+not depend on who listens; ``bounded_dp`` runs its stages from Python and calls ``tick`` itself;
+``reporting`` says who listens, for the duration of a call.  A program with a host callback is
+not written to JAX 0.10's persistent compilation cache, which is why the pipeline does not use
+one.
 """
 
 from __future__ import annotations

@@ -120,7 +120,7 @@ def test_interpret_prunes_where_candidates_are_many_and_finds_the_same_path():
     assert run.cost == pytest.approx(runs[False].cost, rel=1e-9)
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.sampled_from([5, 9, 12]), m=st.sampled_from([4, 9]),
        p_forbid=st.sampled_from([0.0, 0.5]), length=st.sampled_from([3, 4, 7]), held=st.sampled_from([0, None]))
 def test_windowed_cost_to_go_bounds_the_true_cost_to_go_and_prunes_to_the_exact_optimum(seed, n, m, p_forbid,

@@ -163,31 +163,28 @@ def bounds_matrix(tables, maps, stage: int) -> np.ndarray:
     return out
 
 
-def _argsort_t(v):
-    """``argsort(v, axis=0).T``, stable, in numpy: 3x faster than XLA's CPU sort."""
+def _argsort_t(v) -> np.ndarray:
+    """``argsort(v, axis=0).T``, stable, in numpy: int32[M, M], 3x faster than XLA's CPU sort."""
     return np.ascontiguousarray(np.argsort(np.asarray(v), axis=0, kind="stable").T.astype(np.int32))
 
 
-def _stage(V: Float[Array, "M M"], ab_prev: Float[Array, "17 3 M"], ab_mid: Float[Array, "17 3 M"],
-           ab_next: Float[Array, "17 3 M"], bound: Float[Array, "M M"], pair_next: Float[Array, "M M"],
-           unary_next: Float[Array, " M"], dt, block: int, prune=None):
+def _stage(V: Float[Array, "M M"], order: Int[Array, "M M"], ab_prev: Float[Array, "17 3 M"],
+           ab_mid: Float[Array, "17 3 M"], ab_next: Float[Array, "17 3 M"], bound: Float[Array, "M M"],
+           pair_next: Float[Array, "M M"], unary_next: Float[Array, " M"], dt, block: int, prune=None):
     """``V [M_a, M_b]`` -> (V' [M_b, M_c], back-pointers, rows visited).
 
-    ``prune = (h_in [M_a, M_b], h_out [M_b, M_c], ub)``: lower bounds on the nodes' costs to go
-    (``cost_to_go``) and an upper bound on the optimum.  Nodes ``(a, b)`` with ``V + h_in > ub``
-    are dropped, and targets ``(b, c)`` whose value cannot get below ``ub - h_out``: their V' is
-    +inf, and no predecessor is visited for them."""
+    ``order [b, rank]``: the predecessors a of each b in increasing ``V(a, b)`` (``_argsort_t``).
+    ``prune = (h_out [M_b, M_c], ub)``: lower bounds on the costs to go of the targets ``(b, c)``
+    (``cost_to_go``) and an upper bound on the optimum.  Targets whose value cannot get below
+    ``ub - h_out`` are not searched, and those whose value does not are dropped: their V' is
+    +inf (``V`` comes in pruned alike: ``_first``, or the stage before)."""
     m = V.shape[0]
     nblk = m // block
     alive = jnp.ones((m, m), bool)
     if prune is not None:
-        h_in, h_out, ub = prune
-        V = jnp.where(V + h_in > ub, jnp.inf, V)
+        h_out, ub = prune
         low = jnp.min(V, axis=0)                                            # [b]
         alive = low[:, None] + bound * (1 - _REL) + pair_next + unary_next[None, :] + h_out <= ub
-    # Each row b visits its predecessors in increasing V(a, b).  The sort runs in numpy: XLA's
-    # CPU sort took most of a stage's time (113 against 38 ms at M = 576).
-    order = jax.pure_callback(_argsort_t, jax.ShapeDtypeStruct((m, m), jnp.int32), V)   # [b, rank]
     vsort = jnp.take_along_axis(V.T, order, axis=1)
     lb = bound * (1 - _REL)
     inf = jnp.asarray(jnp.inf, V.dtype)
@@ -224,7 +221,10 @@ def _stage(V: Float[Array, "M M"], ab_prev: Float[Array, "17 3 M"], ab_mid: Floa
         return best, arg, k
 
     best, arg, visited = lax.map(per_b, jnp.arange(m))
-    return jnp.where(alive, best + pair_next + unary_next[None, :], jnp.inf), arg, visited.sum() * block
+    out = jnp.where(alive, best + pair_next + unary_next[None, :], jnp.inf)
+    if prune is not None:
+        out = jnp.where(out + h_out > ub, jnp.inf, out)
+    return out, arg, visited.sum() * block
 
 
 def _stage_bound(tables, maps_mid, maps_next):
@@ -242,41 +242,54 @@ def _togo_matrix(tables, maps_b, maps_c, chain):
     return chain[None, :] if groups is None else chain[None, :] + groups
 
 
-@functools.partial(jax.jit, static_argnames=("block", "report"))
-def _scan(ab: Float[Array, "N 17 3 M"], pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"],
-          tables: tuple, maps: tuple, dt, block: int, report: bool = False,
-          v0: Float[Array, "M M"] | None = None, togo: tuple | None = None,
-          ub=None) -> tuple[Float[Array, "M M"], Int[Array, "N-2 M M"], Array]:
-    """ab [N, 17, 3, M], pair [N-1, M, M], unary [N, M], group tables [N-2, U, U] and maps
-    [N, M] (tuples, one per group) -> (V_last, back, rows visited per stage).  ``report`` and
-    ``v0``: as ``dp.streamed_dp``'s.  ``togo = (tables [N-1, U, U], maps [N, M], chain [N-1, M])``
-    (``cost_to_go.CostToGo``'s) and ``ub``: prune by the cost to go (``_stage``)."""
-    if v0 is None:
-        v0 = unary[0][:, None] + unary[1][None, :] + pair[0]
+@functools.partial(jax.jit, static_argnames=("block",))
+def _stage_at(i, V: Float[Array, "M M"], order: Int[Array, "M M"], ab: Float[Array, "N 17 3 M"],
+              pair: Float[Array, "N-1 M M"], unary: Float[Array, "N M"], tables: tuple, maps: tuple, dt, block: int,
+              togo: tuple | None = None, ub=None):
+    """Stage ``i`` (frames i, i+1, i+2) of a graph: ``_stage`` with its bound from the group tables
+    [N-2, U, U] and maps [N, M] (one per group), and its pruning from ``togo = (tables [N-1, U,
+    U], maps [N, M], chain [N-1, M])`` (``cost_to_go.CostToGo``'s) below ``ub``.  One program
+    for every stage of a window's shape."""
     m = ab.shape[-1]
-
-    def step(carry, xs):
-        V, ab_prev, ab_mid, h_in = carry
-        i, ab_next, pair_next, unary_next, tabs, mid, nxt, hx = xs
-        bound = _stage_bound(tabs, mid, nxt) if tabs else jnp.zeros((m, m), V.dtype)
-        prune = h_out = None
-        if togo is not None:               # h of the node (mid, next), the next stage's h_in
-            h_out = _togo_matrix(*hx)
-            prune = (h_in, h_out, ub)
-        V, arg, visited = _stage(V, ab_prev, ab_mid, ab_next, bound, pair_next, unary_next, dt, block, prune)
-        if report:
-            jax.debug.callback(_progress.tick, i, V[0, 0])
-        return (V, ab_mid, ab_next, h_out), (arg, visited)
-
-    hx = h0 = None
+    bound = (_stage_bound(tuple(t[i] for t in tables), tuple(x[i + 1] for x in maps), tuple(x[i + 2] for x in maps))
+             if tables else jnp.zeros((m, m), V.dtype))
+    prune = None
     if togo is not None:
         ht, hm, hc = togo
-        h0 = _togo_matrix(tuple(t[0] for t in ht), tuple(x[0] for x in hm), tuple(x[1] for x in hm), hc[0])
-        hx = (tuple(t[1:] for t in ht), tuple(x[1:-1] for x in hm), tuple(x[2:] for x in hm), hc[1:])
-    xs = (jnp.arange(ab.shape[0] - 2), ab[2:], pair[1:], unary[2:], tables, tuple(mp[1:-1] for mp in maps),
-          tuple(mp[2:] for mp in maps), hx)
-    (v_last, _, _, _), (back, visited) = lax.scan(step, (v0, ab[0], ab[1], h0), xs)
-    return v_last, back, visited
+        prune = (_togo_matrix(tuple(t[i + 1] for t in ht), tuple(x[i + 1] for x in hm), tuple(x[i + 2] for x in hm),
+                              hc[i + 1]), ub)
+    return _stage(V, order, ab[i], ab[i + 1], ab[i + 2], bound, pair[i + 1], unary[i + 2], dt, block, prune)
+
+
+@jax.jit
+def _first(pair, unary, v0=None, togo: tuple | None = None, ub=None):
+    """The values over the first node: ``v0``, or the first two frames' unaries and moves; with
+    ``togo`` (as ``_stage_at``'s), +inf where value plus cost to go exceeds ``ub``."""
+    v = unary[0][:, None] + unary[1][None, :] + pair[0] if v0 is None else v0
+    if togo is not None:
+        ht, hm, hc = togo
+        h = _togo_matrix(tuple(t[0] for t in ht), tuple(x[0] for x in hm), tuple(x[1] for x in hm), hc[0])
+        v = jnp.where(v + h > ub, jnp.inf, v)
+    return v
+
+
+def _forward(ab, pair, unary, tables, maps, dt, block: int, v0=None, togo=None, ub=None):
+    """The stages of a graph, one program call each, from Python: ``(V_last, back [N-2, M, M],
+    rows visited [N-2])`` (numpy).  Between two stages numpy ranks each b's predecessors
+    (``_argsort_t``).  No host callback runs inside a program: JAX 0.10 hands a callback its
+    operands through an asynchronous copy, which on one core waited for the very thread that ran
+    the callback (a deadlock, seen under ``taskset -c 0``), and a program with a callback is not
+    written to the persistent compilation cache."""
+    V = _first(pair, unary, v0, togo, ub)
+    backs, visited = [], []
+    for i in range(ab.shape[0] - 2):
+        V, arg, vis = _stage_at(i, V, _argsort_t(V), ab, pair, unary, tables, maps, dt, block=block, togo=togo, ub=ub)
+        backs.append(arg)
+        visited.append(vis)
+        _progress.tick(i)
+    m = ab.shape[-1]
+    back = np.stack([np.asarray(x) for x in backs]) if backs else np.zeros((0, m, m), np.int32)
+    return np.asarray(V), back, np.asarray([int(x) for x in visited], np.int64)
 
 
 def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None,
@@ -319,10 +332,9 @@ def bounded_forward(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: flo
         hx = (tuple(jnp.asarray(t, dtype) for t in togo.tables), tuple(jnp.asarray(x, jnp.int32) for x in togo.maps),
               jnp.asarray(togo.chain, dtype))
     with _progress.reporting(progress):
-        v_last, back, visited = _scan(
+        v_last, back, visited = _forward(
             jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype),
             tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),
-            dt, block=block, report=progress is not None, v0=None if v0 is None else jnp.asarray(v0, dtype),
+            dt, block, v0=None if v0 is None else jnp.asarray(v0, dtype),
             togo=hx, ub=None if hx is None else jnp.asarray(ub, dtype))
-        v_last, back, visited = np.asarray(v_last), np.asarray(back), np.asarray(visited)
-    return v_last[:m, :m], back[:, :m, :m], np.asarray(visited, np.int64), mp
+    return v_last[:m, :m], back[:, :m, :m], visited, mp
