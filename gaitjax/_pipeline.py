@@ -360,8 +360,8 @@ def _streamed(rays, neck, body: BodyModel, settings: Settings, forward, walker, 
             if many >= PRUNE_FROM and (cached.fits(n) or many >= PRUNE_REBUILT_FROM):
                 togo = windowed_cost_to_go(windows, cached, dt, store, progress=progress)
                 timings["cost_to_go_s"] = time.perf_counter() - t0 - built[0]
-            else:
-                cached.on = False                     # the DP's pass alone: keep the one window
+        if togo is None:
+            cached.on = False                         # the DP's pass alone: keep no more windows
         t1, b1 = time.perf_counter(), built[0]
         res = windowed_dp(n, cached, dt, length=settings.search.window, method=settings.search.dp,
                           bounded_from=BOUNDED_FROM, take=take, progress=progress, label="candidates and exact DP",
