@@ -325,7 +325,9 @@ def _streamed(rays, neck, body: BodyModel, settings: Settings, forward, walker, 
               progress=None):
     """The exact DP with the graph built a window at a time (``interpret(keep_graph=False)``):
     ``(exact (cost, path), joints3d [N, 14, 3], labels [N, 13], CandidateSummary, dp_method)``.
-    The cost is re-evaluated in float64 on the path, as ``_search`` does."""
+    Pruned by the cost to go, built over the same windows (``windowed_cost_to_go``), where
+    ``SearchSettings.prune`` and the candidate counts call for it.  The cost is re-evaluated in
+    float64 on the path, as ``_search`` does."""
     n = rays.shape[0]
     joints3d, labels, unary_on_path = np.zeros((n, len(JOINTS), 3)), np.zeros((n, 13), np.int8), np.zeros(n)
     parts, counts, built = {}, {}, [0.0]
