@@ -283,12 +283,13 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
             progress=None):
     """The searches ``settings`` asks for, on one biframe graph: ``(exact, astar, revised,
     dp_method)``.  The exact DP runs a window at a time (``windowed``) on slices of the graph;
-    its cost is re-evaluated in float64 on its path.  The A* and the revised A* share one
-    computation of the row minima, by branch and bound where the DP is bounded (``settings.dp``,
-    ``BOUNDED_FROM``), and the chained heuristic (``astar.heuristic_tables``); the paper's own
-    h is what ``gaitjax paper`` runs."""
+    its cost is re-evaluated in float64 on its path.  Where the DP was pruned, the A* takes the
+    DP's cost to go as its heuristic (``astar.togo_tables``).  Otherwise the A* and the revised
+    A* share one computation of the row minima, by branch and bound where the DP is bounded
+    (``settings.dp``, ``BOUNDED_FROM``), and the chained heuristic (``astar.heuristic_tables``);
+    the paper's own h is what ``gaitjax paper`` runs."""
     ab = np.asarray(to_kernel_layout(cands.positions), dtype=np.float64)
-    exact = a_res = revised = dp_method = rowmin = None
+    exact = a_res = revised = dp_method = rowmin = togo = None
     if settings.solver in ("dp", "both"):
         t0 = time.perf_counter()
 
@@ -296,7 +297,6 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
             m = int(cands.counts[s:e].max())
             return ab[s:e, ..., :m], pair[s:e - 1, :m, :m], cands.unary[s:e, :m], None
 
-        togo = None
         if settings.prune and settings.dp != "full" and np.median(cands.counts) >= PRUNE_FROM:
             t1 = time.perf_counter()
             togo = cost_to_go(ab, pair, cands.unary, dt)
@@ -309,8 +309,13 @@ def _search(cands: CandidateSet, pair: np.ndarray, dt: float, settings: SearchSe
     rows = "full" if settings.dp == "full" or (settings.dp == "auto" and cands.counts.max() < BOUNDED_FROM) else "bounded"
     if settings.solver in ("astar", "both"):
         t0 = time.perf_counter()
-        rowmin = row_minima(ab, pair, cands.unary, dt, method=rows)
-        a_res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=heuristic_slack(0.0), heuristic="chain")
+        if togo is not None:            # the DP's bound: no row minima to compute (``astar.togo_tables``)
+            a_res = astar(cands.positions, pair, cands.unary, dt, None, slack=heuristic_slack(1e-9),
+                          heuristic="togo", togo=togo)
+        else:
+            rowmin = row_minima(ab, pair, cands.unary, dt, method=rows)
+            a_res = astar(cands.positions, pair, cands.unary, dt, rowmin, slack=heuristic_slack(0.0),
+                          heuristic="chain")
         timings["astar_s"] = time.perf_counter() - t0
     if settings.revised:
         t0 = time.perf_counter()

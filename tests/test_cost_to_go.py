@@ -185,3 +185,24 @@ def test_streamed_dp_prunes_with_windows_built_again_only_from_many_candidates(m
         assert ("cost_to_go_s" in run.timings) is prunes
         np.testing.assert_array_equal(run.path, ref.path)
         assert run.cost == pytest.approx(ref.cost, rel=1e-9)
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.sampled_from([3, 5, 8]), m=st.sampled_from([4, 9]),
+       p_forbid=st.sampled_from([0.0, 0.5]))
+def test_astar_with_the_cost_to_go_as_its_heuristic_reaches_the_exact_optimum(seed, n, m, p_forbid):
+    """The cost to go as the A*'s heuristic (``astar.togo_tables``, admissible and monotone): the
+    A* reaches ``exact_dp``'s cost, on a path that costs it, and the tables are the bound."""
+    from gaitjax import path_cost_np
+    from gaitjax._search.astar import astar, togo_tables
+
+    pos, mask, allowed, unary, pair = _tree_instance(seed, n, m, p_forbid)
+    ab = np.asarray(to_kernel_layout(pos), np.float64)
+    ref_cost, _ = exact_dp(ab, pair, unary, DT)
+    togo = cost_to_go(ab, pair, unary, DT)
+    res = astar(pos, pair, unary, DT, None, heuristic="togo", togo=togo, slack=1e-9)
+    assert res.cost == pytest.approx(ref_cost, rel=1e-9)
+    assert path_cost_np(pos, res.path, DT, unary, pair) == pytest.approx(ref_cost, rel=1e-9)
+    rowmin, tail = togo_tables(togo, n)
+    for i in range(n - 2):                              # the layout: h = rowmin[i] + tail[i + 1]
+        np.testing.assert_allclose(rowmin[i] + tail[i + 1][None, :], togo.matrix(i), rtol=1e-12)

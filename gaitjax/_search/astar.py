@@ -49,8 +49,9 @@ class AStarResult:
     result: Result = Result.successful
 
 
-#: The heuristics ``heuristic_tables`` builds: the paper's, or its chained (tighter) form.
-HEURISTICS = ("paper", "chain")
+#: The heuristics ``heuristic_tables`` builds: the paper's, or its chained (tighter) form; and
+#: ``togo_tables``'s, from the DP's cost to go.
+HEURISTICS = ("paper", "chain", "togo")
 
 
 def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0, kind: str = "paper", counts=None):
@@ -86,8 +87,22 @@ def heuristic_tables(rowmin: np.ndarray, slack: float = 0.0, kind: str = "paper"
             togo[j, :kb] = np.min(rowmin[j, :kb, :kc] + togo[j + 1, :kc][None, :], axis=1) if kc else np.inf
             togo[j, kb:] = np.inf
     else:
-        raise ValueError(f"kind must be one of {HEURISTICS}, got {kind!r}")
+        raise ValueError(f"kind must be one of {HEURISTICS[:2]}, got {kind!r}")
     return rowmin, togo
+
+
+def togo_tables(togo, n: int, slack: float = 0.0):
+    """``heuristic_tables``' layout from the DP's lower bound on the cost to go
+    (``cost_to_go.CostToGo`` of the ``n`` frames): ``h(i, a, b) = rowmin[i, a, b] + togo[i + 1,
+    b]`` with ``rowmin[i]`` its groups' sum and ``togo[i + 1]`` its chain, each shrunk by
+    ``slack``.  It is admissible (a lower bound on the cost to go) and monotone: each group's
+    table and the chain satisfy ``h_i(a, b) <= f'_i(a, b, c) + h_{i+1}(b, c)`` term by term, so
+    their sum does too.  It needs no row minima, the A*'s cost with the paper's h."""
+    keep = 1.0 - slack
+    rowmin = np.stack([(togo.matrix(i) - togo.chain[i][None, :]) * keep for i in range(n - 2)])
+    tail = np.zeros((n - 1, togo.chain.shape[1]))
+    tail[1:] = togo.chain[:n - 2] * keep
+    return rowmin, tail
 
 
 def heuristic_slack(float64_slack: float) -> float:
@@ -126,7 +141,7 @@ def heuristic(tables, n: int, i: int, a: int, b: int) -> float:
 
 
 def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool = True,
-          heuristic: str = "paper") -> AStarResult:
+          heuristic: str = "paper", togo=None) -> AStarResult:
     """Run A*.
 
     Parameters
@@ -139,7 +154,9 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
     throw : bool                    no feasible path raises ``NoPathError`` (True, the default) or
                                     returns cost +inf, a path of -1 and ``Result.no_path`` (False)
     heuristic : str                 "paper" (IV-A) or "chain" (tighter; ``heuristic_tables``): the
-                                    same optimum, fewer nodes expanded
+                                    same optimum, fewer nodes expanded; or "togo": the DP's cost to
+                                    go ``togo`` (``togo_tables``; ``rowmin`` is then unused)
+    togo : cost_to_go.CostToGo      for ``heuristic="togo"``
 
     Raises
     ------
@@ -148,7 +165,12 @@ def astar(positions, pair, unary, dt, rowmin, slack: float = 0.0, *, throw: bool
     n, m = positions.shape[:2]
     counts = reachable_counts(pair)
     triple_row = TripleRows(positions, dt, counts)
-    tables = heuristic_tables(rowmin, slack, heuristic, counts)
+    if heuristic == "togo":
+        if togo is None:
+            raise ValueError('heuristic="togo" needs the cost to go (togo=)')
+        tables = togo_tables(togo, n, slack) if n > 2 else (np.zeros((0, m, m)), np.zeros((max(n - 1, 1), m)))
+    else:
+        tables = heuristic_tables(rowmin, slack, heuristic, counts)
     # per stage i, the nodes (a, b) over frame i's and frame i+1's candidates with a transition
     shape = [(int(counts[i]), int(counts[i + 1])) for i in range(n - 1)]
     best_g = [np.full(sh, np.inf) for sh in shape]
