@@ -196,7 +196,8 @@ class SearchSettings:
     fr_threshold: float = option(0.1, "FR rule: a joint whose FR distance exceeds this keeps its F/R label",
                                  flag="--fr-threshold-mm", scale=1000.0, check="positive")
     solver: Solver = option("dp", "exact DP (dp); the paper's A* on the same graph (astar); or both, the A* "
-                            "cross-checked against the DP (opt-in: the A* costs 1.1-2.8x the DP on real walks)", flag="--solver")
+                            "cross-checked against the DP (opt-in: on real walks the A* costs 0.5-3.7x the "
+                            "DP noise-free, 4.7x at 2 px)", flag="--solver")
     dp: DPMethod = option("auto", "how the exact DP runs: every triple (full), branch and bound on the "
                           "limb-wise lower bound (bounded: same optimum, much faster with hundreds of "
                           f"candidates a frame), or bounded from {BOUNDED_FROM} candidates a frame on (auto)",
