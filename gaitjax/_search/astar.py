@@ -99,7 +99,8 @@ def togo_tables(togo, n: int, slack: float = 0.0):
     table and the chain satisfy ``h_i(a, b) <= f'_i(a, b, c) + h_{i+1}(b, c)`` term by term, so
     their sum does too.  It needs no row minima, the A*'s cost with the paper's h."""
     keep = 1.0 - slack
-    rowmin = np.stack([(togo.matrix(i) - togo.chain[i][None, :]) * keep for i in range(n - 2)])
+    shape = (togo.chain.shape[1],) * 2
+    rowmin = np.stack([np.broadcast_to(togo.groups(i), shape) * keep for i in range(n - 2)])
     tail = np.zeros((n - 1, togo.chain.shape[1]))
     tail[1:] = togo.chain[:n - 2] * keep
     return rowmin, tail

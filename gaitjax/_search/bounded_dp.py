@@ -236,10 +236,12 @@ def _stage_bound(tables, maps_mid, maps_next):
     return out
 
 
-def _togo_matrix(tables, maps_b, maps_c, chain):
-    """``h(b, c) = sum_G H_G[map_G(b), map_G(c)] + chain(c)`` of one node: [M_b, M_c]."""
-    groups = _stage_bound(tables, maps_b, maps_c)
-    return chain[None, :] if groups is None else chain[None, :] + groups
+def _togo_matrix(togo: tuple, i):
+    """``h_i(b, c) = sum_G H_G[i][map_G(b), map_G(c)] + chain[i](c)`` of the node over frames i,
+    i+1, from ``togo = (tables, maps, chain)``: [M_b, M_c]."""
+    ht, hm, hc = togo
+    groups = _stage_bound(tuple(t[i] for t in ht), tuple(x[i] for x in hm), tuple(x[i + 1] for x in hm))
+    return hc[i][None, :] if groups is None else hc[i][None, :] + groups
 
 
 @functools.partial(jax.jit, static_argnames=("block",))
@@ -255,9 +257,7 @@ def _stage_at(i, V: Float[Array, "M M"], order: Int[Array, "M M"], ab: Float[Arr
              if tables else jnp.zeros((m, m), V.dtype))
     prune = None
     if togo is not None:
-        ht, hm, hc = togo
-        prune = (_togo_matrix(tuple(t[i + 1] for t in ht), tuple(x[i + 1] for x in hm), tuple(x[i + 2] for x in hm),
-                              hc[i + 1]), ub)
+        prune = (_togo_matrix(togo, i + 1), ub)
     return _stage(V, order, ab[i], ab[i + 1], ab[i + 2], bound, pair[i + 1], unary[i + 2], dt, block, prune)
 
 
@@ -267,9 +267,7 @@ def _first(pair, unary, v0=None, togo: tuple | None = None, ub=None):
     ``togo`` (as ``_stage_at``'s), +inf where value plus cost to go exceeds ``ub``."""
     v = unary[0][:, None] + unary[1][None, :] + pair[0] if v0 is None else v0
     if togo is not None:
-        ht, hm, hc = togo
-        h = _togo_matrix(tuple(t[0] for t in ht), tuple(x[0] for x in hm), tuple(x[1] for x in hm), hc[0])
-        v = jnp.where(v + h > ub, jnp.inf, v)
+        v = jnp.where(v + _togo_matrix(togo, 0) > ub, jnp.inf, v)
     return v
 
 
@@ -289,7 +287,7 @@ def _forward(ab, pair, unary, tables, maps, dt, block: int, v0=None, togo=None, 
         _progress.tick(i)
     m = ab.shape[-1]
     back = np.stack([np.asarray(x) for x in backs]) if backs else np.zeros((0, m, m), np.int32)
-    return np.asarray(V), back, np.asarray([int(x) for x in visited], np.int64)
+    return np.asarray(V), back, np.asarray(jnp.stack(visited) if visited else np.zeros(0), np.int64)
 
 
 def bounded_dp(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: float, dtype=None,

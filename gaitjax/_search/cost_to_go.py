@@ -66,8 +66,13 @@ class CostToGo:
 
     def matrix(self, i: int, rows=None) -> np.ndarray:
         """``h_i(b, c)``: float64[M, M], or [len(rows), M] for the b in ``rows`` (numpy; the DP's
-        scan builds the same in JAX)."""
-        out = self.chain[i][None, :]
+        stages build the same in JAX)."""
+        return self.chain[i][None, :] + self.groups(i, rows)
+
+    def groups(self, i: int, rows=None):
+        """The groups' part of ``h_i(b, c)`` (``matrix`` without the chain): [M, M] or
+        [len(rows), M], or 0.0 where no group could be stated."""
+        out = 0.0
         for t, mp in zip(self.tables, self.maps):
             b = mp[i] if rows is None else mp[i][rows]
             out = out + t[i][b][:, mp[i + 1]]
