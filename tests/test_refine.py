@@ -94,6 +94,60 @@ def test_banded_solver_equals_a_dense_solve():
     np.testing.assert_allclose(np.asarray(x).ravel(), np.asarray(dense), rtol=1e-9, atol=1e-11)
 
 
+def test_banded_solver_with_linear_triples_equals_a_dense_solve():
+    """With the per-triple rows linear, TimeBandedNormal(linear_triples(...)) reads the per-frame
+    rows by P probes and the triples' part once, and its step is still (J^T J + lam I)^{-1} J^T r
+    against jax.jacfwd's dense Jacobian; a wrong fixed part (the triples of another function)
+    moves it."""
+    import lineax as lx
+    from gaitjax._continuous.banded import TimeBandedNormal, linear_triples
+    rng = np.random.default_rng(1)
+    n, p, ru, rt = 10, 4, 5, 3
+    A = jnp.asarray(rng.normal(size=(ru, p)))
+    C = jnp.asarray(rng.normal(size=(rt, 3 * p)))
+
+    def res(y, C=C):
+        per_frame = jnp.tanh(y @ A.T) + 0.1 * y[:, :1] ** 2
+        per_triple = jnp.concatenate([y[:-2], y[1:-1], y[2:]], -1) @ C.T + 0.5
+        return per_frame, per_triple
+
+    y = jnp.asarray(rng.normal(size=(n, p)))
+    lam = 0.3
+    r = res(y)
+    op = lx.FunctionLinearOperator(lambda v: (jax.jvp(res, (y,), (v,))[1], jnp.sqrt(lam) * v),
+                                   jax.ShapeDtypeStruct((n, p), y.dtype))
+    J = jnp.concatenate([jax.jacfwd(lambda v: res(v)[0])(y).reshape(n * ru, n * p),
+                         jax.jacfwd(lambda v: res(v)[1])(y).reshape((n - 2) * rt, n * p)], 0)
+    rv = jnp.concatenate([r[0].ravel(), r[1].ravel()])
+    dense = jnp.linalg.solve(J.T @ J + lam * jnp.eye(n * p), J.T @ rv)
+    # read at another point: the triples' Jacobian is the same everywhere
+    solver = TimeBandedNormal(linear_triples(lambda v: res(v)[1], y + 1.0))
+    state = solver.init(op, {})
+    x, _, _ = solver.compute(state, (r, jnp.zeros_like(y)), {})
+    np.testing.assert_allclose(np.asarray(x).ravel(), np.asarray(dense), rtol=1e-9, atol=1e-11)
+    wrong = TimeBandedNormal(linear_triples(lambda v: res(v, 2.0 * C)[1], y))
+    x2, _, _ = wrong.compute(wrong.init(op, {}), (r, jnp.zeros_like(y)), {})
+    assert np.abs(np.asarray(x2).ravel() - np.asarray(dense)).max() > 1e-3
+
+
+def test_refinement_triples_are_linear(walk):
+    """What ``solve`` relies on to read the triples' Jacobian once: the refinement's per-triple
+    residuals (accelerations, the level from frame to frame) have the same Jacobian at two
+    different points."""
+    from gaitjax._continuous.refine import _data, _problem
+    s = RefineSettings(pixel_sigma=1.0)
+    n = walk.joints2d.shape[0]
+    d = _data(walk.joints2d, np.ones((n, 14)), None, None, None, None, False)
+    up, fwd = np.array([0.0, -1.0, 0.0]), np.tile([0.0, 0.0, -1.0], (n, 1))
+    y0 = np.concatenate([walk.joints3d.reshape(n, -1), stance_height(walk.joints3d, up)[:, None]], -1)
+    p = _problem(0, n - 2, n, d, walk.body, walk.camera, walk.fps, 1.0, up, fwd, 1.0, y0, s)   # padded
+    jac = jax.jacfwd(lambda y: residuals(y, p)[1])
+    y1 = y0 + np.random.default_rng(0).normal(scale=0.05, size=y0.shape)
+    a, b = np.asarray(jac(jnp.asarray(y0))), np.asarray(jac(jnp.asarray(y1)))
+    assert np.abs(a).max() > 0
+    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)
+
+
 def test_noise_free_truth_is_a_fixed_point(walk):
     """Exact 2-D points, exact lengths, accelerations weighted off: the truth has objective ~0
     and the fit stays on it."""

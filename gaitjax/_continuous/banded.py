@@ -15,6 +15,7 @@ colour, and its entry in probe ``(c, k)`` is its Jacobian entry at that frame an
 
 from __future__ import annotations
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import lineax as lx
@@ -75,30 +76,74 @@ def banded_solve(Li, E, F, g: Float[Array, "N P"]) -> Float[Array, "N P"]:
     return x
 
 
-def frame_jacobians(mv, n: int, p: int, dtype):
-    """``(Ju [N, Ru, P], Jt [N-2, Rt, 3, P], damped)`` from ``3 P`` probes of ``mv`` (see the
-    module docstring); ``damped`` is the second output of each probe."""
+def _probes(n: int, p: int, dtype):
+    """The ``3 P`` probes ``[3P, N, P]``: probe ``(c, k)`` is 1 at component k of every frame
+    ``n = c (mod 3)``."""
     colour, comp = jnp.arange(3 * p) // p, jnp.arange(3 * p) % p
     on = (jnp.arange(n)[None, :] % 3) == colour[:, None]                       # [3P, N]
-    probes = on[..., None].astype(dtype) * jax.nn.one_hot(comp, p, dtype=dtype)[:, None, :]
-    (ru, rt), damped = jax.vmap(mv)(probes)                                     # [3P, N, Ru], [3P, N-2, Rt]
-    frames = jnp.arange(n)
-    ju = ru[(frames % 3)[:, None] * p + jnp.arange(p)[None, :], frames[:, None], :]  # [N, P, Ru]
+    return on[..., None].astype(dtype) * jax.nn.one_hot(comp, p, dtype=dtype)[:, None, :]
+
+
+def _triple_rows(rt, n: int, p: int):
+    """``Jt [N-2, Rt, 3, P]`` from the per-triple outputs ``[3P, N-2, Rt]`` of ``_probes``."""
     t = jnp.arange(n - 2)
     jt = jnp.stack([rt[((t + d) % 3)[:, None] * p + jnp.arange(p)[None, :], t[:, None], :]
                     for d in range(3)], axis=1)                                 # [N-2, 3, P, Rt]
-    return jnp.swapaxes(ju, 1, 2), jnp.moveaxis(jt, 3, 1), damped
+    return jnp.moveaxis(jt, 3, 1)
+
+
+def frame_jacobians(mv, n: int, p: int, dtype):
+    """``(Ju [N, Ru, P], Jt [N-2, Rt, 3, P], damped)`` from ``3 P`` probes of ``mv`` (see the
+    module docstring); ``damped`` is the second output of each probe."""
+    (ru, rt), damped = jax.vmap(mv)(_probes(n, p, dtype))                      # [3P, N, Ru], [3P, N-2, Rt]
+    frames = jnp.arange(n)
+    ju = ru[(frames % 3)[:, None] * p + jnp.arange(p)[None, :], frames[:, None], :]  # [N, P, Ru]
+    return jnp.swapaxes(ju, 1, 2), _triple_rows(rt, n, p), damped
+
+
+class LinearTriples(eqx.Module):
+    """The per-triple rows where they are linear in the unknowns (the refinement's accelerations
+    and the floor's level from frame to frame): their Jacobian ``jt [N-2, Rt, 3, P]`` does not
+    change from step to step, so ``linear_triples`` reads it once, with its part of ``J^T J``
+    (``D [N, P, P]``, ``B1 [N-1, P, P]``, ``B2 [N-2, P, P]``)."""
+
+    jt: Float[Array, "T R 3 P"]
+    D: Float[Array, "N P P"]
+    B1: Float[Array, "M P P"]
+    B2: Float[Array, "T P P"]
+
+
+def linear_triples(per_triple, y: Float[Array, "N P"]) -> LinearTriples:
+    """``LinearTriples`` of ``per_triple: y [N, P] -> [N-2, Rt]``, which must be linear (affine) in
+    ``y``: ``3 P`` probes of its derivative at ``y``."""
+    n, p = y.shape
+    _, lin = jax.linearize(per_triple, y)
+    jt = _triple_rows(jax.vmap(lin)(_probes(n, p, y.dtype)), n, p)
+    D, B1, B2 = triple_blocks(jt, n)
+    return LinearTriples(jt, D, B1, B2)
+
+
+def triple_blocks(jt, n: int):
+    """The per-triple rows' part ``(D, B1, B2)`` of ``J^T J``, from ``jt [N-2, Rt, 3, P]``."""
+    p = jt.shape[-1]
+    G = jnp.einsum("trap,trbq->tabpq", jt, jt)                                  # [N-2, 3, 3, P, P]
+    D = jnp.zeros((n, p, p), jt.dtype)
+    for d in range(3):
+        D = D.at[d:n - 2 + d].add(G[:, d, d])
+    B1 = jnp.zeros((n - 1, p, p), jt.dtype).at[: n - 2].add(G[:, 0, 1]).at[1:].add(G[:, 1, 2])
+    return D, B1, G[:, 0, 2]
 
 
 def normal_blocks(ju, jt, lam):
     """Blocks ``(D, B1, B2)`` of ``J^T J + lam I`` from the frame Jacobians."""
-    n, _, p = ju.shape
-    D = jnp.einsum("nrp,nrq->npq", ju, ju) + lam * jnp.eye(p, dtype=ju.dtype)[None]
-    G = jnp.einsum("trap,trbq->tabpq", jt, jt)                                  # [N-2, 3, 3, P, P]
-    for d in range(3):
-        D = D.at[d:n - 2 + d].add(G[:, d, d])
-    B1 = jnp.zeros((n - 1, p, p), ju.dtype).at[: n - 2].add(G[:, 0, 1]).at[1:].add(G[:, 1, 2])
-    return D, B1, G[:, 0, 2]
+    D, B1, B2 = triple_blocks(jt, ju.shape[0])
+    return frame_block(ju, lam) + D, B1, B2
+
+
+def frame_block(ju, lam):
+    """The per-frame rows' part of ``J^T J``, plus ``lam I``: ``[N, P, P]``."""
+    p = ju.shape[2]
+    return jnp.einsum("nrp,nrq->npq", ju, ju) + lam * jnp.eye(p, dtype=ju.dtype)[None]
 
 
 def gradient(ju, jt, r_frame, r_triple):
@@ -118,17 +163,32 @@ class TimeBandedNormal(lx.AbstractLinearSolver):
     sqrt(lam) y)``: the form ``optimistix.LevenbergMarquardt`` gives its linear solver for such a
     residual function (``optimistix._solver.levenberg_marquardt._Damped``).  Not differentiable
     (``transpose`` raises): the refinement is not differentiated through.
+
+    ``triples``: where the per-triple rows are linear in the unknowns, their ``LinearTriples``.
+    Each step then probes the per-frame rows only, with ``P`` probes (1 at component k of every
+    frame: a per-frame row sees its own frame only) instead of ``3 P``, and adds the triples' fixed
+    part of ``J^T J`` (``benchmarks/RESULTS.md``, "The refinement's step").
     """
+
+    triples: LinearTriples | None = None
 
     def init(self, operator, options):
         struct = operator.in_structure()
         if not hasattr(struct, "shape") or len(struct.shape) != 2:
             raise ValueError("TimeBandedNormal: unknowns must be one [frames, P] array")
         n, p = struct.shape
-        ju, jt, damped = frame_jacobians(operator.mv, n, p, struct.dtype)
-        lam = damped[0, 0, 0] ** 2                      # probe (0, 0) is 1 at frame 0, component 0
-        Li, E, F = banded_cholesky(*normal_blocks(ju, jt, lam))
-        return Li, E, F, ju, jt
+        if self.triples is None:
+            ju, jt, damped = frame_jacobians(operator.mv, n, p, struct.dtype)
+            lam = damped[0, 0, 0] ** 2                  # probe (0, 0) is 1 at frame 0, component 0
+            Li, E, F = banded_cholesky(*normal_blocks(ju, jt, lam))
+            return Li, E, F, ju, jt
+        probes = jnp.broadcast_to(jnp.eye(p, dtype=struct.dtype)[:, None, :], (p, n, p))
+        (ru, _), damped = jax.vmap(operator.mv)(probes)                         # [P, N, Ru]
+        ju = jnp.moveaxis(ru, 0, 2)                                             # [N, Ru, P]
+        lam = damped[0, 0, 0] ** 2
+        t = self.triples
+        Li, E, F = banded_cholesky(frame_block(ju, lam) + t.D, t.B1, t.B2)
+        return Li, E, F, ju, t.jt
 
     def compute(self, state, vector, options):
         Li, E, F, ju, jt = state

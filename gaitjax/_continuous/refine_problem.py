@@ -20,7 +20,7 @@ from jaxtyping import Array, Float
 from .._model.body import JOINTS, SEG_A, SEG_B, SEGMENTS
 from .._model.geometry import so3_exp
 from .._model.walker_priors import WalkerPriors, walker_residuals
-from .banded import TimeBandedNormal
+from .banded import TimeBandedNormal, linear_triples
 
 N_JOINTS = len(JOINTS)
 #: Weight (per metre, per radian) holding a padding frame's unknowns at their start.
@@ -121,7 +121,9 @@ def objective(r) -> Array:
 @eqx.filter_jit
 def solve(y0: Float[Array, "N P"], p: Problem, max_steps: int, tol: float):
     """optimistix Levenberg-Marquardt from ``y0``: ``(y, result, steps, objective at y0, at y)``."""
-    solver = optx.LevenbergMarquardt(rtol=tol, atol=tol, linear_solver=TimeBandedNormal())
+    # the accelerations and the level's steps are linear in y: their Jacobian is read once
+    triples = linear_triples(lambda y: residuals(y, p)[1], y0)
+    solver = optx.LevenbergMarquardt(rtol=tol, atol=tol, linear_solver=TimeBandedNormal(triples))
     sol = optx.least_squares(residuals, solver, y0, args=p, max_steps=max_steps, throw=False)
     return (sol.value, sol.result, sol.stats["num_steps"], objective(residuals(y0, p)),
             objective(residuals(sol.value, p)))
