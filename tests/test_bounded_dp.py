@@ -105,3 +105,45 @@ def test_bounded_dp_on_the_walker_prunes_and_matches():
     assert cost == pytest.approx(ref_cost, rel=1e-12)
     assert stats.fraction < 0.5
     assert stats.visited.shape == (len(path) - 2,)
+
+
+def _group_states_per_frame(ab, valid, group):
+    """``group_states`` as it was written first: np.unique of each frame's rows (the reference)."""
+    n, _, _, m = ab.shape
+    per_frame, index = [], np.zeros((n, m), np.int32)
+    for t in range(n):
+        keys = np.moveaxis(ab[t, list(group)], -1, 0).reshape(m, -1)
+        ok = np.flatnonzero(valid[t])
+        if ok.size == 0:
+            per_frame.append(np.zeros((1, keys.shape[1])))
+            continue
+        uniq, inv = np.unique(keys[ok], axis=0, return_inverse=True)
+        if len(uniq) > MAX_STATES:
+            return None
+        index[t, ok] = inv.reshape(-1)
+        per_frame.append(uniq)
+    u = max(len(s) for s in per_frame)
+    states, state_ok = np.zeros((n, u, len(group), 3)), np.zeros((n, u), bool)
+    for t, s in enumerate(per_frame):
+        states[t, : len(s)] = s.reshape(len(s), len(group), 3)
+        state_ok[t, : len(s)] = valid[t].any()
+    return states, state_ok, index
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_group_states_sorts_all_frames_at_once_as_each_frame_alone(seed):
+    """``group_states`` (one lexsort over every frame) gives what np.unique per frame gives:
+    the same states in the same order, the same map, the same flags; a frame with no valid
+    candidate and a frame over ``MAX_STATES`` included."""
+    from gaitjax._search.bounded_dp import group_states
+    pos, mask, *_ = _tree_instance(seed, 7, 40, 0.3)
+    mask[3] = False                                               # a frame with none valid
+    ab = np.asarray(to_kernel_layout(pos), np.float64)
+    for g in GROUPS:
+        got, want = group_states(ab, mask, g), _group_states_per_frame(ab, mask, g)
+        for a, b in zip(got, want):
+            np.testing.assert_array_equal(a, b)
+    rng = np.random.default_rng(seed)
+    wide = rng.normal(size=(3, 17, 3, MAX_STATES + 5))            # every candidate its own state
+    assert group_states(wide, np.ones((3, MAX_STATES + 5), bool), GROUPS[0]) is None
+    assert group_states(wide[..., :MAX_STATES], np.ones((3, MAX_STATES), bool), GROUPS[0]) is not None

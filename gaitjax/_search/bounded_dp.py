@@ -97,24 +97,31 @@ def group_states(ab: np.ndarray, valid: np.ndarray, group) -> tuple[np.ndarray, 
     bound does not matter) and are left out of the minimum.
     """
     n, _, _, m = ab.shape
-    per_frame, index = [], np.zeros((n, m), np.int32)
-    for t in range(n):
-        keys = np.moveaxis(ab[t, list(group)], -1, 0).reshape(m, -1)     # [M, |G| * 3]
-        ok = np.flatnonzero(valid[t])
-        if ok.size == 0:
-            per_frame.append(np.zeros((1, keys.shape[1])))
-            continue
-        uniq, inv = np.unique(keys[ok], axis=0, return_inverse=True)
-        if len(uniq) > MAX_STATES:
-            return None
-        index[t, ok] = inv.reshape(-1)
-        per_frame.append(uniq)
-    u = max(len(s) for s in per_frame)
+    keys = np.moveaxis(ab[:, list(group)], -1, 1).reshape(n, m, -1)     # [N, M, |G| * 3]
+    index = np.zeros((n, m), np.int32)
+    frame, cand = np.nonzero(valid)                                      # by frame, then candidate
+    rows = keys[frame, cand]                                             # [V, K]
+    # One sort of every frame's rows, by frame, then lexicographically (np.unique's order per frame)
+    order = np.lexsort(tuple(rows[:, k] for k in range(rows.shape[1] - 1, -1, -1)) + (frame,))
+    rows, fr = rows[order], frame[order]
+    new = np.ones(len(rows), bool)
+    new[1:] = (fr[1:] != fr[:-1]) | (rows[1:] != rows[:-1]).any(1)
+    state = np.cumsum(new) - 1                                           # global state of each row
+    first = np.flatnonzero(new)                                          # each state's first row
+    start = np.full(n, 0, np.int64)
+    frames_seen, at = np.unique(fr[first], return_index=True)
+    start[frames_seen] = at                                              # each frame's first state
+    local = state - start[fr]
+    counts = np.zeros(n, np.int64)
+    np.add.at(counts, fr[first], 1)
+    if counts.max(initial=0) > MAX_STATES:
+        return None
+    index[fr, cand[order]] = local
+    u = max(1, int(counts.max(initial=0)))
     states = np.zeros((n, u, len(group), 3))
     state_ok = np.zeros((n, u), bool)
-    for t, s in enumerate(per_frame):
-        states[t, : len(s)] = s.reshape(len(s), len(group), 3)
-        state_ok[t, : len(s)] = valid[t].any()
+    states.reshape(n, u, -1)[fr[first], local[first]] = rows[first]
+    state_ok[fr[first], local[first]] = True
     return states, state_ok, index
 
 
