@@ -5,7 +5,10 @@ window at a time.  glibc keeps what was freed in its arenas (one per thread that
 so the resident size climbs to the high-water mark of every arena and stays there: 600 frames
 of CMU 07_03 front-right held 920 MiB through the refinement, 650 MiB when the freed memory
 was handed back, in the same wall time (``benchmarks/RESULTS.md``).  ``release`` calls glibc's
-``malloc_trim(0)`` after each window; elsewhere (macOS, musl, Windows) it does nothing.
+``malloc_trim(0)`` after each window; elsewhere (macOS, musl, Windows) it does nothing.  A trim
+walks the whole heap (20-40 ms after a 60-frame run's search), so ``release`` skips it while less
+than ``DUTY`` times the last trim's duration has passed since it: trims take at most about
+1/``DUTY`` of a run, and a long run's windows, each longer than that, still trim after each one.
 
 ``Spill`` keeps arrays that are needed much later, once, in an anonymous temporary file, so
 that what a run holds does not grow with the recording's length (the windowed DP's entry
@@ -17,6 +20,7 @@ from __future__ import annotations
 import ctypes
 import sys
 import tempfile
+import time
 
 import numpy as np
 
@@ -34,12 +38,24 @@ def _malloc_trim():
 
 
 _TRIM = _malloc_trim()
+#: ``release`` trims again only after this many times the last trim's duration.
+DUTY = 20.0
+_last = {"end": -float("inf"), "took": 0.0}
 
 
-def release() -> None:
-    """Hand the heap's free pages back to the operating system (glibc; a no-op elsewhere)."""
-    if _TRIM is not None:
-        _TRIM(0)
+def release(force: bool = False) -> bool:
+    """Hand the heap's free pages back to the operating system (glibc; a no-op elsewhere), unless
+    the last trim ended less than ``DUTY`` times its duration ago (``force``: trim anyway).
+    Returns whether it trimmed."""
+    if _TRIM is None:
+        return False
+    now = time.perf_counter()
+    if not force and now - _last["end"] < DUTY * _last["took"]:
+        return False
+    _TRIM(0)
+    _last["end"] = time.perf_counter()
+    _last["took"] = _last["end"] - now
+    return True
 
 
 class Spilled:

@@ -23,8 +23,22 @@ def test_release_hands_freed_heap_memory_back():
     pin = bytearray(4096)                                  # noqa: F841  keeps the heap's top in use
     del blocks
     before = _rss_mib()
-    _memory.release()
+    assert _memory.release(force=True)
     assert before - _rss_mib() > 100.0
+
+
+def test_release_trims_at_most_a_share_of_the_time(monkeypatch):
+    """A trim that took 10 ms is not repeated within DUTY x 10 ms; after that, or forced, it is."""
+    import time
+    calls = []
+    monkeypatch.setattr(_memory, "_TRIM", lambda pad: (calls.append(pad), time.sleep(0.01)))
+    monkeypatch.setattr(_memory, "_last", {"end": -float("inf"), "took": 0.0})
+    monkeypatch.setattr(_memory, "DUTY", 5.0)
+    assert _memory.release() and len(calls) == 1
+    assert not _memory.release() and len(calls) == 1            # within 5 x 10 ms of the last
+    assert _memory.release(force=True) and len(calls) == 2
+    time.sleep(5.0 * _memory._last["took"] + 0.01)
+    assert _memory.release() and len(calls) == 3
 
 
 def test_spilled_arrays_come_back_bit_for_bit():
