@@ -24,13 +24,21 @@ def plot_sticks(ax, joints: np.ndarray, color, label: str | None = None, lw: flo
     paper's figures (``zy_plane``), or ``[frames, 14, 2]`` points drawn as given.  Every
     ``every``-th frame; ``fade`` draws earlier frames lighter; ``label`` names the first line.
     """
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import to_rgba
+
     xy = zy_plane(joints) if joints.shape[-1] == 3 else joints
-    frames = range(0, xy.shape[0], every)
-    for n, f in enumerate(frames):
-        alpha = 0.35 + 0.65 * n / max(len(frames) - 1, 1) if fade else None
-        for s, (a, b) in enumerate(SEGMENTS[:13]):
-            ax.plot(xy[f, [a, b], 0], xy[f, [a, b], 1], color=color, lw=lw, alpha=alpha,
-                    label=label if (n == 0 and s == 0) else None)
+    frames = np.arange(0, xy.shape[0], every)
+    seg = np.asarray(SEGMENTS[:13])
+    lines = xy[frames][:, seg]                                   # [frames, 13, 2 ends, 2]
+    rgba = np.tile(to_rgba(color), (len(frames), 1))
+    if fade:
+        rgba[:, 3] = 0.35 + 0.65 * np.arange(len(frames)) / max(len(frames) - 1, 1)
+    # One collection, not a line per segment and frame: ~300 artists made the figures most of a
+    # short run's writing time.
+    ax.add_collection(LineCollection(lines.reshape(-1, 2, 2), colors=np.repeat(rgba, len(seg), 0),
+                                     linewidths=lw, label=label))
+    ax.autoscale_view()
 
 
 def pyplot():
