@@ -1,4 +1,5 @@
-"""Benchmarks of the applications: the refinement against scipy, the CLI's compilation cache."""
+"""Benchmarks of the applications: the refinement against scipy, the refinement's step with and
+without the triples read once, the CLI's compilation cache."""
 
 from __future__ import annotations
 
@@ -81,6 +82,71 @@ def _bench_refine(quick: bool):
                 ["scipy.optimize.least_squares", t_sp["wall_s"], obj_sp, int(sp.nfev)],
                 ["scipy / optimistix time", r["ratio_scipy_over_optimistix"], None, None]])
     return md, r
+
+
+# ----------------------------------------------------------------------------- refinement's step
+def bench_refine_step(quick: bool):
+    """The refinement's Levenberg-Marquardt solve with ``TimeBandedNormal(linear_triples(...))`` (the
+    accelerations' and the level's Jacobian read once, ``P`` probes a step) against the generic
+    ``TimeBandedNormal()`` (``3 P`` probes a step, every block of ``J^T J`` rebuilt), side by side
+    in one process, alternating, on the problems ``refine`` builds for CMU 07_03 front-right at
+    120 fps, noise-free, 60 and 240 frames (windows padded to 64 and 256), the last round's problem,
+    float32 as the CLI runs."""
+    import equinox as eqx
+    import optimistix as optx
+
+    from gaitjax import Observations, Settings, interpret
+    from gaitjax._continuous import refine as refine_module
+    from gaitjax._continuous import refine_problem as rp
+    from gaitjax._continuous.banded import TimeBandedNormal
+    from gaitjax._data.bvh_joints import load_bvh_joints
+    from gaitjax._data.mocap import mocap_sequence
+
+    @eqx.filter_jit
+    def generic(y0, p, max_steps, tol):
+        solver = optx.LevenbergMarquardt(rtol=tol, atol=tol, linear_solver=TimeBandedNormal())
+        sol = optx.least_squares(rp.residuals, solver, y0, args=p, max_steps=max_steps, throw=False)
+        return sol.value, sol.stats["num_steps"], rp.objective(rp.residuals(sol.value, p))
+
+    def fixed(y0, p, max_steps, tol):
+        y, _, k, _, o1 = rp.solve(y0, p, max_steps, tol)
+        return y, k, o1
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    rows, out = [], []
+    for frames in ((60,) if quick else (60, 240)):
+        bvh = load_bvh_joints(os.path.join(os.path.dirname(here), "tests", "data", "cmu", "07_03.bvh"), "cmu-daz",
+                              units="cm", fps=120.0, start_frame=10, frames=frames)
+        seq, _ = mocap_sequence(bvh, "front-right", distance=5.0, height=1.2, focal_px=1000.0)
+        caught = []
+        program = refine_module._program
+        refine_module._program = lambda args: (caught.append(args), program(args))[1]
+        try:
+            interpret(Observations(seq.joints2d, seq.head2d, seq.fps), seq.body, seq.camera, seq.head,
+                      Settings(solver="dp"))
+        finally:
+            refine_module._program = program
+        args = caught[-1]
+        times = {"generic": [], "triples read once": []}
+        res = {}
+        for _ in range(2 if quick else 3):
+            for name, f in (("generic", generic), ("triples read once", fixed)):
+                jax.block_until_ready(f(*args))
+                t0 = time.perf_counter()
+                res[name] = jax.block_until_ready(f(*args))
+                times[name].append(time.perf_counter() - t0)
+        size = int(args[0].shape[0])
+        for name in times:
+            wall, steps = float(np.median(times[name])), int(res[name][1])
+            rows.append([f"{frames} frames (padded {size})", name, wall, steps, 1e3 * wall / steps, float(res[name][2])])
+            out.append({"frames": frames, "padded": size, "solver": name, "wall_s": wall, "steps": steps,
+                        "objective": float(res[name][2])})
+        rows.append([f"{frames} frames (padded {size})", "generic / triples read once, per step",
+                     (rows[-2][4] / rows[-1][4]), None, None, None])
+    md = table("The refinement's solve: TimeBandedNormal with the triples read once vs generic (CMU 07_03 "
+               "front-right, 120 fps, the last round's problem; s, warm, median, float32)",
+               ["problem", "linear solver", "solve s", "LM steps", "ms / step", "objective after"], rows)
+    return md, {"runs": out}
 
 
 # ----------------------------------------------------------------------------- CLI cache

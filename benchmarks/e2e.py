@@ -9,7 +9,8 @@ frame rate that counts is the marginal one, (long - short frames) / (long - shor
 so that the fixed costs cancel.
 
 Instances: the three walks front-right, noise-free, 30 and 60 frames at 30 fps (the marginal
-rate); CMU 07_03 front and side, and front-right at 2 px, 60 frames; CMU 07_03 at its
+rate); CMU 07_03 front-right, 60 against 240 frames (the walk chained 4 times: ``marginal 240``,
+where the fixed costs cancel better); CMU 07_03 front and side, and front-right at 2 px, 60 frames; CMU 07_03 at its
 native 120 fps, 60 and 240 frames; and 1,000 frames at 120 fps, the walk chained forwards and
 backwards.  The 60-frame 30-fps instances also time the paper's A* (``--solver both``, the opt-in
 cross-check) against the exact DP in the same run, and assert that it reaches the DP's cost.
@@ -58,6 +59,10 @@ def instances(quick: bool, long: bool = False) -> list[dict]:
         out.append(dict(base, walk=w, view="front-right", frames=30, group="marginal 30 fps", full_check=True))
         out.append(dict(base, walk=w, view="front-right", frames=60, group="marginal 30 fps", full_check=True,
                         astar=True))
+    # 60 against 240 frames, so that the fixed costs cancel well (the walk has 63 frames at 30 fps:
+    # the longer one is it chained 4 times, forwards and backwards)
+    out += [dict(base, walk="07_03", view="front-right", frames=60, chain=c, group="marginal 240", full_check=True)
+            for c in (1, 4)]
     for v in ("front", "side"):
         out.append(dict(base, walk="07_03", view=v, frames=60, group="views", astar=True))
     out.append(dict(base, walk="07_03", view="front-right", frames=60, sigma=2.0, group="2 px", astar=True))
@@ -136,7 +141,7 @@ def tables(rs: list[dict], baseline: str | None) -> str:
                  "DP", "refine", "read+write+other", "peak RSS MiB", "baseline / new (warm)",
                  "same optimum as baseline"], rows)]
     rate_rows = []
-    for group, walk in [("marginal 30 fps", w) for w in WALKS] + [("120 fps", None)]:
+    for group, walk in [("marginal 30 fps", w) for w in WALKS] + [("marginal 240", None), ("120 fps", None)]:
         new, old = _rate(rs, group, walk), _rate(rs, group, walk, "old")
         if new is not None:
             rate_rows.append([f"{group} {walk or '07_03'}", new, old, old and new / old])
