@@ -11,6 +11,8 @@ Levenberg-Marquardt step, the least-squares solution of ``[J; sqrt(lam) I] x = [
 with ``3 P`` products: probe ``(c, k)`` is 1 at component k of every frame ``n = c (mod 3)``.  A
 row touches at most three consecutive frames, so it sees exactly one probed frame of each
 colour, and its entry in probe ``(c, k)`` is its Jacobian entry at that frame and component.
+Where the per-triple rows are linear in the unknowns (``LinearTriples``, read once by those
+``3 P`` probes), each step needs only ``P`` probes of the per-frame rows.
 """
 
 from __future__ import annotations
