@@ -118,9 +118,13 @@ def bench_refine_step(quick: bool):
         bvh = load_bvh_joints(os.path.join(os.path.dirname(here), "tests", "data", "cmu", "07_03.bvh"), "cmu-daz",
                               units="cm", fps=120.0, start_frame=10, frames=frames)
         seq, _ = mocap_sequence(bvh, "front-right", distance=5.0, height=1.2, focal_px=1000.0)
-        caught = []
-        program = refine_module._program
-        refine_module._program = lambda args: (caught.append(args), program(args))[1]
+        caught, program = [], refine_module._program
+
+        def catching(args):
+            caught.append(args)
+            return program(args)
+
+        refine_module._program = catching
         try:
             interpret(Observations(seq.joints2d, seq.head2d, seq.fps), seq.body, seq.camera, seq.head,
                       Settings(solver="dp"))

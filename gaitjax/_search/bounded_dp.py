@@ -102,20 +102,16 @@ def group_states(ab: np.ndarray, valid: np.ndarray, group) -> tuple[np.ndarray, 
     frame, cand = np.nonzero(valid)                                      # by frame, then candidate
     rows = keys[frame, cand]                                             # [V, K]
     # One sort of every frame's rows, by frame, then lexicographically (np.unique's order per frame)
-    order = np.lexsort(tuple(rows[:, k] for k in range(rows.shape[1] - 1, -1, -1)) + (frame,))
+    order = np.lexsort(tuple(rows.T[::-1]) + (frame,))
     rows, fr = rows[order], frame[order]
     new = np.ones(len(rows), bool)
     new[1:] = (fr[1:] != fr[:-1]) | (rows[1:] != rows[:-1]).any(1)
-    state = np.cumsum(new) - 1                                           # global state of each row
     first = np.flatnonzero(new)                                          # each state's first row
-    start = np.full(n, 0, np.int64)
-    frames_seen, at = np.unique(fr[first], return_index=True)
-    start[frames_seen] = at                                              # each frame's first state
-    local = state - start[fr]
-    counts = np.zeros(n, np.int64)
-    np.add.at(counts, fr[first], 1)
+    counts = np.bincount(fr[first], minlength=n)                         # states per frame
     if counts.max(initial=0) > MAX_STATES:
         return None
+    # the states are numbered frame after frame: a row's state within its frame
+    local = np.cumsum(new) - 1 - (np.cumsum(counts) - counts)[fr]
     index[fr, cand[order]] = local
     u = max(1, int(counts.max(initial=0)))
     states = np.zeros((n, u, len(group), 3))
