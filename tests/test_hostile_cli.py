@@ -529,6 +529,32 @@ def test_an_interrupt_inside_a_gc_callback_is_not_lost(capsys):
     assert "Exception ignored" not in capsys.readouterr().err
 
 
+def test_an_interrupt_whose_exception_is_dropped_ends_the_run_at_the_next_checkpoint():
+    """Code that catches everything (a C extension's callback can) drops the handler's
+    exception: the run must not go on as if no signal had come.  The progress bar's next step
+    raises it again; before the signal, and outside ``main``, the checkpoints do nothing."""
+    from gaitjax.cli import Interrupted, _Interrupts
+    from gaitjax.cli._common import Progress
+    from gaitjax.cli._signals import check
+
+    progress = Progress(None, "", quiet=True)
+    check()                                   # outside main: nothing
+    dropped = []
+    with pytest.raises(Interrupted) as exc, _Interrupts():
+        progress.stage("candidates", 10)
+        progress(1)                           # no signal yet: nothing
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(10_000):           # bytecodes for the handler to run in
+                pass
+        except BaseException as e:            # noqa: BLE001 -- the careless callback
+            dropped.append(e)
+        progress(1)
+    assert [type(e) for e in dropped] == [Interrupted]
+    assert exc.value.signum == signal.SIGTERM
+    check()                                   # main has ended: nothing
+
+
 def test_an_interrupt_during_the_renames_waits_for_them(tmp_path, monkeypatch):
     """SIGINT while write_outputs publishes: the renames finish (the whole new result, not a
     mixture), then KeyboardInterrupt; no temporary file is left."""

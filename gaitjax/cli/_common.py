@@ -16,6 +16,7 @@ import numpy as np
 from .._errors import InputError, RefineError
 from .._pipeline import interpret
 from .._report.output import write_outputs
+from ._signals import check as check_interrupt
 
 
 def float_where(ok, expected: str, words: tuple[str, ...] = ()):
@@ -96,7 +97,8 @@ class Progress:
     ``Progress(total, desc, quiet)`` opens one bar, which ``progress(n)`` moves on;
     ``stage(name, total)`` (``_progress.stage``'s protocol) closes the bar of the stage before
     and opens the next one, so the candidates, the exact DP and the refinement each get theirs;
-    ``prefix`` goes before every stage's name."""
+    ``prefix`` goes before every stage's name.  Every step and every stage is a checkpoint
+    (``_signals.check``) where an interrupt whose exception was lost ends the run."""
 
     def __init__(self, total: int | None, desc: str, quiet: bool, prefix: str = ""):
         self.bar, self.quiet, self.prefix = None, quiet, prefix
@@ -104,6 +106,7 @@ class Progress:
             self.stage(desc, total)
 
     def stage(self, name: str, total: int):
+        check_interrupt()
         self.close()
         if not self.quiet:
             from tqdm import tqdm
@@ -112,6 +115,7 @@ class Progress:
         return self
 
     def __call__(self, n: int) -> None:
+        check_interrupt()
         if self.bar is not None:
             self.bar.update(n)
 
@@ -173,6 +177,7 @@ class Run:
         """Write ``files`` and ``result.json`` under the output folder, then print the JSON
         (``--json``) or ``text``; returns the exit status."""
         files["result.json"] = json.dumps(result, indent=2) + "\n"
+        check_interrupt()
         write_outputs(make_dir(self.out), files)
         if self.args.json:
             print_json(result)

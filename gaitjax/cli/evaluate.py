@@ -19,6 +19,7 @@ from .._metrics import evaluate
 from .._pipeline import Observations
 from .._report.figures import stick_figure_png
 from .._report.output import write_outputs
+from ._signals import check as check_interrupt
 from .._report.tables import per_joint_markdown
 from ._common import (Run, add_output_flags, astar_exact_difference, float_where, int_at_least, make_dir,
                       nonneg_float, output_dir, positive_float, summary_lines)
@@ -189,6 +190,7 @@ def run(args) -> int:
     }
     if export is not None:
         make_dir(export / "keypoints")
+        check_interrupt()
         write_outputs(export, export_files(seq, obs))
     limbs = ", ".join(f"{k} {v:.2f}" for k, v in result["limb_label_accuracy"].items())
     text = summary_lines(result) + [f"limb label accuracy: {limbs}",
