@@ -242,10 +242,13 @@ def test_a_long_absence_splits_the_walk_into_segments_reconstructed_alone(long_e
 
 
 def test_the_graph_built_window_by_window_gives_the_same_reconstruction(long_export, capsys):
-    """reconstruct builds the candidates a window at a time unless --soft needs the whole graph:
-    the same path, labels, cost, candidate report and joints either way, whatever the window."""
+    """reconstruct builds the candidates a window at a time unless the A* cross-check (--solver
+    both) or --soft needs the whole graph: the same path, labels, cost, candidate report and
+    joints either way, whatever the window.  (The whole graph from --solver both: --soft's
+    compilation would add a minute.)"""
     tmp, exp, cmd = long_export
-    whole, j_whole = reconstruct(long_export, capsys, cmd[1], "rec_whole", "--no-refine", "--soft", "0.05")
+    whole, j_whole = reconstruct(long_export, capsys, cmd[1], "rec_whole", "--no-refine", "--solver", "both")
+    assert whole["astar"]["cost"] == pytest.approx(whole["cost"], rel=1e-9)
     for window in ("5", "32"):
         built, j = reconstruct(long_export, capsys, cmd[1], f"rec_window{window}", "--no-refine", "--dp-window", window)
         assert built["path"] == whole["path"] and built["labels"] == whole["labels"]
