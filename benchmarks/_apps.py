@@ -25,29 +25,67 @@ def bench_refine(quick: bool):
         return md, {"todo": repr(exc)}
 
 
+def _caught_problems(run):
+    """Call ``run()`` and return the ``(y0, problem, max_steps, tol)`` of every refinement window it
+    solved, caught on their way into the refinement's compiled program."""
+    from gaitjax._continuous import refine as refine_module
+
+    caught, program = [], refine_module._program
+
+    def catching(args):
+        caught.append(args)
+        return program(args)
+
+    refine_module._program = catching
+    try:
+        run()
+    finally:
+        refine_module._program = program
+    return caught
+
+
+def _unpadded(y0, problem, max_steps, tol):
+    """A window's problem cut to its live frames.  Its padding frames (``live == 0``) carry only a
+    hold on their start and no triple reaches them, so the cut problem has the same optimum on the
+    live frames, with fewer unknowns for scipy's dense solve."""
+    import dataclasses
+
+    size, live = int(y0.shape[0]), int(np.asarray(problem.live).sum())
+    cut = {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem)}
+    for name in ("uv", "weight", "head_uv", "head_weight", "head_R", "forward", "live", "anchor"):
+        assert cut[name].shape[0] == size, name
+        cut[name] = cut[name][:live]
+    return y0[:live], type(problem)(**cut), max_steps, tol
+
+
 def _bench_refine(quick: bool):
-    """optimistix (gaitjax.refine) against scipy's least_squares on the very residuals refine
-    builds (``refine_problem.problem_for``), with the CLI's settings: front-right walker at 1 px,
-    2-D points free to move by their noise, float64 for both."""
+    """The window's optimistix solve (``refine_problem.solve``) against scipy's least_squares on
+    the very problem and start ``refine`` begins with (its first window, caught on its way to the
+    compiled program): front-right synthetic walker at 1 px, default settings, float64 for both."""
     from jax.flatten_util import ravel_pytree
 
-    from gaitjax import Observations, RefineSettings, Settings, interpret, refine, synthetic_walk
-    from gaitjax._continuous import refine_problem
+    import optimistix as optx
     import scipy.optimize
+
+    from gaitjax import Observations, Settings, interpret, refine, synthetic_walk
+    from gaitjax._continuous import refine_problem
 
     frames = 12 if quick else 20       # scipy's dense trust region grows as unknowns^3
     seq = synthetic_walk(frames=frames, view="front-right", noise_px=1.0, seed=0)
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
     interp = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp"))
     x0, uv = interp.joints3d, obs.joints2d
-    kw = dict(move_2d=True, pixel_noise=1.0)
+    kw = dict(pixel_sigma=1.0)
     with x64():
+        caught = _caught_problems(lambda: refine(x0, uv, seq.body, seq.camera, seq.fps, **kw))
+        y0, problem, steps_max, tol = _unpadded(*caught[0])   # the first round: from the discrete path
+        args = (y0, problem, steps_max, tol)
+        program = refine_problem.solve.lower(*args).compile()
         t0 = time.perf_counter()
-        res = refine(x0, uv, seq.body, seq.camera, seq.fps, **kw)
-        t_ox_cold = time.perf_counter() - t0
-        t_ox = timeit(lambda: refine(x0, uv, seq.body, seq.camera, seq.fps, **kw), repeats=1, warmup=0)
-        y0, problem = refine_problem.problem_for(np.asarray(x0, np.float64), np.asarray(uv, np.float64), seq.body,
-                                                 seq.camera, seq.fps, RefineSettings(**kw))
+        jax.block_until_ready(program(*args))
+        t_ox_first = time.perf_counter() - t0
+        t_ox = timeit(lambda: jax.block_until_ready(program(*args)), repeats=3, warmup=0)
+        _, result, steps, o0, o1 = program(*args)
         z0, unravel = ravel_pytree(y0)
 
         @jax.jit
@@ -67,18 +105,20 @@ def _bench_refine(quick: bool):
 
         sp = run_scipy()
         t_sp = timeit(run_scipy, repeats=1, warmup=0)
-    obj_sp = float(np.sum(sp.fun ** 2))
-    r = {"frames": frames, "unknowns": int(z0.size), "optimistix": t_ox, "optimistix_cold_s": t_ox_cold,
-         "scipy": t_sp, "objective_before": res.objective_before, "objective_optimistix": res.objective_after,
-         "objective_scipy": obj_sp, "optimistix_steps": res.iterations, "optimistix_converged": res.converged,
+    obj_sp = 0.5 * float(np.sum(sp.fun ** 2))       # half the sum of squares, as refine_problem.objective
+    r = {"frames": frames, "windows_solved": len(caught), "unknowns": int(z0.size),
+         "optimistix": t_ox, "optimistix_first_s": t_ox_first, "scipy": t_sp,
+         "objective_before": float(o0), "objective_optimistix": float(o1), "objective_scipy": obj_sp,
+         "optimistix_steps": int(steps), "optimistix_converged": bool(result == optx.RESULTS.successful),
          "scipy_nfev": int(sp.nfev), "scipy_status": int(sp.status),
          "ratio_scipy_over_optimistix": t_sp["wall_s"] / t_ox["wall_s"]}
-    md = table(f"Refinement: optimistix LM (matrix-free CG) vs scipy least_squares (trf, dense Jacobian by "
-               f"jax), same residuals, front-right 1 px, 2-D points free, {frames} frames, "
+    md = table(f"Refinement: the window's optimistix LM (`refine_problem.solve`, block-banded normal "
+               f"equations) vs scipy least_squares (trf, dense Jacobian by jax) on the same problem and start "
+               f"(refine's first window, from the discrete path, cut to its live frames), front-right 1 px, {frames} frames, "
                f"{int(z0.size)} unknowns (s, warm, float64)",
                ["solver", "time s", "objective after", "steps / evaluations"],
-               [["start", None, res.objective_before, None],
-                ["gaitjax.refine (optimistix)", t_ox["wall_s"], res.objective_after, res.iterations],
+               [["start", None, float(o0), None],
+                ["refine_problem.solve (optimistix)", t_ox["wall_s"], float(o1), int(steps)],
                 ["scipy.optimize.least_squares", t_sp["wall_s"], obj_sp, int(sp.nfev)],
                 ["scipy / optimistix time", r["ratio_scipy_over_optimistix"], None, None]])
     return md, r
@@ -96,7 +136,6 @@ def bench_refine_step(quick: bool):
     import optimistix as optx
 
     from gaitjax import Observations, Settings, interpret
-    from gaitjax._continuous import refine as refine_module
     from gaitjax._continuous import refine_problem as rp
     from gaitjax._continuous.banded import TimeBandedNormal
     from gaitjax._data.bvh_joints import load_bvh_joints
@@ -118,19 +157,8 @@ def bench_refine_step(quick: bool):
         bvh = load_bvh_joints(os.path.join(os.path.dirname(here), "tests", "data", "cmu", "07_03.bvh"), "cmu-daz",
                               units="cm", fps=120.0, start_frame=10, frames=frames)
         seq, _ = mocap_sequence(bvh, "front-right", distance=5.0, height=1.2, focal_px=1000.0)
-        caught, program = [], refine_module._program
-
-        def catching(args):
-            caught.append(args)
-            return program(args)
-
-        refine_module._program = catching
-        try:
-            interpret(Observations(seq.joints2d, seq.head2d, seq.fps), seq.body, seq.camera, seq.head,
-                      Settings(solver="dp"))
-        finally:
-            refine_module._program = program
-        args = caught[-1]
+        args = _caught_problems(lambda: interpret(Observations(seq.joints2d, seq.head2d, seq.fps), seq.body,
+                                                  seq.camera, seq.head, Settings(solver="dp")))[-1]
         times = {"generic": [], "triples read once": []}
         res = {}
         for _ in range(2 if quick else 3):
