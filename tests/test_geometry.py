@@ -102,3 +102,43 @@ def test_tree_duplicates_are_invalid():
     for f in range(3):
         labels = tree.labels[f, tree.valid[f]]
         assert len(np.unique(labels, axis=0)) == len(labels)
+
+
+def test_torso_angles_are_numpy_cross_and_sum_to_the_bit_and_take_a_frame_given():
+    """frames' torso frame, swing and flexion write np.cross and np.sum(a * b, -1) out per
+    component (faster on the tree): the same bits as the numpy forms, on random and real
+    postures, and the same whether the caller passes the torso's axes or not.  A sign or index
+    slip in a component fails here."""
+    from gaitjax import synthetic_walk
+    from gaitjax._model import frames
+    from gaitjax._model.body import JOINT_INDEX as J
+
+    def numpy_frame(pos):
+        up = frames.torso_unit(pos[..., J["NCK"], :] - pos[..., J["PEL"], :])
+        left = pos[..., J["LSH"], :] - pos[..., J["RSH"], :]
+        left = frames.torso_unit(left - np.sum(left * up, -1, keepdims=True) * up)
+        return np.cross(left, up), up, left
+
+    def numpy_flexion(pos, a, b, c):
+        left = numpy_frame(pos)[2]
+        u = frames.torso_unit(pos[..., J[b], :] - pos[..., J[a], :])
+        w = frames.torso_unit(pos[..., J[c], :] - pos[..., J[b], :])
+        return np.degrees(np.arctan2(np.sum(np.cross(u, w) * left, -1), np.sum(u * w, -1)))
+
+    def numpy_swing(pos, upper, lower):
+        seg = frames.torso_unit(pos[..., J[lower], :] - pos[..., J[upper], :])
+        return np.degrees(np.arcsin(np.clip(np.sum(seg * numpy_frame(pos)[0], -1), -1.0, 1.0)))
+
+    rng = np.random.default_rng(3)
+    for pos in (rng.normal(size=(7, 50, 14, 3)), synthetic_walk("front-right", frames=6).joints3d):
+        fw, up, left = frames.torso_frame(pos)
+        for got, want in zip((fw, up, left), numpy_frame(pos)):
+            np.testing.assert_array_equal(got, want)
+        for a, b, c in (("RHP", "RKN", "RAK"), ("LSH", "LEB", "LWR")):
+            want = numpy_flexion(pos, a, b, c)
+            np.testing.assert_array_equal(frames.flexion_deg(pos, a, b, c), want)
+            np.testing.assert_array_equal(frames.flexion_deg(pos, a, b, c, left), want)
+        for upper, lower in (("RSH", "REB"), ("LHP", "LKN")):
+            want = numpy_swing(pos, upper, lower)
+            np.testing.assert_array_equal(frames.swing_deg(pos, upper, lower), want)
+            np.testing.assert_array_equal(frames.swing_deg(pos, upper, lower, fw), want)

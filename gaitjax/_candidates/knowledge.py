@@ -65,18 +65,18 @@ def _segment_length(pos, residual, body, tol, ctx):
 
 def _knee(pos, residual, body, tol, ctx):
     """Knees flex backwards only (hyperextension up to tol degrees), and at most 160 deg."""
-    out = 0.0
+    out, left = 0.0, torso_frame(pos)[2]
     for s in "RL":
-        f = flexion_deg(pos, f"{s}HP", f"{s}KN", f"{s}AK")
+        f = flexion_deg(pos, f"{s}HP", f"{s}KN", f"{s}AK", left)
         out = out + np.maximum(-f - tol, 0.0) + np.maximum(f - 160.0, 0.0)
     return out
 
 
 def _elbow(pos, residual, body, tol, ctx):
     """Elbows flex forwards only (hyperextension up to tol degrees), and at most 160 deg."""
-    out = 0.0
+    out, left = 0.0, torso_frame(pos)[2]
     for s in "RL":
-        f = -flexion_deg(pos, f"{s}SH", f"{s}EB", f"{s}WR")
+        f = -flexion_deg(pos, f"{s}SH", f"{s}EB", f"{s}WR", left)
         out = out + np.maximum(-f - tol, 0.0) + np.maximum(f - 160.0, 0.0)
     return out
 
@@ -90,16 +90,17 @@ def _same_way(s1, s2, band):
 
 def _rule1(pos, residual, body, band, ctx):
     """Rule 1: the two arms are not both in front of / behind the torso; nor are the legs."""
-    arms = _same_way(swing_deg(pos, "RSH", "REB"), swing_deg(pos, "LSH", "LEB"), band)
-    legs = _same_way(swing_deg(pos, "RHP", "RKN"), swing_deg(pos, "LHP", "LKN"), band)
+    fw = torso_frame(pos)[0]
+    arms = _same_way(swing_deg(pos, "RSH", "REB", fw), swing_deg(pos, "LSH", "LEB", fw), band)
+    legs = _same_way(swing_deg(pos, "RHP", "RKN", fw), swing_deg(pos, "LHP", "LKN", fw), band)
     return arms + legs
 
 
 def _rule2(pos, residual, body, band, ctx):
     """Rule 2: the arm and the leg of one side do not swing the same way at once."""
-    out = 0.0
+    out, fw = 0.0, torso_frame(pos)[0]
     for s in "RL":
-        out = out + _same_way(swing_deg(pos, f"{s}SH", f"{s}EB"), swing_deg(pos, f"{s}HP", f"{s}KN"), band)
+        out = out + _same_way(swing_deg(pos, f"{s}SH", f"{s}EB", fw), swing_deg(pos, f"{s}HP", f"{s}KN", fw), band)
     return out
 
 
@@ -163,8 +164,9 @@ def _counter_swing(pos, residual, body, band, ctx):
     plane at once (docs/design.md, "What smoothness can and cannot decide"); the *difference* of the two sides cancels that bias.
     Violation where ``dl`` and ``da`` have the same sign: the smaller magnitude beyond ``band``.
     """
-    dl = swing_deg(pos, "RHP", "RKN") - swing_deg(pos, "LHP", "LKN")
-    da = swing_deg(pos, "RSH", "REB") - swing_deg(pos, "LSH", "LEB")
+    fw = torso_frame(pos)[0]
+    dl = swing_deg(pos, "RHP", "RKN", fw) - swing_deg(pos, "LHP", "LKN", fw)
+    da = swing_deg(pos, "RSH", "REB", fw) - swing_deg(pos, "LSH", "LEB", fw)
     return np.where(dl * da > 0, np.maximum(np.minimum(np.abs(dl), np.abs(da)) - band, 0.0), 0.0)
 
 

@@ -33,31 +33,49 @@ def torso_unit(v):
     return unit(v, additive=True)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross(a, b)`` of vectors ``[..., 3]``, the same products and differences written out
+    per component: the same bits, without ``np.cross``'s copies (2-3x faster on the tree's
+    ``[F, 8192, 3]``)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.sum(a * b, -1)`` of vectors ``[..., 3]``: the same sum, in the same order."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
 def torso_frame(pos: np.ndarray):
     """Unit (forward, up, left) vectors ``[..., 3]`` of postures ``[..., 14, 3]``."""
     up = torso_unit(pos[..., J["NCK"], :] - pos[..., J["PEL"], :])
     left = pos[..., J["LSH"], :] - pos[..., J["RSH"], :]
     left = torso_unit(left - np.sum(left * up, -1, keepdims=True) * up)
-    return np.cross(left, up), up, left
+    return _cross(left, up), up, left
 
 
-def swing_deg(pos: np.ndarray, upper: str, lower: str) -> np.ndarray:
-    """Signed forward swing (degrees) of segment upper->lower out of the frontal plane."""
-    forward, _, _ = torso_frame(pos)
+def swing_deg(pos: np.ndarray, upper: str, lower: str, forward: np.ndarray | None = None) -> np.ndarray:
+    """Signed forward swing (degrees) of segment upper->lower out of the frontal plane.
+    ``forward``: ``torso_frame(pos)[0]``, if the caller has it."""
+    if forward is None:
+        forward, _, _ = torso_frame(pos)
     seg = torso_unit(pos[..., J[lower], :] - pos[..., J[upper], :])
-    return np.degrees(np.arcsin(np.clip(np.sum(seg * forward, -1), -1.0, 1.0)))
+    return np.degrees(np.arcsin(np.clip(_dot(seg, forward), -1.0, 1.0)))
 
 
-def flexion_deg(pos: np.ndarray, a: str, b: str, c: str) -> np.ndarray:
+def flexion_deg(pos: np.ndarray, a: str, b: str, c: str, left: np.ndarray | None = None) -> np.ndarray:
     """Signed flexion (degrees) at joint b of the chain a-b-c about the torso's left axis.
 
     Positive when segment b->c turns backwards relative to a->b (a knee's natural flexion),
-    negative when it turns forwards (an elbow's natural flexion).
+    negative when it turns forwards (an elbow's natural flexion).  ``left``:
+    ``torso_frame(pos)[2]``, if the caller has it.
     """
-    _, _, left = torso_frame(pos)
+    if left is None:
+        _, _, left = torso_frame(pos)
     u = torso_unit(pos[..., J[b], :] - pos[..., J[a], :])
     w = torso_unit(pos[..., J[c], :] - pos[..., J[b], :])
-    return np.degrees(np.arctan2(np.sum(np.cross(u, w) * left, -1), np.sum(u * w, -1)))
+    return np.degrees(np.arctan2(_dot(_cross(u, w), left), _dot(u, w)))
 
 
 def sagittal_angles(joints3d: np.ndarray) -> dict[str, np.ndarray]:
