@@ -147,3 +147,17 @@ def test_group_states_sorts_all_frames_at_once_as_each_frame_alone(seed):
     wide = rng.normal(size=(3, 17, 3, MAX_STATES + 5))            # every candidate its own state
     assert group_states(wide, np.ones((3, MAX_STATES + 5), bool), GROUPS[0]) is None
     assert group_states(wide[..., :MAX_STATES], np.ones((3, MAX_STATES), bool), GROUPS[0]) is not None
+
+
+def test_argsort_t_ranks_each_column_stably_with_ties_and_pruned_values():
+    """The stage's predecessor order: for each b, the a in increasing V(a, b), ties and +inf
+    (pruned) in increasing a.  Against numpy's stable column sort, transposed."""
+    from gaitjax._search.bounded_dp import _argsort_t
+
+    rng = np.random.default_rng(5)
+    for dtype in (np.float32, np.float64):
+        v = rng.integers(0, 6, size=(48, 40)).astype(dtype)      # many ties
+        v[rng.random(v.shape) < 0.6] = np.inf
+        got = _argsort_t(v)
+        assert got.dtype == np.int32 and got.shape == (40, 48) and got.flags.c_contiguous
+        np.testing.assert_array_equal(got, np.argsort(v, axis=0, kind="stable").T)
