@@ -51,6 +51,17 @@ def pyplot():
     return plt
 
 
+def margins(fig, left: float = 0.8, right: float = 0.25, bottom: float = 0.6, top: float = 0.75,
+            wspace: float = 0.25, hspace: float = 0.2) -> None:
+    """Fixed margins (inches) round the axes, ``wspace``/``hspace`` as ``subplots_adjust``'s, in
+    place of ``tight_layout``, which draws the figure once more to measure its text (about half
+    of a figure's time).  The defaults leave room for the tick labels, axis labels, titles and
+    suptitle of this package's figures."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1.0 - right / w, bottom=bottom / h, top=1.0 - top / h,
+                        wspace=wspace, hspace=hspace)
+
+
 def png(fig, dpi: int) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
@@ -79,7 +90,7 @@ def panels_png(panels, title: str, dpi: int = 100) -> bytes:
             ax.grid(alpha=0.3)
         axes[0, 0].set_ylabel("-y (m, up)")
         fig.suptitle(title)
-        fig.tight_layout()
+        margins(fig, wspace=0.12)
         return png(fig, dpi)
     finally:
         plt.close(fig)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._model.frames import sagittal_angles, travel_axes
-from .figures import plot_sticks, png, pyplot
+from .figures import margins, plot_sticks, png, pyplot
 
 
 def reconstruction_png(joints3d: np.ndarray, title: str, every: int | None = None) -> bytes:
@@ -32,7 +32,7 @@ def reconstruction_png(joints3d: np.ndarray, title: str, every: int | None = Non
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(alpha=0.3)
         fig.suptitle(title)
-        fig.tight_layout()
+        margins(fig, wspace=0.3)
         return png(fig, 110)
     finally:
         plt.close(fig)
@@ -58,7 +58,7 @@ def angles_png(joints3d: np.ndarray, fps: float, title: str, truth: np.ndarray |
             ax.legend(fontsize=8, loc="upper right")
         axes[-1].set_xlabel("time (s)")
         fig.suptitle(title)
-        fig.tight_layout()
+        margins(fig, hspace=0.12)
         return png(fig, 110)
     finally:
         plt.close(fig)
