@@ -78,8 +78,8 @@ def _bench_refine(quick: bool):
     kw = dict(pixel_sigma=1.0)
     with x64():
         caught = _caught_problems(lambda: refine(x0, uv, seq.body, seq.camera, seq.fps, **kw))
-        y0, problem, steps_max, tol = _unpadded(*caught[0])   # the first round: from the discrete path
-        args = (y0, problem, steps_max, tol)
+        args = _unpadded(*caught[0])                 # the first round: from the discrete path
+        y0, problem = args[:2]
         program = refine_problem.solve.lower(*args).compile()
         t0 = time.perf_counter()
         jax.block_until_ready(program(*args))

@@ -91,6 +91,13 @@ def make_dir(path: Path) -> Path:
     return path
 
 
+def write_files(out: Path, files: dict) -> None:
+    """``write_outputs`` into the folder ``out`` (created), after the interrupt checkpoint
+    (``_signals.check``): a run whose interrupt was lost writes nothing."""
+    check_interrupt()
+    write_outputs(make_dir(out), files)
+
+
 class Progress:
     """A tqdm bar on stderr (frames/s and the time left), or nothing with ``quiet``.
 
@@ -177,8 +184,7 @@ class Run:
         """Write ``files`` and ``result.json`` under the output folder, then print the JSON
         (``--json``) or ``text``; returns the exit status."""
         files["result.json"] = json.dumps(result, indent=2) + "\n"
-        check_interrupt()
-        write_outputs(make_dir(self.out), files)
+        write_files(self.out, files)
         if self.args.json:
             print_json(result)
         else:

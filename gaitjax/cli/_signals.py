@@ -57,7 +57,7 @@ class _Interrupts:
     def check(self) -> None:
         """Raise ``Interrupted`` again for a signal that came and has not ended the run: its
         exception was dropped by code that catches everything without telling (C extensions'
-        callbacks can).  The progress bar's every step and the output writer call it (``check``)."""
+        callbacks can).  The progress bar's every step and ``_common.write_files`` call it (``check``)."""
         if self.pending is not None and not self.done and threading.current_thread() is threading.main_thread():
             raise Interrupted(self.pending)       # in the main thread only, where the handler raises
 

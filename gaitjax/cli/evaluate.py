@@ -18,11 +18,9 @@ from .._errors import InputError
 from .._metrics import evaluate
 from .._pipeline import Observations
 from .._report.figures import stick_figure_png
-from .._report.output import write_outputs
-from ._signals import check as check_interrupt
 from .._report.tables import per_joint_markdown
 from ._common import (Run, add_output_flags, astar_exact_difference, float_where, int_at_least, make_dir,
-                      nonneg_float, output_dir, positive_float, summary_lines)
+                      nonneg_float, output_dir, positive_float, summary_lines, write_files)
 from ._continuous import add_continuous_flags, continuous_outputs
 from ._options import INTERPRET, REFINE, ROOT, add_flags, settings_from
 
@@ -190,8 +188,7 @@ def run(args) -> int:
     }
     if export is not None:
         make_dir(export / "keypoints")
-        check_interrupt()
-        write_outputs(export, export_files(seq, obs))
+        write_files(export, export_files(seq, obs))
     limbs = ", ".join(f"{k} {v:.2f}" for k, v in result["limb_label_accuracy"].items())
     text = summary_lines(result) + [f"limb label accuracy: {limbs}",
                                     f"wrote {run_.out}/result.json, per_joint_errors.md, stick_figures.png, joints3d.npz"]

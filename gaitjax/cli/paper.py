@@ -11,10 +11,8 @@ import json
 import time
 
 from .._experiments import EXPERIMENTS, findings, paper_experiment
-from .._report.output import write_outputs
-from ._signals import check as check_interrupt
 from .._report.paper import paper_figures, paper_tables
-from ._common import Progress, add_output_flags, log, make_dir, nonneg_float, output_dir, print_json
+from ._common import Progress, add_output_flags, log, nonneg_float, output_dir, print_json, write_files
 from ._options import add_flags, settings_from
 
 #: The settings this command's flags set.
@@ -70,8 +68,7 @@ def run(args) -> int:
     files = dict(paper_tables(*exps))
     files.update(paper_figures(*exps))
     files["findings.json"] = json.dumps(result, indent=2) + "\n"
-    check_interrupt()
-    write_outputs(make_dir(out), files)
+    write_files(out, files)
     if args.json:
         print_json(result)
     else:
