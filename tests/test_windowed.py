@@ -85,6 +85,7 @@ def test_windowed_equals_exact_dp_and_verify(seed, n, m, p_forbid, length, budge
 @pytest.mark.parametrize("kept_windows", [0, 2])
 def test_windows_beyond_the_budget_are_rebuilt_once_by_groups_and_agree(monkeypatch, group, kept_windows):
     monkeypatch.setattr(windowed, "GROUP", group)
+    monkeypatch.setattr(windowed, "_pack", lambda kept, size, budget: size)     # the raw sizes count
     pos, mask, allowed, unary, pair, counts = _instance(3, 60, 9, 0.2)
     counts[:] = 9                                        # equal windows: the budget counts windows
     calls = []
@@ -108,6 +109,32 @@ def test_windows_beyond_the_budget_are_rebuilt_once_by_groups_and_agree(monkeypa
     assert again.stats.held <= max(kept_windows + 1, group) * per_window
     assert again.stats.held >= max(min(kept_windows, 1), group if rebuilt else 0) * 6 * 9 * 9 * 2
     for r in (whole, again):
+        np.testing.assert_array_equal(r.path, ref.path)
+        assert r.cost == pytest.approx(ref.cost, rel=1e-12)
+
+
+def test_packed_back_pointers_round_trip_and_keep_windows_beyond_the_raw_budget():
+    """Past the budget the kept windows' back-pointers are compressed before any is dropped: the
+    same optimum, fewer windows rebuilt, and the bytes held within the budget."""
+    rng = np.random.default_rng(0)
+    a = np.where(rng.random((6, 40, 40)) < 0.9, 0, rng.integers(0, 40, (6, 40, 40))).astype(np.int16)
+    p = windowed.Packed(a)
+    np.testing.assert_array_equal(p.array(), a)
+    assert p.array().dtype == np.int16 and p.nbytes < a.nbytes / 3
+    pos, mask, allowed, unary, pair, counts = _instance(3, 60, 9, 0.2)
+    counts[:] = 9
+    ab, build = _builder(pos, pair, unary, counts)
+    ref = exact_dp(ab, pair, unary, DT)
+    n_windows = len(spans(60, 8))
+    per_window = 6 * 9 * 9 * 2 + 9 * 9 * np.dtype(jnp.result_type(float)).itemsize
+    budget = 3 * per_window
+    packed = windowed_dp(60, build, DT, length=8, budget=budget)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(windowed, "_pack", lambda kept, size, budget: size)
+        raw = windowed_dp(60, build, DT, length=8, budget=budget)
+    assert raw.stats.rebuilt == n_windows - 3
+    assert packed.stats.rebuilt < raw.stats.rebuilt and packed.stats.held <= budget + per_window
+    for r in (packed, raw):
         np.testing.assert_array_equal(r.path, ref.path)
         assert r.cost == pytest.approx(ref.cost, rel=1e-12)
 

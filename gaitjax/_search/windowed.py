@@ -13,6 +13,10 @@ sequence's, ``dp.exact_dp``'s, with ties going to the smallest index as there.  
   recording never holds all its candidates at once.  The back-pointers (and ``build``'s extra and
   entry values) of the *latest* windows are kept up to ``budget`` bytes: when a new window does
   not fit, the oldest kept ones are dropped, so the dropped windows are always the first ones.
+  Before a window is dropped, the kept windows' back-pointers are compressed (``Packed``): in a
+  pruned window most nodes are off every optimal path and point at candidate 0 (95-97 % on a
+  Bandai walk of 400-768 candidates a frame, which zlib's fastest level makes 165-200 times
+  smaller at about 3 ms a frame), so a recording of thousands of frames keeps them all.
   The backtrack meets the kept windows first and frees them as it passes; for the dropped ones it
   calls ``build`` again and reruns the forward pass, a group of ``GROUP`` windows at a time, from
   the values the group began with, which wait in a temporary file (``_memory.Spill``: ``M^2``
@@ -25,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import zlib
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -174,13 +179,40 @@ class _Window:
     padded: int
     v_in: object                 # entry values [m, m]: a kept window's, or a group's first's
     #                              (a ``_memory.Spilled``); None for window 0 and the others
-    back: np.ndarray | None
+    back: "np.ndarray | Packed | None"
     extra: object
     first: bool = False          # the first window of a group rebuilt together (``GROUP``)
 
     @property
     def nbytes(self) -> int:
         return _nbytes(self.back) + _nbytes(self.extra) + _nbytes(self.v_in)
+
+
+class Packed:
+    """An integer array kept zlib-compressed (the fastest level); ``array()`` gives it back."""
+
+    def __init__(self, a: np.ndarray):
+        self.shape, self.dtype, self.data = a.shape, a.dtype, zlib.compress(np.ascontiguousarray(a).data, 1)
+
+    @property
+    def nbytes(self) -> int:
+        return len(self.data)
+
+    def array(self) -> np.ndarray:
+        return np.frombuffer(zlib.decompress(self.data), self.dtype).reshape(self.shape)
+
+
+def _pack(kept: list, size: int, budget: int) -> int:
+    """Compress the back-pointers of the ``kept`` windows, oldest first, until ``size`` (their
+    bytes) is within ``budget``; returns the new size."""
+    for w in kept:
+        if size <= budget:
+            break
+        if isinstance(w.back, np.ndarray):
+            before = w.back.nbytes
+            w.back = Packed(w.back)
+            size -= before - w.back.nbytes
+    return size
 
 
 def _run(method: str, ab, pair, unary, dt, dtype, v_in, padded, prune=None):
@@ -282,7 +314,7 @@ def _windowed_dp(n, build, dt, length, method, bounded_from, budget, dtype, thro
         w = _Window(s, e, how, padded, v_in, back, extra)
         kept.append(w)
         done.append(w)
-        size = sum(x.nbytes for x in kept)
+        size = _pack(kept, sum(x.nbytes for x in kept), budget)
         held = max(held, size)
         while kept and size > budget:                       # drop the oldest: a prefix of the windows
             old = kept.pop(0)
@@ -306,14 +338,15 @@ def _windowed_dp(n, build, dt, length, method, bounded_from, budget, dtype, thro
         w = done[k]
         if w.back is None:
             held = max(held, _rerun(done, k, build, dt, dtype, again, cut))
+        back = w.back.array() if isinstance(w.back, Packed) else w.back
         b, c = path[w.e - 2], path[w.e - 1]
         for j in range(w.e - w.s - 3, -1, -1):
-            a = int(w.back[j, b, c])
+            a = int(back[j, b, c])
             path[w.s + j] = a
             b, c = a, b
         if take is not None:
             take(w.s, w.e, w.extra, path[w.s:w.e].copy())
-        w.back = w.extra = w.v_in = None                  # free as the backtrack passes
+        w.back = w.extra = w.v_in = back = None           # free as the backtrack passes
     _memory.release()
     stats = WindowedStats(windows, [w.method for w in done], [w.padded for w in done], len(rebuilt), held)
     return WindowedDPResult(cost, path, stats)
