@@ -32,6 +32,31 @@ from ._settings import BOUNDED_FROM, PRUNE_FROM, PRUNE_REBUILT_FROM, CandidateSe
 #: The timings one pass of the discrete stage and the refinement records (``_pass``).
 PASS_TIMINGS = ("candidates_s", "dp_s", "cost_to_go_s", "astar_s", "revised_astar_s", "refine_s")
 
+#: The walker's first pass (``traits="walker"``: the traits, and ``--height``'s lengths) sees the
+#: middle ``CandidateSettings.first_pass_s`` seconds of a recording (4 s: three to four strides,
+#: which the traits' medians need), at about ``FIRST_PASS_FPS`` frames a second, the rate the
+#: knowledge and the smoothness cost were tuned at (``first_pass_frames``): its cost is then
+#: bounded, and a long recording pays one pass a frame, not two.  Shorter recordings are seen whole.
+FIRST_PASS_FPS = 30.0
+#: A recording keeps its own frame rate in the first pass where a stride would leave it fewer
+#: frames than this.
+FIRST_PASS_MIN_FRAMES = 30
+
+
+def first_pass_frames(frames: int, fps: float, seconds: float = 4.0) -> tuple[np.ndarray, int]:
+    """``(indices int64[K], stride)``: the frames the first pass sees, every ``stride``-th frame
+    of the middle ``seconds`` (all of them where the recording is shorter; ``seconds=0``: every
+    frame)."""
+    if seconds <= 0:
+        return np.arange(frames, dtype=np.int64), 1
+    stride = max(1, int(round(float(fps) / FIRST_PASS_FPS)))
+    if -(-frames // stride) < FIRST_PASS_MIN_FRAMES:
+        stride = 1
+    k = min(-(-frames // stride), max(FIRST_PASS_MIN_FRAMES, int(round(seconds * fps / stride))))
+    span = (k - 1) * stride + 1
+    first = (frames - span) // 2
+    return np.arange(first, first + span, stride, dtype=np.int64), stride
+
 
 def _pass(obs, rays, neck, body, camera, head, settings: Settings, forward, walker, dt, truth, progress, stream,
           sigma, pose, up, priors, timings):

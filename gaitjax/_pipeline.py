@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import time
+from typing import NamedTuple
 
 import numpy as np
 
@@ -21,7 +22,7 @@ from ._errors import InputError
 from ._model.body import JOINTS, BodyModel, HeadModel
 from ._model.camera import Camera
 from ._model.walker_priors import WalkerPriors
-from ._passes import PASS_TIMINGS, _pass
+from ._passes import PASS_TIMINGS, _pass, first_pass_frames
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
 from ._perception.root import TORSO_SMOOTH_S, head_orientation, root_track, torso_root
 from ._perception.tracks import HEAD_FILL_S, clean_tracks, noise_floor_px, track_sigma
@@ -31,6 +32,19 @@ from ._search.astar import AStarResult
 from ._search.revised_astar import RevisedAStarResult
 from ._settings import CandidateSettings, RefineSettings, Settings
 from ._walker_traits import choose_sides
+
+
+class FirstAnswer(NamedTuple):
+    """A first pass's answer on some frames of a recording (``interpret``'s ``first_answer``).
+
+    joints3d : float[K, 14, 3]   camera frame, m
+    frames : int[K]              the recording's frames it answers, every ``stride``-th
+    stride : int                 frames of the recording between two of the answer's
+    """
+
+    joints3d: np.ndarray
+    frames: np.ndarray
+    stride: int
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,6 +99,12 @@ class Observations:
     @property
     def frames(self) -> int:
         return self.joints2d.shape[0]
+
+    def take(self, frames: np.ndarray, stride: int = 1) -> "Observations":
+        """The observations of ``frames`` (int[K], every ``stride``-th frame: at ``fps / stride``)."""
+        f = np.asarray(frames, dtype=np.int64)
+        return Observations(self.joints2d[f], self.head2d[f], self.fps / stride, self.confidence[f],
+                            self.head_confidence[f], self.neck_midpoint)
 
     @property
     def complete(self) -> bool:
@@ -192,9 +212,10 @@ def interpret(
     candidates and transitions are built a window at a time as the DP reaches them and are not
     kept (``Interpretation.candidates`` and ``pair`` are None), so memory does not grow with the
     sequence's length; the answer is the same.
-    ``first_answer`` (float[frames, 14, 3], camera frame): with ``traits="walker"``, a first answer
-    already made under the population's priors (e.g. the pass that estimated the lengths), which
-    replaces the first pass.
+    ``first_answer`` (float[frames, 14, 3], camera frame, or a ``FirstAnswer`` of some frames): with
+    ``traits="walker"``, a first answer already made under the population's priors (e.g. the pass
+    that estimated the lengths), which replaces the first pass.  Else the first pass sees the
+    frames ``_passes.first_pass_frames`` picks (``CandidateSettings.first_pass_s``).
     """
     timings = {}
     t0 = time.perf_counter()
@@ -221,20 +242,31 @@ def interpret(
     run = functools.partial(_pass, obs, rays, neck, body, camera, head, settings, forward, walker, dt, truth,
                             progress, stream, sigma, pose, up)
     first_pass = None
-    if traits == "walker" and first_answer is not None:
-        first = {"best": np.asarray(first_answer, dtype=np.float64), "cost": float("nan")}
-        if first["best"].shape != (obs.frames, len(JOINTS), 3):
-            raise InputError(f"first_answer: expected shape [{obs.frames}, {len(JOINTS)}, 3], got {first['best'].shape}")
+    if traits != "walker":
+        out = run(priors, timings)
     else:
-        first = out = run(priors, timings)
-    if traits == "walker":
-        # The walker's own means, read off the first answer; the second pass is held to them.
+        # The first pass, under the population's priors, on the middle seconds of the recording
+        # (``first_pass_frames``); the walker's own means are read off its answer, and the second
+        # pass, on every frame, is held to them.
+        if first_answer is not None:
+            x1, idx, stride = _first_answer(first_answer, obs)
+            cost1 = float("nan")
+        else:
+            idx, stride = first_pass_frames(obs.frames, obs.fps, settings.candidates.first_pass_s)
+            if len(idx) == obs.frames:
+                first = run(priors, timings)
+            else:
+                first = _pass(obs.take(idx, stride), rays[idx], neck[idx], body, camera, head, settings, forward,
+                              (walker[0], walker[1][idx]), dt * stride, None if truth is None else truth[idx],
+                              progress, stream, sigma, _take(pose, idx), up, priors, timings)
+            x1, cost1 = first["best"], first["cost"]
         t0 = time.perf_counter()
         knowledge = settings.candidates.knowledge or default_knowledge(rules=settings.candidates.walking_rules)
-        _, priors2, flipped, costs = choose_sides(first["best"], body, knowledge, settings.refine.priors, walker,
-                                                  forward, dt, settings.search.stance_weight, obs.fps, up)
-        first_pass = {"priors": priors, "cost": first["cost"], "joints3d": first["best"], "mirrored": list(flipped),
-                      "side_costs": costs}
+        _, priors2, flipped, costs = choose_sides(x1, body, knowledge, settings.refine.priors,
+                                                  (walker[0], walker[1][idx]), forward, dt * stride,
+                                                  settings.search.stance_weight, obs.fps / stride, up)
+        first_pass = {"priors": priors, "cost": cost1, "joints3d": x1, "frames": idx, "stride": stride,
+                      "mirrored": list(flipped), "side_costs": costs}
         priors = priors2
         first_t = {f"first_pass_{k}": v for k, v in timings.items() if k in PASS_TIMINGS}
         timings["traits_s"] = time.perf_counter() - t0
@@ -250,12 +282,43 @@ def interpret(
     )
 
 
+def _take(pose: HeadPose, idx: np.ndarray) -> HeadPose:
+    """``pose`` in the frames ``idx``."""
+    return HeadPose(**{f.name: None if getattr(pose, f.name) is None else getattr(pose, f.name)[idx]
+                       for f in dataclasses.fields(pose)})
+
+
+def _first_answer(first_answer, obs: Observations) -> tuple[np.ndarray, np.ndarray, int]:
+    """``(joints3d, frames, stride)`` of ``interpret``'s ``first_answer``: a ``FirstAnswer``, or
+    an array of every frame."""
+    if isinstance(first_answer, FirstAnswer):
+        x, idx, stride = (np.asarray(first_answer.joints3d, dtype=np.float64),
+                          np.asarray(first_answer.frames, dtype=np.int64), int(first_answer.stride))
+    else:
+        x, idx, stride = np.asarray(first_answer, dtype=np.float64), np.arange(obs.frames), 1
+    if x.shape != (len(idx), len(JOINTS), 3) or (len(idx) and not 0 <= idx.min() <= idx.max() < obs.frames):
+        raise InputError(f"first_answer: expected shape [{len(idx)}, {len(JOINTS)}, 3] on frames within "
+                         f"[0, {obs.frames}), got {x.shape}")
+    return x, idx, stride
+
+
 def _tracks(obs: Observations, settings: RefineSettings):
     """The tracks' noise (px: given, else ``pixel_noise``) and the 2-D points the discrete stage
     and the root see: missing points and outliers filled in by ``clean_tracks`` (unless every
     point is observed with full confidence), with where that happened.  The head points are
     filled over gaps up to ``HEAD_FILL_S`` only; longer ones stay NaN (the head is posed from the
     points it shows)."""
+    sigma, source = track_noise(obs, settings)
+    if obs.complete:
+        return (sigma, source), obs.joints2d, obs.head2d, np.zeros(obs.confidence.shape, bool)
+    joints2d, replaced = clean_tracks(obs.joints2d, obs.confidence, sigma)
+    head2d, _ = clean_tracks(obs.head2d, obs.head_confidence, sigma, max(1, round(HEAD_FILL_S * obs.fps)))
+    return (sigma, source), joints2d, head2d, replaced
+
+
+def track_noise(obs: Observations, settings: RefineSettings) -> tuple[float, str]:
+    """``(sigma px, where it came from)``: ``settings.pixel_sigma``, else the tracks' own estimate
+    (``track_sigma``), floored at ``settings.noise_floor`` of the person's image height."""
     sigma, source = settings.pixel_sigma, "given"
     if sigma is None:
         sigma, source = track_sigma(obs.joints2d, obs.confidence > 0), "estimated from the tracks"
@@ -265,11 +328,7 @@ def _tracks(obs: Observations, settings: RefineSettings):
         if floor > sigma:
             sigma, source = floor, (f"the floor, {100 * settings.noise_floor:g} % of the person's image height "
                                     f"(the tracks' own estimate: {sigma:.2f} px)")
-    if obs.complete:
-        return (sigma, source), obs.joints2d, obs.head2d, np.zeros(obs.confidence.shape, bool)
-    joints2d, replaced = clean_tracks(obs.joints2d, obs.confidence, sigma)
-    head2d, _ = clean_tracks(obs.head2d, obs.head_confidence, sigma, max(1, round(HEAD_FILL_S * obs.fps)))
-    return (sigma, source), joints2d, head2d, replaced
+    return sigma, source
 
 
 def _root(joints2d, head2d, observed, obs: Observations, body: BodyModel, camera: Camera, head: HeadModel,

@@ -151,6 +151,9 @@ class CandidateSettings:
         walkers, ``traits.population_priors``) or "walker" (a first pass under the population's,
         then the walker's own means read off its answer, ``traits.estimate_traits``, and a second
         pass held to them)
+    first_pass_s : the seconds of the recording the first pass of ``traits="walker"`` (and
+        ``--height``'s lengths pass) sees: its middle ones at about 30 fps
+        (``_passes.first_pass_frames``); 0: every frame at the recording's own rate
     """
 
     merge_below: float = option(0.01, "merge the two depths of a joint closer than this into one D candidate",
@@ -171,9 +174,14 @@ class CandidateSettings:
                             "the means of 15 measured walkers with their spread (population), or the walker's own "
                             "means, read off a first pass under the population's (walker: two passes)",
                             flag="--traits")
+    first_pass_s: float = option(4.0, "seconds of the recording the walker's first pass sees (the middle ones, "
+                                 "at about 30 fps; also --height's lengths pass): a long recording then pays one "
+                                 "pass a frame; 0: every frame", flag="--first-pass-s", check="nonneg",
+                                 metavar="S")
 
     def __post_init__(self):
         check_number("merge_below", self.merge_below, what="a {} number of metres")
+        check_number("first_pass_s", self.first_pass_s, what="a {} number of seconds")
         _check_choices(self)
 
 

@@ -136,3 +136,42 @@ def test_a_walker_built_to_provoke_the_mirror_is_not_mirrored():
     assert out["fixed"]["discrete"]["mpjpe_mm"] > 30.0
     assert min(out["walker"]["limb_label_accuracy"][a] for a in arms) > 0.9
     assert out["walker"]["discrete"]["mpjpe_mm"] < 2.0
+
+
+def test_first_pass_frames_are_the_middle_seconds_at_about_30_fps():
+    from gaitjax._passes import first_pass_frames
+    idx, stride = first_pass_frames(60, 30.0)                    # shorter than 4 s: every frame
+    np.testing.assert_array_equal(idx, np.arange(60))
+    assert stride == 1
+    idx, stride = first_pass_frames(240, 30.0)                   # the middle 4 s
+    assert stride == 1 and len(idx) == 120 and idx[0] == 60 and idx[-1] == 179
+    idx, stride = first_pass_frames(1000, 120.0)                 # every 4th frame of the middle 4 s
+    assert stride == 4 and len(idx) == 120 and np.all(np.diff(idx) == 4)
+    assert abs((idx[0] + idx[-1]) / 2 - 499.5) <= 2
+    idx, stride = first_pass_frames(60, 120.0)                   # a stride would leave too few frames
+    assert stride == 1 and len(idx) == 60
+    idx, stride = first_pass_frames(1000, 120.0, seconds=0.0)    # 0: the whole recording
+    assert stride == 1 and len(idx) == 1000
+
+
+def test_the_first_pass_sees_its_sample_and_the_answer_every_frame():
+    """With ``first_pass_s`` below the recording's length the first pass runs on the middle frames
+    only (at 60 fps: every other one), the second on all of them; noise-free, both ways recover
+    the walk."""
+    from gaitjax import Observations, Settings, interpret
+    from gaitjax._settings import CandidateSettings, RefineSettings
+    seq = synthetic_walk("front-right", frames=64, fps=60.0)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    out = {}
+    for s_ in (0.6, 0.0):
+        s = Settings(candidates=CandidateSettings(walking_rules="walker", traits="walker", first_pass_s=s_),
+                     refine=RefineSettings(enabled=False))
+        out[s_] = interpret(obs, seq.body, seq.camera, seq.head, s)
+    sample, whole = out[0.6], out[0.0]
+    np.testing.assert_array_equal(whole.first_pass["frames"], np.arange(64))
+    f = sample.first_pass["frames"]
+    assert sample.first_pass["stride"] == 2 and len(f) == 30 and np.all(np.diff(f) == 2)
+    assert sample.first_pass["joints3d"].shape == (30, 14, 3)
+    for r in (sample, whole):
+        assert r.joints3d.shape == (64, 14, 3)
+        assert np.linalg.norm(r.joints3d - seq.joints3d, axis=-1).mean() < 2e-3

@@ -90,4 +90,7 @@ def traits_report(interp) -> dict:
     if interp.first_pass is not None:
         out["first_pass_mirrored"] = list(interp.first_pass["mirrored"])
         out["first_pass_cost"] = float(interp.first_pass["cost"])
+        f = np.asarray(interp.first_pass["frames"])
+        out["first_pass_frames"] = {"first": int(f[0]), "last": int(f[-1]), "stride": int(interp.first_pass["stride"]),
+                                    "frames": int(len(f))}
     return out

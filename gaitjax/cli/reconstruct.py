@@ -21,7 +21,9 @@ from .._model.distortion import undistort_pixels
 from .._perception.lengths import HEIGHT_RANGE, estimate_lengths, head_depths, scale_head
 from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, HeadModel
 from .._model.frames import sagittal_angles
-from .._pipeline import Observations, _tracks
+from .._passes import first_pass_frames
+from .._perception.tracks import track_sigma
+from .._pipeline import FirstAnswer, Observations, _tracks, track_noise
 from .._report.reconstruction import angles_png, reconstruction_png
 from ._common import (Run, add_output_flags, float_where, int_at_least, log, nonneg_float, observed_report,
                       positive_float)
@@ -239,10 +241,19 @@ def _lengths_second_pass(run_, args, kp, body, camera, head, settings, floor):
     first = dataclasses.replace(settings, refine=dataclasses.replace(settings.refine, enabled=True))
     if settings.candidates.traits == "walker":   # this pass is the first of the walker's two as well
         first = dataclasses.replace(first, candidates=dataclasses.replace(settings.candidates, traits="population"))
-    answers = [run_.interpret(obs, body, camera, head, first, up=None if floor is None else floor.up).best
-               for _, _, obs in _kept(kp, args.fps)]
-    body = estimate_lengths(_seen(kp.joints2d, kp), camera, args.height,
-                            depth=np.concatenate([a[..., 2] for a in answers]))
+    answers, seen = [], []
+    for _, _, obs in _kept(kp, args.fps):
+        # the middle seconds of each segment (``first_pass_frames``), at the noise of all its frames
+        idx, stride = first_pass_frames(obs.frames, obs.fps, settings.candidates.first_pass_s)
+        sigma = track_noise(obs, settings.refine)[0]
+        here = dataclasses.replace(first, refine=dataclasses.replace(first.refine, pixel_sigma=sigma))
+        x = run_.interpret(obs.take(idx, stride), body, camera, head, here,
+                           up=None if floor is None else floor.up).best
+        answers.append(FirstAnswer(x, idx, stride))
+        seen.append(obs.joints2d[idx])
+    uv = _seen(kp.joints2d, kp)
+    body = estimate_lengths(np.concatenate(seen), camera, args.height, pixel_sigma=track_sigma(uv, np.isfinite(uv).all(-1)),
+                            depth=np.concatenate([a.joints3d[..., 2] for a in answers]))
     return body, time.perf_counter() - t0, answers
 
 
