@@ -4,9 +4,10 @@ Run as a script (not ``-m``), so that ``PYTHONPATH`` picks the gaitjax under tes
 tree or a baseline checkout.  It imports nothing from ``benchmarks``.
 
 SPEC is JSON ``{walk, view, sigma, fps, frames, chain, full_check}``: the CMU walk of
-``tests/data/cmu`` from file frame 10, ``frames`` frames at ``fps``, seen from ``view`` at 2-D
+``tests/data/cmu`` from file frame 10 (or the BVH file ``bvh`` with the joint map ``joint_map``
+from file frame ``start``, which ``e2e`` fills in for a Bandai walk), ``frames`` frames at ``fps``, seen from ``view`` at 2-D
 noise ``sigma`` px, written as OpenPose JSON with the side files ``gaitjax reconstruct`` takes;
-``chain`` > 1 repeats the walk forwards and backwards in time (continuous positions at every
+``height``: ``--height`` (m) instead of the true ``--segments``; ``chain`` > 1 repeats the walk forwards and backwards in time (continuous positions at every
 join) to make a long recording.  Then ``gaitjax reconstruct`` runs twice in this process with
 its defaults: the first (``cold``) compiles, the second (``warm``) is what a long recording
 pays per frame (``runs: 1``: once, cold, for the longest recordings).  With ``full_check`` a third run takes the full (unbounded) DP without the
@@ -35,8 +36,9 @@ def _export(spec: dict, folder: str, root: str) -> int:
     from gaitjax._pipeline import Observations
     from gaitjax.cli.evaluate import export_files
 
-    bvh = load_bvh_joints(os.path.join(root, "tests", "data", "cmu", f"{spec['walk']}.bvh"), "cmu-daz", units="cm",
-                          fps=spec["fps"], start_frame=10, frames=spec["frames"])
+    path = spec.get("bvh") or os.path.join(root, "tests", "data", "cmu", f"{spec['walk']}.bvh")
+    bvh = load_bvh_joints(path, spec.get("joint_map", "cmu-daz"), units="cm", fps=spec["fps"],
+                          start_frame=spec.get("start", 10), frames=spec["frames"])
     seq, _ = mocap_sequence(bvh, spec["view"], distance=5.0, height=1.2, focal_px=1000.0,
                             noise_px=spec["sigma"], seed=0)
     j2, h2 = seq.joints2d, seq.head2d
@@ -52,11 +54,12 @@ def _export(spec: dict, folder: str, root: str) -> int:
     return obs.frames
 
 
-def _reconstruct(folder: str, out: str, fps: float, extra: list) -> tuple[float, dict]:
+def _reconstruct(folder: str, out: str, fps: float, extra: list, height: float | None = None) -> tuple[float, dict]:
     from gaitjax.cli import main
 
+    lengths = ["--segments", os.path.join(folder, "segments.json")] if height is None else ["--height", f"{height:g}"]
     argv = ["reconstruct", os.path.join(folder, "keypoints"), "--camera", os.path.join(folder, "camera.json"),
-            "--segments", os.path.join(folder, "segments.json"), "--head-model",
+            *lengths, "--head-model",
             os.path.join(folder, "head_model.json"), "--fps", f"{fps:g}", "--out", out, "--json", "--quiet", *extra]
     buf = io.StringIO()
     t0 = time.perf_counter()
@@ -75,16 +78,21 @@ def main(spec: dict) -> dict:
     warnings.simplefilter("ignore")
     root = spec["root"]
     import gaitjax
+    import gaitjax.cli
+
+    import_s = time.perf_counter() - t0
 
     with tempfile.TemporaryDirectory(prefix="gaitjax-e2e-") as tmp:
         t_exp = time.perf_counter()
         frames = _export(spec, os.path.join(tmp, "in"), root)
         t_exp = time.perf_counter() - t_exp
-        cold, res = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o1"), spec["fps"], [])
+        h = spec.get("height")
+        cold, res = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o1"), spec["fps"], [], h)
         warm = cold
         if spec.get("runs", 2) > 1:
-            warm, res = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o2"), spec["fps"], [])
+            warm, res = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o2"), spec["fps"], [], h)
         out = {"spec": spec, "gaitjax": os.path.dirname(gaitjax.__file__), "frames": frames, "export_s": t_exp,
+               "import_s": import_s,
                "cold_s": cold, "warm_s": warm, "timings": res.get("timings_s", {}), "cost": res["cost"],
                "path": res["path"], "m_max": max(res["candidates_per_frame"]),
                "m_median": sorted(res["candidates_per_frame"])[frames // 2]}

@@ -12,7 +12,11 @@ Instances: the three walks front-right, noise-free, 30 and 60 frames at 30 fps (
 rate); CMU 07_03 front-right, 60 against 240 frames (the walk chained 4 times: ``marginal 240``,
 where the fixed costs cancel better); CMU 07_03 front and side, and front-right at 2 px, 60 frames; CMU 07_03 at its
 native 120 fps, 60 and 240 frames; and 1,000 frames at 120 fps, the walk chained forwards and
-backwards.  The 60-frame 30-fps instances also time the paper's A* (``--solver both``, the opt-in
+backwards.  Group ``bandai``: two Bandai Namco walks (``_walks``; evaluation data, not in the
+repository), front-right, 60 and 240 frames, where frames keep 200-770 candidates.  Group ``height``: ``--height`` against
+the true ``--segments``, 07_03 at 30 fps (60 frames) and 120 fps (240).  Group ``cold
+start``: a newcomer's first run, once in a fresh process without a compilation cache and once in
+a second process after a first filled a new one.  The 60-frame 30-fps instances also time the paper's A* (``--solver both``, the opt-in
 cross-check) against the exact DP in the same run, and assert that it reaches the DP's cost.
 ``--quick``: one walk, front-right, 30 and 60 frames.  ``--groups A,B``: only those
 groups (their files get the groups' names).  ``--long``: also a 10-minute recording, 18,000 frames
@@ -45,6 +49,8 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 WALKS = ("07_03", "08_08", "16_15")
+#: The Bandai Namco walks of the "bandai" group (``_walks``; evaluation only, not in the repository).
+BANDAI_WALKS = ("bandai:sad", "bandai:elderly")
 #: The last commit before the speed work of issue 13 (the candidate stage by prefixes).
 BASELINE = "ca4f783"
 
@@ -68,22 +74,50 @@ def instances(quick: bool, long: bool = False) -> list[dict]:
     out.append(dict(base, walk="07_03", view="front-right", frames=60, sigma=2.0, group="2 px", astar=True))
     out += [dict(base, walk="07_03", view="front-right", fps=120.0, frames=f, group="120 fps") for f in (60, 240)]
     out.append(dict(base, walk="07_03", view="front-right", fps=120.0, frames=250, chain=4, group="long"))
+    # walks it was not tuned on, with many candidates (issue 37): the two longest Bandai takes
+    out += [dict(base, walk=w, view="front-right", frames=f, group="bandai")
+            for w in BANDAI_WALKS for f in (60, 240)]
+    # a newcomer's first run: a fresh process with no compilation cache, and one whose cache an
+    # earlier process filled
+    out += [dict(base, walk=w, view="front-right", frames=60, runs=1, cache=c, group="cold start")
+            for w in ("07_03", "bandai:sad") for c in (False, True)]
+    # --height against the true --segments on the same input (07_03's subject: 1.633 m)
+    out += [dict(base, walk="07_03", view="front-right", fps=fps, frames=f, height=h, group="height")
+            for fps, f in ((30.0, 60), (120.0, 240)) for h in (None, 1.633)]
     return out + ten
 
 
 def _key(s: dict) -> str:
-    return f"{s['walk']} {s['view']} {s['sigma']:g}px {s['fps']:g}fps {s['frames']}x{s['chain']}"
+    return (f"{s['walk']} {s['view']} {s['sigma']:g}px {s['fps']:g}fps {s['frames']}x{s['chain']}"
+            + (f" --height {s['height']:g}" if s.get("height") else "") + (" cached" if s.get("cache") else ""))
 
 
 def _run(spec: dict, tree: str, core: int | None) -> dict:
-    cmd = [sys.executable, os.path.join(HERE, "_e2e_child.py"), json.dumps(dict(spec, root=ROOT))]
+    """One instance in a fresh process of ``tree``'s gaitjax; with ``cache``, a first process fills
+    a new compilation cache and the result is a second one's (``fill_s``: the first's cold run)."""
+    full = dict(spec, root=ROOT)
+    if spec["walk"].startswith("bandai:"):
+        from ._walks import source
+
+        full["bvh"], full["joint_map"], full["start"] = source(spec["walk"])
+    cmd = [sys.executable, os.path.join(HERE, "_e2e_child.py"), json.dumps(full)]
     if core is not None and shutil.which("taskset"):
         cmd = ["taskset", "-c", str(core)] + cmd
     env = dict(os.environ, PYTHONPATH=tree, GAITJAX_NO_CACHE="1", MPLBACKEND="Agg")
-    p = subprocess.run(cmd, capture_output=True, text=True, cwd=tree, env=env)
-    if p.returncode != 0:
-        return {"spec": spec, "error": (p.stderr.strip().splitlines() or ["failed"])[-1]}
-    return json.loads(p.stdout.strip().splitlines()[-1])
+    with tempfile.TemporaryDirectory(prefix="gaitjax-cache-") as cache:
+        if spec.get("cache"):
+            env.pop("GAITJAX_NO_CACHE")
+            env["GAITJAX_CACHE_DIR"] = cache
+        fill = None
+        for _ in range(2 if spec.get("cache") else 1):
+            p = subprocess.run(cmd, capture_output=True, text=True, cwd=tree, env=env)
+            if p.returncode != 0:
+                return {"spec": spec, "error": (p.stderr.strip().splitlines() or ["failed"])[-1]}
+            out = json.loads(p.stdout.strip().splitlines()[-1])
+            fill = out["cold_s"] if fill is None else fill
+    if spec.get("cache"):
+        out["fill_s"] = fill
+    return out
 
 
 def _same(a: dict, b: dict | None) -> bool | None:
@@ -141,10 +175,20 @@ def tables(rs: list[dict], baseline: str | None) -> str:
                  "DP", "refine", "read+write+other", "peak RSS MiB", "baseline / new (warm)",
                  "same optimum as baseline"], rows)]
     rate_rows = []
-    for group, walk in [("marginal 30 fps", w) for w in WALKS] + [("marginal 240", None), ("120 fps", None)]:
+    for group, walk in ([("marginal 30 fps", w) for w in WALKS] + [("marginal 240", None), ("120 fps", None)]
+                        + [("bandai", w) for w in BANDAI_WALKS]):
         new, old = _rate(rs, group, walk), _rate(rs, group, walk, "old")
         if new is not None:
             rate_rows.append([f"{group} {walk or '07_03'}", new, old, old and new / old])
+    cold_rows = []
+    for r in rs:
+        if r["spec"]["group"] != "cold start" or "error" in r["new"]:
+            continue
+        row = [_key(r["spec"]), "filled by an earlier process" if r["spec"].get("cache") else "none"]
+        for which in ("new", "old"):
+            x = r.get(which)
+            row += [None, None] if x is None or "error" in x else [x.get("import_s"), x.get("import_s", 0.0) + x["cold_s"]]
+        cold_rows.append(row)
     a_rows = []
     for r in rs:
         a = r["new"].get("astar")
@@ -159,6 +203,29 @@ def tables(rs: list[dict], baseline: str | None) -> str:
                         "(s; A* = its row minima + the search)",
                         ["instance", "M median", "M max", "DP s", "A* s", "A* / DP", "nodes expanded",
                          "rel cost diff"], a_rows))
+    h_rows = []
+    for r in rs:
+        s = r["spec"]
+        if s["group"] != "height" or not s.get("height"):
+            continue
+        seg = next((x for x in rs if x["spec"]["group"] == "height" and not x["spec"].get("height")
+                    and x["spec"]["fps"] == s["fps"] and x["spec"]["frames"] == s["frames"]), None)
+        row = [_key(s)]
+        for which in ("new", "old"):
+            a, b = r.get(which), seg and seg.get(which)
+            ok = a is not None and b is not None and "error" not in a and "error" not in b
+            row += [a["warm_s"], b["warm_s"], a["warm_s"] / b["warm_s"]] if ok else [None] * 3
+        h_rows.append(row)
+    if h_rows:
+        md.append(table("--height (the lengths from a first pass) against the true --segments, warm s",
+                        ["instance", "--height", "--segments", "ratio", "baseline --height", "baseline --segments",
+                         "baseline ratio"], h_rows))
+    if cold_rows:
+        md.append(table("A first run in a fresh process (s): importing gaitjax, then import + the first "
+                        "reconstruct (reading, compiling, computing, writing)",
+                        ["instance", "compilation cache", "import", "import + first run",
+                         f"baseline {baseline} import" if baseline else "baseline import",
+                         "baseline import + first run"], cold_rows))
     if rate_rows:
         md.append(table("Marginal frame rate (frames/s, warm): (long - short frames) / (long - short seconds)",
                         ["instance", "new", f"baseline {baseline}" if baseline else "baseline", "new / baseline"],
