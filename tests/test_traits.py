@@ -112,6 +112,7 @@ def test_traits_walker_is_two_passes_and_records_the_first():
     assert res.first_pass["priors"] == population_priors()
     assert res.priors != res.first_pass["priors"]
     assert "first_pass_candidates_s" in res.timings
+    np.testing.assert_array_equal(res.first_pass["frames"], np.arange(16))     # shorter than 4 s: whole
     fixed = interpret(obs, seq.body, seq.camera, seq.head, dataclasses.replace(
         s, candidates=dataclasses.replace(s.candidates, traits="fixed")))
     assert fixed.first_pass is None and fixed.priors == WalkerPriors()
@@ -156,22 +157,16 @@ def test_first_pass_frames_are_the_middle_seconds_at_about_30_fps():
 
 def test_the_first_pass_sees_its_sample_and_the_answer_every_frame():
     """With ``first_pass_s`` below the recording's length the first pass runs on the middle frames
-    only (at 60 fps: every other one), the second on all of them; noise-free, both ways recover
-    the walk."""
+    only (at 60 fps: every other one), the second on all of them; noise-free, it recovers the walk."""
     from gaitjax import Observations, Settings, interpret
     from gaitjax._settings import CandidateSettings, RefineSettings
     seq = synthetic_walk("front-right", frames=64, fps=60.0)
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
-    out = {}
-    for s_ in (0.6, 0.0):
-        s = Settings(candidates=CandidateSettings(walking_rules="walker", traits="walker", first_pass_s=s_),
-                     refine=RefineSettings(enabled=False))
-        out[s_] = interpret(obs, seq.body, seq.camera, seq.head, s)
-    sample, whole = out[0.6], out[0.0]
-    np.testing.assert_array_equal(whole.first_pass["frames"], np.arange(64))
-    f = sample.first_pass["frames"]
-    assert sample.first_pass["stride"] == 2 and len(f) == 30 and np.all(np.diff(f) == 2)
-    assert sample.first_pass["joints3d"].shape == (30, 14, 3)
-    for r in (sample, whole):
-        assert r.joints3d.shape == (64, 14, 3)
-        assert np.linalg.norm(r.joints3d - seq.joints3d, axis=-1).mean() < 2e-3
+    s = Settings(candidates=CandidateSettings(walking_rules="walker", traits="walker", first_pass_s=0.6),
+                 refine=RefineSettings(enabled=False))
+    r = interpret(obs, seq.body, seq.camera, seq.head, s)
+    f = r.first_pass["frames"]
+    assert r.first_pass["stride"] == 2 and len(f) == 30 and np.all(np.diff(f) == 2) and f[0] == 2
+    assert r.first_pass["joints3d"].shape == (30, 14, 3)
+    assert r.joints3d.shape == (64, 14, 3)
+    assert np.linalg.norm(r.joints3d - seq.joints3d, axis=-1).mean() < 2e-3
