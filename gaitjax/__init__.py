@@ -74,7 +74,7 @@ from ._perception.headpose import HeadPose, estimate_head_pose, walking_directio
 from ._perception.lengths import estimate_lengths, head_for_lengths
 from ._perception.tracks import clean_tracks, pixel_noise
 from ._perception.walker_frame import frame_from_posture, walker_frame
-from ._pipeline import Interpretation, Observations, interpret
+from ._pipeline import FirstAnswer, Interpretation, Observations, interpret
 from ._scoring import score
 from ._report.figures import plot_sticks
 from ._search.astar import AStarResult, astar
@@ -112,7 +112,7 @@ __all__ = [
     "Calibration", "calibrate_lengths", "length_errors_mm",
     # the pipeline, its settings, evaluation
     "Settings", "CandidateSettings", "SearchSettings", "RuleSettings", "RefineSettings", "Observations",
-    "Interpretation", "interpret", "evaluate", "joint_errors", "field_metrics", "procrustes_align",
+    "FirstAnswer", "Interpretation", "interpret", "evaluate", "joint_errors", "field_metrics", "procrustes_align",
     "error_budget", "cost_terms", "with_labels_of", "score",
     # data
     "VIEWS", "WalkerParams", "SyntheticSequence", "synthetic_walk", "random_walker", "WALKER_PRESETS", "BvhJoints",
