@@ -27,7 +27,7 @@ from .._report.output import write_atomic, write_outputs
 #: its worker died some other way (``killed``); ``pending``: not run (yet).
 STATUSES = ("ok", "failed", "timeout", "memory", "killed", "pending")
 #: Columns where more is better (their worst is the minimum); every other number's worst is its maximum.
-HIGHER_IS_BETTER = ("label_accuracy", "candidate_recall")
+HIGHER_IS_BETTER = ("label_accuracy", "limb_label_accuracy", "candidate_recall")
 
 
 def checksum(folder: Path) -> str | None:
@@ -129,12 +129,13 @@ def finished(record: dict | None, job, jobs_dir: Path, retry_failed: bool) -> bo
 
 
 def _numbers(rows: list[dict], columns) -> dict:
-    """mean, median and worst of each numeric column over ``rows``."""
+    """mean, median and worst of each numeric column over ``rows`` (no worst for the gait
+    parameters, which are measured, not errors)."""
     agg = {}
     for c in columns:
         v = [r[c] for r in rows if isinstance(r.get(c), (int, float)) and not isinstance(r.get(c), bool)]
         if v:
-            worst = min(v) if c in HIGHER_IS_BETTER else max(v)
+            worst = None if c.startswith("gait.") else min(v) if c in HIGHER_IS_BETTER else max(v)
             agg[c] = {"mean": statistics.fmean(v), "median": statistics.median(v), "worst": worst, "n": len(v)}
     return agg
 

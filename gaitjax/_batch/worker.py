@@ -5,7 +5,8 @@ The worker (a process of the local pool, or of a Dask cluster) is set up once
 (``setup_worker``): the persistent compilation cache, one BLAS/OpenMP thread (as Dask's nanny
 sets), no progress bars, figures without a display.  Programs compiled for one job stay in the
 worker for the next ones of the same shapes; after each job the garbage is collected and the
-heap's free pages go back to the system (``_memory.release``).
+heap's free pages go back to the system (``_memory.release``); past ``CACHE_BUDGET_MB`` of growth JAX's
+in-memory program caches are emptied (``bound_caches``).
 """
 
 from __future__ import annotations
@@ -43,8 +44,8 @@ COLUMNS = {
         "mpjpe_mm": ("refined.mpjpe_mm", "discrete.mpjpe_mm"),
         "root_error_mm": ("refined.root_error_mm", "discrete.root_error_mm"),
         "gross_error_rate": ("refined.gross_error_rate", "discrete.gross_error_rate"),
-        "discrete_mpjpe_mm": ("discrete.mpjpe_mm",), "label_accuracy": ("label_accuracy",),
-        "candidate_recall": ("candidate_recall",), "cost": ("exact.cost",),
+        "discrete_mpjpe_mm": ("discrete.mpjpe_mm",), "limb_label_accuracy": ("limb_label_accuracy",),
+        "label_accuracy": ("label_accuracy",), "candidate_recall": ("candidate_recall",), "cost": ("exact.cost",),
     },
     "reconstruct": {
         "frames": ("frames",), "cost": ("cost",), "pixel_sigma_px": ("pixel_sigma_px",),
@@ -52,10 +53,15 @@ COLUMNS = {
         "unreliable_frames": ("refine.unreliable_frames",), "segments": ("segments",),
     },
 }
-#: Objects of ``result.json`` whose numbers are the gait report's parameters (``gait.<name>``).
-GAIT_KEYS = ("gait", "gait_parameters", "spatiotemporal")
+#: Where ``label_accuracy`` is the share of frames whose whole candidate is the best one (strict:
+#: one coin-flip joint anywhere spoils a frame), ``limb_label_accuracy`` is the mean over the four
+#: limbs of the share of frames where the limb's labels are the best candidate's (``_metrics``).
 
-_STATE = {"ready": False, "jobs": 0}
+_STATE = {"ready": False, "jobs": 0, "base_mb": None, "cleared": 0}
+
+#: A worker empties JAX's in-memory caches of compiled programs when, after a job, its resident
+#: memory is more than this (MiB) above what it was after its first job (``bound_caches``).
+CACHE_BUDGET_MB = 512.0
 
 
 def setup_worker(cache_dir: str | None, ignore_sigint: bool = False) -> None:
@@ -74,6 +80,30 @@ def setup_worker(cache_dir: str | None, ignore_sigint: bool = False) -> None:
     _STATE["ready"] = True
 
 
+def bound_caches(budget_mb: float | None = CACHE_BUDGET_MB) -> bool:
+    """Keep a long-lived worker's memory from creeping: every job of a new shape (frames, candidates,
+    group states) leaves its traced and compiled programs in JAX's caches, about 20 MiB a 60-frame
+    job, without bound (``benchmarks/JOBS.md``).  After a job, once the resident memory is more
+    than ``budget_mb`` above its level after the worker's first job, ``jax.clear_caches()`` drops
+    them all; the next jobs trace again and load their programs from the persistent compilation
+    cache.  Returns whether it cleared.  ``budget_mb`` None: never."""
+    now, _ = rss_mb()
+    if _STATE["base_mb"] is None:
+        _STATE["base_mb"] = now
+        return False
+    if budget_mb is None or now - _STATE["base_mb"] <= budget_mb:
+        return False
+    import jax
+
+    from .._memory import release
+
+    jax.clear_caches()
+    gc.collect()
+    release(force=True)
+    _STATE["cleared"] += 1
+    return True
+
+
 def _get(result: dict, path: str):
     v = result
     for key in path.split("."):
@@ -83,27 +113,37 @@ def _get(result: dict, path: str):
     return v
 
 
-def _flat(prefix: str, v, out: dict) -> None:
-    if isinstance(v, dict):
-        for k, x in v.items():
-            _flat(f"{prefix}.{k}", x, out)
-    elif isinstance(v, (int, float)) and not isinstance(v, bool):
-        out[prefix] = v
+def _gait(gait: dict) -> dict:
+    """The gait report's numbers for the summary: ``gait.steps`` (steps included), each parameter's
+    mean over them (``gait.<parameter>``, ``_gait.parameters.DEFINITIONS``, units in its name) and the
+    symmetry indices (``gait.symmetry.<parameter>``, %)."""
+    params = gait.get("parameters")
+    if not isinstance(params, dict):
+        return {}
+    out = {"gait.steps": max((v.get("n", 0) for v in params.values() if isinstance(v, dict) and "n" in v), default=0)}
+    for key, v in params.items():
+        if key == "symmetry_index_pct" and isinstance(v, dict):
+            out.update({f"gait.symmetry.{k}": x for k, x in v.items() if isinstance(x, (int, float))})
+        elif isinstance(v, dict) and isinstance(v.get("mean"), (int, float)):
+            out[f"gait.{key}"] = v["mean"]
+    return out
 
 
 def extract(command: str, result: dict) -> dict:
     """The summary's columns of one job's ``result.json``: the command's metrics (lists as their
-    length) and the gait report's numbers."""
+    length, per-limb dicts as their mean) and the gait report's parameters (``_gait``)."""
     out = {}
     for col, paths in COLUMNS.get(command, {"frames": ("frames",)}).items():
         for p in paths:
             v = _get(result, p)
+            if isinstance(v, dict):
+                nums = [x for x in v.values() if isinstance(x, (int, float)) and not isinstance(x, bool)]
+                v = sum(nums) / len(nums) if nums else None
             if v is not None:
                 out[col] = len(v) if isinstance(v, list) else v
                 break
-    for key in GAIT_KEYS:
-        if isinstance(result.get(key), dict):
-            _flat("gait", result[key], out)
+    if isinstance(result.get("gait"), dict):
+        out.update(_gait(result["gait"]))
     return out
 
 
@@ -120,6 +160,15 @@ def rss_mb() -> tuple[float, float]:
     except OSError:
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return round(now, 1), round(peak, 1)
+
+
+def _cache_budget() -> float | None:
+    """``$GAITJAX_WORKER_CACHE_MB`` (the batch's ``--cache-budget``; ``0``: never clear), else
+    ``CACHE_BUDGET_MB``."""
+    v = os.environ.get("GAITJAX_WORKER_CACHE_MB")
+    if v is None:
+        return CACHE_BUDGET_MB
+    return float(v) or None
 
 
 def _one_line(exc: BaseException) -> str:
@@ -200,9 +249,10 @@ def run_job(job: Job, out_root: str, cache_dir: str | None = None, ignore_sigint
     from .._memory import release
 
     release(force=True)
+    bound_caches(_cache_budget())
     now, peak = rss_mb()
     return {"id": job.id, "command": job.line, "status": status, "error": error, "result": result,
             "warnings": sum(line.startswith("warning:") for line in log.splitlines()),
             "run": {"wall_s": round(wall, 3), "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started)),
                     "worker": f"{socket.gethostname()}:{os.getpid()}", "job_in_worker": _STATE["jobs"],
-                    "rss_mb": now, "peak_rss_mb": peak, "checksum": checksum(out) if status == "ok" else None}}
+                    "rss_mb": now, "peak_rss_mb": peak, "caches_cleared": _STATE["cleared"], "checksum": checksum(out) if status == "ok" else None}}

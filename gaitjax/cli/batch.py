@@ -14,7 +14,7 @@ from .._batch.manifest import COLUMNS, manifest_csv, read_manifest, scan
 from .._batch.runner import default_workers, run_batch
 from .._errors import InputError
 from .._report.output import write_atomic
-from ._common import int_at_least, positive_float, print_json
+from ._common import int_at_least, nonneg_float, positive_float, print_json
 
 _UNITS = {"": 2**-20, "b": 2**-20, "k": 1e3 / 2**20, "kb": 1e3 / 2**20, "kib": 1 / 1024, "m": 1e6 / 2**20,
           "mb": 1e6 / 2**20, "mib": 1.0, "g": 1e9 / 2**20, "gb": 1e9 / 2**20, "gib": 1024.0}
@@ -68,6 +68,10 @@ def add_engine_flags(p) -> None:
     p.add_argument("--max-tasks-per-worker", type=int_at_least(1), default=None, metavar="N",
                    help="replace a worker process after N jobs (default: never; local pool only, a Dask "
                    "worker's is its --lifetime)")
+    p.add_argument("--cache-budget", type=nonneg_float, default=512.0, metavar="MIB",
+                   help="a worker empties its in-memory compiled programs when, after a job, its memory has grown "
+                   "this much since its first job (they load again from the persistent cache); 0: never. Sets "
+                   "GAITJAX_WORKER_CACHE_MB, which a remote Dask cluster's workers need in their own environment")
     p.add_argument("--retry-failed", action="store_true",
                    help="run again the jobs an earlier batch on --out recorded as failed, timed out or killed")
     p.add_argument("--cache-dir", default=None, metavar="DIR",
@@ -79,6 +83,7 @@ def add_engine_flags(p) -> None:
 
 def engine_from(args):
     """The engine the flags name."""
+    os.environ["GAITJAX_WORKER_CACHE_MB"] = f"{args.cache_budget:g}"      # inherited by the workers started
     if args.scheduler is None:
         return LocalEngine(args.workers or default_workers(), args.max_tasks_per_worker, args.job_timeout,
                            args.memory_limit, args.cache_dir)
