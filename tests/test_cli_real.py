@@ -213,7 +213,7 @@ def test_noisy_detections_evaluate_then_reconstruct(tmp_path, capsys):
     better than the discrete path, and reconstruct on the OpenPose export (confidences, gaps at
     any frame) gives the same joints; joints3d.csv is the refined answer, joints3d_discrete.csv
     the path."""
-    r = run_json(["evaluate", str(CMU), "--view", "front-right", "--frames", "30", "--solver", "dp", "--quiet",
+    r = run_json(["evaluate", str(CMU), "--view", "front-right", "--frames", "30", "--solver", "dp", "--quiet", "--traits", "fixed",
                   "--noise-px", "2", "--missing", "0.1", "--outliers", "0.03", "--seed", "1", "--json",
                   "--out", str(tmp_path / "e"), "--export-openpose", str(tmp_path / "x")], capsys)
     assert set(r["refine"]) >= {"sigma_px", "objective_before", "objective_after", "iterations", "unreliable_frames"}
