@@ -9,7 +9,9 @@ benchmarks lengths ...`` the segment lengths from the height alone (``benchmarks
 ``python -m benchmarks gait`` the gait parameters against the motion capture (``benchmarks/gait.py``);
 ``python -m benchmarks real_trial --data DIR`` four real cameras, each scored against the others
 (``benchmarks/real_trial.py``); ``python -m benchmarks detector_error --data DIR`` a real detector's
-2-D error model, each camera against the other three (``benchmarks/detector_error.py``).
+2-D error model, each camera against the other three (``benchmarks/detector_error.py``); ``python -m
+benchmarks jobs`` many evaluate jobs on the batch's pool against sequential calls, and a worker's
+memory over them (``benchmarks/jobs.py``).
 """
 
 from __future__ import annotations
@@ -44,6 +46,9 @@ def main(argv=None) -> int:
     if argv[:1] == ["real_trial"]:
         from . import real_trial
         return real_trial.main(argv[1:])
+    if argv[:1] == ["jobs"]:
+        from . import jobs
+        return jobs.main(argv[1:])
     if argv[:1] == ["detector_error"]:
         from . import detector_error
         return detector_error.main(argv[1:])
