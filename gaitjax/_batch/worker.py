@@ -37,6 +37,8 @@ WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THRE
 
 #: What the summary shows of a job's ``result.json``: column -> paths tried in turn (the
 #: refined answer's metrics, else the discrete path's under ``--no-refine``).
+#: ``label_accuracy`` is strict (a frame counts only if its whole candidate is the best one);
+#: ``limb_label_accuracy`` is the mean over the four limbs of each limb's share (``_metrics``).
 COLUMNS = {
     "evaluate": {
         "frames": ("frames",), "rootrel_mpjpe_mm": ("refined.rootrel_mpjpe_mm", "discrete.rootrel_mpjpe_mm"),
@@ -53,10 +55,6 @@ COLUMNS = {
         "unreliable_frames": ("refine.unreliable_frames",), "segments": ("segments",),
     },
 }
-#: Where ``label_accuracy`` is the share of frames whose whole candidate is the best one (strict:
-#: one coin-flip joint anywhere spoils a frame), ``limb_label_accuracy`` is the mean over the four
-#: limbs of the share of frames where the limb's labels are the best candidate's (``_metrics``).
-
 _STATE = {"ready": False, "jobs": 0, "base_mb": None, "cleared": 0}
 
 #: A worker empties JAX's in-memory caches of compiled programs when, after a job, its resident
