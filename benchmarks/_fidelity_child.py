@@ -5,7 +5,8 @@ of ``_walks``; ``view`` a name or a yaw in degrees; ``height`` the camera's (m, 
 ``pitch`` degrees or "aim", default 0; ``detector`` an ``evaluate --detector`` profile; ``flags``
 extra ``evaluate`` flags);
 prints one JSON line: the spec,
-the discrete and the refined field metrics with their error budgets (``gaitjax._metrics``),
+the discrete and the refined field metrics with their error budgets and joint-limit reports
+(``gaitjax._metrics``; the truth's limit report beside them),
 candidate recall, label accuracy, the estimated pixel noise, the stage timings and the seconds.
 The settings are ``evaluate``'s defaults with the exact DP.
 """
@@ -48,7 +49,7 @@ def main(spec: dict) -> dict:
         interp = interpret(obs, seq.body, seq.camera, seq.head, settings, truth=seq.joints3d)
     m = evaluate(interp, seq.joints3d)
     return dict(spec, discrete=m["discrete"], refined=m["refined"], candidate_recall=m["candidate_recall"],
-                oracle_mpjpe_mm=m["oracle_mpjpe_mm"],
+                oracle_mpjpe_mm=m["oracle_mpjpe_mm"], truth_limits=m["truth_limits"],
                 label_accuracy=m["label_accuracy"], limb_label_accuracy=m["limb_label_accuracy"],
                 decisive_limb_label_accuracy=m["decisive_limb_label_accuracy"],
                 pixel_sigma=float(interp.pixel_sigma), refine=interp.refined.summary(),

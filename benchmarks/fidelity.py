@@ -311,6 +311,19 @@ def walk_order(results: list[dict], view: str = "front-right", sigma: float = 2.
     return sorted({r["walk"] for r in results if "error" not in r}, key=key)
 
 
+def _limits_cell(rs: list[dict]) -> str:
+    """The refined answers outside the joints' ranges (``joint_limits.limit_report``): runs with any
+    such frame, their frames, and the largest excess; "-" for results measured before the report."""
+    reps = [r["refined"].get("limits") for r in rs]
+    if any(x is None for x in reps):
+        return "-"
+    bad = [x for x in reps if x["frames"]]
+    if not bad:
+        return "none"
+    worst = max(x["worst_deg"] for x in bad)
+    return f"{len(bad)} runs, {sum(x['frames'] for x in bad)} frames, up to {worst:.0f}°"
+
+
 def tables(results: list[dict]) -> str:
     """The Markdown report of a sweep, every walk listed and the worst one leading."""
     order_sigma = 2.0 if _group(results, view="front-right", sigma=2.0) else 5.0     # a --reduced sweep has no 2 px
@@ -318,15 +331,17 @@ def tables(results: list[dict]) -> str:
     md = ["# Fidelity sweep", "",
           f"{len(walks)} walks ({', '.join(walks)}), 60 frames at 30 fps, a camera 5 m away at 1.2 m (f = 1000 px); "
           "`evaluate`'s defaults. Each cell is the **worst walk** (its mean over seeds), then in brackets the mean "
-          "over every run, in mm; gross: joint-frames off by more than 100 mm. The vendored CMU walks run 3 seeds "
+          "over every run, in mm; gross: joint-frames off by more than 100 mm; outside joint limits: the runs whose "
+          "refined answer has a knee, elbow or hip beyond its range of motion (`gaitjax/_model/joint_limits.py`) by "
+          "more than 1° in some frame, their frames and the largest excess. The vendored CMU walks run 3 seeds "
           "at every noise level, the others one seed at 0, 1, 2 and 5 px. `python -m benchmarks fidelity` reruns "
           "it; docs/design.md, \"Accuracy\", explains it.", ""]
     views = sorted({r["view"] for r in results}, key=["front-right", "front", "side"].index)
     for view in views:
         md += [f"## {view}: the answer (refined), worst walk (mean)", "",
                "| 2-D input | runs | worst walk | root-relative | PA | absolute | gross | root | discrete absolute | "
-               "goals met (worst walk) |",
-               "|---|---|---|---|---|---|---|---|---|---|"]
+               "outside joint limits | goals met (worst walk) |",
+               "|---|---|---|---|---|---|---|---|---|---|---|"]
         rows = sorted({(r.get("detector", ""), r["sigma"], r["missing"], r["outliers"]) for r in results
                        if r["view"] == view and "error" not in r})
         for det, s_, miss, outl in rows:
@@ -354,7 +369,7 @@ def tables(results: list[dict]) -> str:
                     goal = f"{'yes' if ratio <= 1.2 else 'no'}: {ratio:.2f} × the clean row, mean (≤ 1.2)"
             md.append(f"| {name} | {len(rs)} | {a['worst_walk']['rootrel_mpjpe_mm']} | {_fmt(a['rootrel_mpjpe_mm'])} | "
                       f"{_fmt(a['pa_mpjpe_mm'])} | {_fmt(a['mpjpe_mm'])} | {_fmt(a['gross_error_rate'], True)} | "
-                      f"{_fmt(a['root_error_mm'])} | {_fmt(d['mpjpe_mm'])} | {goal} |")
+                      f"{_fmt(a['root_error_mm'])} | {_fmt(d['mpjpe_mm'])} | {_limits_cell(rs)} | {goal} |")
         md.append("")
     sig = [s_ for s_ in SIGMAS if _group(results, view="front-right", sigma=s_, missing=0.0, outliers=0.0)]
     md += ["## Per walk, worst first (front-right, refined root-relative / absolute mm, mean over seeds)", "",

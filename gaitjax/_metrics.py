@@ -2,8 +2,9 @@
 
 Besides the paper's absolute MPJPE, the field's metrics (``field_metrics``): root-relative
 (pelvis-aligned) MPJPE, per-frame Procrustes-aligned PA-MPJPE, the root's error and the gross
-rate; and an error budget (``error_budget``) that splits the error into the root's share, the
-limbs' flips (the posture in another candidate's basin) and the in-basin depth error.
+rate; an error budget (``error_budget``) that splits the error into the root's share, the
+limbs' flips (the posture in another candidate's basin) and the in-basin depth error; and the
+frames outside the joints' ranges of motion (``limit_report``: a knee bent backwards).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import numpy as np
 
 from ._model.body import JOINT_INDEX, JOINTS, LABELLED_JOINTS, LIMBS, PARENT
 from ._model.geometry import two_depths, unit
+from ._model.joint_limits import limit_report
 from ._pipeline import Interpretation
 from ._search.costs import path_cost_np
 
@@ -165,13 +167,16 @@ def evaluate(interp: Interpretation, truth: np.ndarray) -> dict:
         "true_path_cost_unrestricted": float(true_cost),
         "filter_report": {k: [int(x) for x in v] for k, v in c.report.items()},
         "relaxed_frames": {k: [int(f) for f in np.flatnonzero(v)] for k, v in c.relaxed.items() if v.any()},
+        "truth_limits": limit_report(truth),
     }
     out["discrete"] = dict(field_metrics(interp.joints3d, truth),
-                           budget=error_budget(interp.joints3d, interp.labels, c.labels[frames, best], truth))
+                           budget=error_budget(interp.joints3d, interp.labels, c.labels[frames, best], truth),
+                           limits=limit_report(interp.joints3d))
     if interp.refined is not None:
         x = interp.refined.joints3d
         basin = c.labels[frames, nearest_candidates(x, c.positions, c.counts)]
-        out["refined"] = dict(field_metrics(x, truth), budget=error_budget(x, basin, c.labels[frames, best], truth))
+        out["refined"] = dict(field_metrics(x, truth), budget=error_budget(x, basin, c.labels[frames, best], truth),
+                              limits=limit_report(x))
         out["mpjpe_refined_mm"] = out["refined"]["mpjpe_mm"]
     if interp.exact is not None:
         out["exact"] = {"cost": float(interp.exact[0]), "path": [int(x) for x in interp.exact[1]],

@@ -61,6 +61,9 @@ def test_evaluate_then_reconstruct_gives_the_same_joints(evaluated, capsys):
     assert rec["candidates_per_frame"] == r["candidates_per_frame"]
     assert len(rec["labels"]) == 4 and all(len(s) == 13 and set(s) <= set("FRD") for s in rec["labels"])
     assert rec["bridged"] == []
+    # a real walk seen exactly: no frame outside the joints' ranges (the reconstruction's check)
+    assert rec["joint_limits"] == {"frames": 0, "worst_deg": 0.0, "by_angle": {}}
+    assert r["refined"]["limits"]["frames"] == 0 and r["truth_limits"]["frames"] == 0
 
     lines = (tmp / "recon" / "joints3d.csv").read_text().splitlines()
     assert lines[0] == "frame,joint,x,y,z,inferred" and len(lines) == 1 + 4 * 14

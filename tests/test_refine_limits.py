@@ -154,3 +154,23 @@ def test_limits_do_not_move_a_possible_walk(walk):
         moved = refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps, tight)
     assert np.abs(moved.joints3d - on.joints3d).max() > 0.01
     assert _angles_np(moved.joints3d)[:, :2].max() < _angles_np(on.joints3d)[:, :2].max() - 10.0
+
+
+def test_limit_report_counts_a_knee_bent_backwards(walk):
+    """``limit_report`` (the sweeps' "outside joint limits"): a possible walk has no frame
+    outside; a right knee turned to 30 degrees of hyperextension in three frames is 20 degrees past
+    its -10 limit there, and nothing else moves."""
+    from gaitjax._model.joint_limits import limit_report
+    pos = walk.joints3d
+    assert limit_report(pos) == {"frames": 0, "worst_deg": 0.0, "by_angle": {}}
+    flex = flexion_deg(pos, "RHP", "RKN", "RAK")
+    turn = np.zeros(len(pos))
+    turn[[3, 4, 9]] = -30.0 - flex[[3, 4, 9]]
+    bent = _turned(pos, "RKN", ["RAK"], turn)
+    rep = limit_report(bent)
+    assert rep["frames"] == 3 and rep["by_angle"] == {"right_knee": 3}
+    assert rep["worst_deg"] == pytest.approx(20.0, abs=0.05)     # the leg is not exactly in the torso's plane
+    # Grazing a range by less than the tolerance is not counted, though its excess is reported.
+    turn[[3, 4, 9]] = -10.5 - flex[[3, 4, 9]]
+    rep = limit_report(_turned(pos, "RKN", ["RAK"], turn))
+    assert rep["frames"] == 0 and rep["worst_deg"] == pytest.approx(0.5, abs=0.05)

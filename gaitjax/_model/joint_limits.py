@@ -29,7 +29,8 @@ values and a database for comparison studies", Haemophilia 17, 2011), hence the 
 hip -20..+30), so the limits only ever act on postures no body can take: a knee bent backwards,
 a thigh swung 50 degrees behind the torso.
 
-``limit_residuals`` is zero inside the range and grows linearly beyond it (in units of
+``limit_report`` counts the frames of an answer outside the ranges (``result.json``'s
+``joint_limits``, the sweeps' "outside joint limits").  ``limit_residuals`` is zero inside the range and grows linearly beyond it (in units of
 ``sigma``), so its square is a squared hinge: once differentiable, and exactly zero (value and
 gradient) inside the range, so it cannot move a posture that is inside.
 """
@@ -43,6 +44,11 @@ import numpy as np
 from .._errors import InputError
 from .body import JOINT_INDEX as J
 from .geometry import unit
+
+#: A joint counts as outside its range when beyond it by more than this (degrees): the
+#: refinement's limits are a soft hinge, so an answer may graze a range by a fraction of a degree;
+#: a knee bent backwards is tens of degrees past it.
+LIMIT_TOLERANCE_DEG = 1.0
 
 #: The angles ``limit_angles`` returns, in order.
 LIMIT_NAMES = ("right_knee", "left_knee", "right_elbow", "left_elbow",
@@ -114,3 +120,18 @@ def limit_residuals(pos, limits, sigma, xp=np):
     a = limit_angles(pos, xp)
     lo, hi = (xp.reshape(limits[k], (1,) * (a.ndim - 1) + (-1,)) for k in (0, 1))
     return (xp.maximum(a - hi, 0.0) + xp.maximum(lo - a, 0.0)) / sigma
+
+
+def limit_report(joints3d: np.ndarray, limits: JointLimits = JointLimits(),
+                 tolerance_deg: float = LIMIT_TOLERANCE_DEG) -> dict:
+    """The frames of ``joints3d [N, 14, 3]`` with a joint outside its range of motion
+    (this module's ranges) by more than ``tolerance_deg``: ``frames`` (how many), ``worst_deg`` (the
+    largest excess, 0 inside every range) and ``by_angle`` (``LIMIT_NAMES`` -> frames, those with any)."""
+    a = np.degrees(limit_angles(np.asarray(joints3d, np.float64)))          # [N, 8]
+    lo, hi = np.degrees(limits.as_array())
+    excess = np.maximum(a - hi, 0.0) + np.maximum(lo - a, 0.0)
+    excess = np.where(np.isfinite(excess), excess, 0.0)
+    out_ = excess > tolerance_deg
+    counts = out_.sum(0)
+    return {"frames": int(out_.any(1).sum()), "worst_deg": float(excess.max(initial=0.0)),
+            "by_angle": {name: int(c) for name, c in zip(LIMIT_NAMES, counts) if c}}

@@ -21,6 +21,7 @@ from .._model.distortion import undistort_pixels
 from .._perception.lengths import HEIGHT_RANGE, estimate_lengths, head_depths, scale_head
 from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, HeadModel
 from .._model.frames import sagittal_angles
+from .._model.joint_limits import limit_report
 from .._passes import first_pass_frames
 from .._perception.tracks import track_sigma
 from .._pipeline import FirstAnswer, Observations, _tracks, track_noise
@@ -334,6 +335,7 @@ def run(args) -> int:
     labels, path = padded(done, n, lambda i: i.labels, -1), padded(done, n, lambda i: i.path, -1)
     if floor is not None:
         result["floor"] = floor_report(floor, best, args.quiet or args.json)
+    result["joint_limits"] = limit_report(best)          # the answer's frames outside the ranges of motion
     cost = result["cost"]
     split = "" if len(kp.segments) == 1 and kp.segments[0] == (0, n) else \
         f", {len(done)} segment(s) of {sum(b - a for a, b, _ in done)} reconstructed"
@@ -361,6 +363,10 @@ def run(args) -> int:
         text.append(f"refined: reprojection rms {r['reprojection_rms_px']:.2f} px, {r['iterations']} steps, "
                     f"{len(r['unreliable_frames'])} unreliable frame(s)"
                     + (f" {r['unreliable_frames']}" if r["unreliable_frames"] else ""))
+    lim = result["joint_limits"]
+    if lim["frames"]:
+        text.append(f"outside the joints' ranges of motion in {lim['frames']} frame(s), up to {lim['worst_deg']:.0f} "
+                    "degrees: " + ", ".join(f"{k} {v}" for k, v in lim["by_angle"].items()))
     text.append(f"wrote {run_.out}/joints3d.csv (the {'refined' if refined else 'discrete'} answer), "
                 "joints3d.npz, result.json, reconstruction.png, angles.png"
                 + (", joints3d_discrete.csv" if "joints3d_discrete" in arrays else "")
