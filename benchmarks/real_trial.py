@@ -1,4 +1,4 @@
-"""``python -m benchmarks real_trial --data DIR [--cameras camNN ...] [--runs segments height] [--out DIR]``:
+"""``python -m benchmarks real_trial --data DIR [--cameras camNN ...] [--runs segments height ...] [--cache] [--out DIR]``:
 ``gaitjax reconstruct`` on a real detector's output, each of four calibrated cameras scored against
 the other three.
 
@@ -11,7 +11,9 @@ Per camera, ``gaitjax reconstruct`` runs with its defaults and the inputs only (
 --camera Calib_qualisys.toml --camera-name camNN --fps 60``: the calibration's extrinsics give
 the floor), twice: ``segments``, the TRC joints' median segment lengths (``--segments``); and
 ``height``, the subject's height from the TRC (the head-top marker's height above the floor,
-95th percentile over frames) only (``--height``).  Each result is scored (``gaitjax score``) in the
+95th percentile over frames) only (``--height``).  ``segments-fit`` and ``height-fit`` add
+``--fit-lengths`` (the lengths fitted to the detector's points, the given ones a prior); their rows
+say how far the fitted lengths lie from the TRC's (``lengths vs TRC``).  Each result is scored (``gaitjax score``) in the
 camera's frame against two references: ``others``, the DLT triangulation of the other three
 cameras' detections (``--reference-cameras``; independent of the camera scored), and ``trc``,
 Pose2Sim's TRC (which includes that camera's own detections).  ``reference gap`` is the MPJPE of
@@ -39,6 +41,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 CAMERAS = ("cam01", "cam02", "cam03", "cam04")
 RUNS = ("segments", "height")
+#: Every run ``--runs`` may name: the default two, and the same with ``--fit-lengths``.
+ALL_RUNS = RUNS + ("segments-fit", "height-fit")
 TRC = "pose-3d/S00_P00_T01_BalancingTrial_0-100.trc"
 CALIB = "Calib_qualisys.toml"
 FPS = 60
@@ -57,10 +61,14 @@ def reference_inputs(data: str) -> tuple[dict, float]:
     return lengths, float(np.nanpercentile(head, 95))
 
 
-def reconstruct(argv: list[str], timeout: float) -> tuple[dict | None, str, float]:
-    """``gaitjax reconstruct ARGV --json --quiet`` in a fresh process (compilation included):
+def reconstruct(argv: list[str], timeout: float, cache: bool = False) -> tuple[dict | None, str, float]:
+    """``gaitjax reconstruct ARGV --json --quiet`` in a fresh process (compilation included, unless
+    ``cache``: then the persistent compilation cache is used):
     ``(result or None, status, wall s)``; the status is "ok" or the error's last line."""
-    env = dict(os.environ, GAITJAX_NO_CACHE="1")
+    env = dict(os.environ)
+    env.pop("GAITJAX_NO_CACHE", None)
+    if not cache:
+        env["GAITJAX_NO_CACHE"] = "1"
     t0 = time.perf_counter()
     try:
         proc = subprocess.run([sys.executable, "-m", "gaitjax.cli", "reconstruct", *argv, "--json", "--quiet"],
@@ -108,12 +116,14 @@ def reference_gap(data: str, camera: str) -> float:
     return score_arrays(cam.to_camera(tri), cam.to_camera(trc))["mpjpe_mm"]
 
 
-def one(data: str, camera: str, run: str, segments: str, height: float, tmp: str, timeout: float) -> dict:
+def one(data: str, camera: str, run: str, segments: str, height: float, tmp: str, timeout: float,
+        cache: bool = False, lengths: dict | None = None) -> dict:
     out = os.path.join(tmp, f"{camera}_{run}")
-    body = ["--segments", segments] if run == "segments" else ["--height", f"{height:.4f}"]
+    body = ["--segments", segments] if run.startswith("segments") else ["--height", f"{height:.4f}"]
+    body += ["--fit-lengths"] if run.endswith("-fit") else []
     argv = [os.path.join(data, "pose-associated", f"{camera}_json"), "--format", "body25b", "--camera",
             os.path.join(data, CALIB), "--camera-name", camera, "--fps", str(FPS), *body, "--out", out]
-    result, status, wall = reconstruct(argv, timeout)
+    result, status, wall = reconstruct(argv, timeout, cache)
     row = {"camera": camera, "run": run, "status": status, "wall_s": round(wall, 1),
            "command": "gaitjax reconstruct " + " ".join(argv)}
     if result is None:
@@ -122,12 +132,27 @@ def one(data: str, camera: str, run: str, segments: str, height: float, tmp: str
     row["refined"] = result["refined"]
     row["floor"] = result.get("floor")
     row["segment_lengths_m"] = result["segment_lengths_m"]
+    fitted = (result.get("refine") or {}).get("lengths")
+    if fitted is not None:
+        row["fitted_lengths"] = fitted
+    if lengths is not None:
+        row["lengths_vs_trc_mm"] = _lengths_vs(fitted, result["segment_lengths_m"], lengths)
     for name, ref in references(data, camera).items():
         s = score(out, data, camera, ref, os.path.join(out, f"score_{name}"))
         row[name] = s if "error" in s else {k: s[k] for k in (
             "mpjpe_mm", "rootrel_mpjpe_mm", "pa_mpjpe_mm", "root_error_mm", "gross_error_rate", "root_offset_mm",
             "frames", "per_joint_mm")}
     return row
+
+
+def _lengths_vs(fitted: dict | None, given: dict, trc: dict) -> dict:
+    """RMS and largest difference (mm) of the lengths the answer was held to (the fitted ones
+    where ``--fit-lengths`` ran, else the given or estimated ones) from the TRC's."""
+    used = dict(given)
+    if fitted is not None:
+        used.update({k: v for k, v in (fitted.get("fitted_lengths_m") or {}).items() if k in used})
+    d = np.array([1000.0 * (used[k] - trc[k]) for k in trc if k in used])
+    return {"rms_mm": float(np.sqrt(np.mean(d * d))), "max_abs_mm": float(np.abs(d).max())}
 
 
 def _cell(row: dict, ref: str) -> str:
@@ -168,7 +193,11 @@ def main(argv=None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True, help="the pose2sim-balancing folder (its README)")
     p.add_argument("--cameras", nargs="+", default=list(CAMERAS), choices=CAMERAS)
-    p.add_argument("--runs", nargs="+", default=list(RUNS), choices=RUNS)
+    p.add_argument("--runs", nargs="+", default=list(RUNS), choices=ALL_RUNS,
+                   help="which lengths: the TRC's (segments), the height's (height), each also with "
+                        "--fit-lengths (segments-fit, height-fit)")
+    p.add_argument("--cache", action="store_true",
+                   help="use the persistent compilation cache (the wall times then leave out compiling)")
     p.add_argument("--timeout", type=float, default=3600.0, help="seconds per reconstruct run")
     p.add_argument("--out", default=HERE, help="folder of REAL_TRIAL.md and real_trial.json")
     args = p.parse_args(argv)
@@ -188,7 +217,7 @@ def main(argv=None) -> int:
         for camera in args.cameras:
             for run in args.runs:
                 print(f"[real_trial] {camera} {run} ...", file=sys.stderr, flush=True)
-                rows.append(one(args.data, camera, run, segments, height, tmp, args.timeout))
+                rows.append(one(args.data, camera, run, segments, height, tmp, args.timeout, args.cache, lengths))
                 print(f"[real_trial] {camera} {run}: {rows[-1]['status']} ({rows[-1]['wall_s']:.0f} s)",
                       file=sys.stderr, flush=True)
     meta["load_end"] = os.getloadavg()[0]
