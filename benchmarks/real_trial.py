@@ -20,7 +20,8 @@ Pose2Sim's TRC (which includes that camera's own detections).  ``reference gap``
 the ``others`` reference against the TRC, the disagreement of the two references.  A refused run
 records its one-line message as its status.
 
-Writes ``benchmarks/REAL_TRIAL.md`` and ``benchmarks/real_trial.json`` (``--out``: elsewhere).
+Writes ``benchmarks/REAL_TRIAL.md`` and ``benchmarks/real_trial.json`` (``--out``: elsewhere); Ctrl-C
+writes the runs that finished, and says so.
 """
 
 from __future__ import annotations
@@ -185,6 +186,8 @@ def table(rows: list[dict], meta: dict) -> str:
         gap = meta["reference_gap_mm"].get(r["camera"])
         lines.append(f"| {r['camera']} | {r['run']} | {r['status']} | {scored} | {_cell(r, 'others')} | "
                      f"{_cell(r, 'trc')} | {'-' if gap is None else f'{gap:.0f}'} | {r['wall_s']:.0f} |")
+    if "interrupted_after_runs" in meta:
+        lines += ["", f"Interrupted: only the {meta['interrupted_after_runs']} run(s) above finished."]
     return "\n".join(lines) + "\n"
 
 
@@ -214,12 +217,17 @@ def main(argv=None) -> int:
         segments = os.path.join(tmp, "segments.json")
         with open(segments, "w") as f:
             json.dump(lengths, f, indent=1)
-        for camera in args.cameras:
-            for run in args.runs:
-                print(f"[real_trial] {camera} {run} ...", file=sys.stderr, flush=True)
-                rows.append(one(args.data, camera, run, segments, height, tmp, args.timeout, args.cache, lengths))
-                print(f"[real_trial] {camera} {run}: {rows[-1]['status']} ({rows[-1]['wall_s']:.0f} s)",
-                      file=sys.stderr, flush=True)
+        try:
+            for camera in args.cameras:
+                for run in args.runs:
+                    print(f"[real_trial] {camera} {run} ...", file=sys.stderr, flush=True)
+                    rows.append(one(args.data, camera, run, segments, height, tmp, args.timeout, args.cache,
+                                    lengths))
+                    print(f"[real_trial] {camera} {run}: {rows[-1]['status']} ({rows[-1]['wall_s']:.0f} s)",
+                          file=sys.stderr, flush=True)
+        except KeyboardInterrupt:                    # keep the runs that finished
+            meta["interrupted_after_runs"] = len(rows)
+            print(f"[real_trial] interrupted: writing the {len(rows)} run(s) that finished", file=sys.stderr)
     meta["load_end"] = os.getloadavg()[0]
     md = table(rows, meta)
     print(md)
