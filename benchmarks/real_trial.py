@@ -1,5 +1,5 @@
-"""``python -m benchmarks real_trial --data DIR [--cameras camNN ...] [--runs segments height ...] [--cache] [--out DIR]``:
-``gaitjax reconstruct`` on a real detector's output, each of four calibrated cameras scored against
+"""``python -m benchmarks real_trial --data DIR [--cameras camNN ...] [--runs segments height ...] [--cache]
+[--out DIR]``: ``gaitjax reconstruct`` on a real detector's output, each of four calibrated cameras scored against
 the other three.
 
 The data is Pose2Sim's demo "BalancingTrial" (``/work/shared/data/pose2sim-balancing``, its
@@ -12,10 +12,11 @@ Per camera, ``gaitjax reconstruct`` runs with its defaults and the inputs only (
 the floor), twice: ``segments``, the TRC joints' median segment lengths (``--segments``); and
 ``height``, the subject's height from the TRC (the head-top marker's height above the floor,
 95th percentile over frames) only (``--height``).  ``segments-fit`` and ``height-fit`` add
-``--fit-lengths`` (the lengths fitted to the detector's points, the given ones a prior); their rows
-say how far the fitted lengths lie from the TRC's (``lengths vs TRC``).  Each result is scored (``gaitjax score``) in the
-camera's frame against two references: ``others``, the DLT triangulation of the other three
-cameras' detections (``--reference-cameras``; independent of the camera scored), and ``trc``,
+``--fit-lengths`` (the lengths fitted to the detector's points, the given ones a prior); every row
+says how far the lengths it was held to lie from the TRC's (``lengths_vs_trc_mm``).  Each result is
+scored (``gaitjax score``) in the camera's frame against two references: ``others``, the DLT
+triangulation of the other three cameras' detections (``--reference-cameras``; independent of the
+camera scored), and ``trc``,
 Pose2Sim's TRC (which includes that camera's own detections).  ``reference gap`` is the MPJPE of
 the ``others`` reference against the TRC, the disagreement of the two references.  A refused run
 records its one-line message as its status.

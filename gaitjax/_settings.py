@@ -351,9 +351,10 @@ class RefineSettings:
     limit_sigma_deg: float = 1.0
     fit_lengths: bool = option(False, "fit the segment lengths to the detector's points, one set for the "
                                "sequence with the given lengths as a prior (a few cm for the girdles, 1.5 cm "
-                               "for the long bones; result.json's refine block reports them). Experimental: on a real "
-                               "OpenPose trial the prior is outweighed and the girdles move 5-7 times their "
-                               "tolerance (RESULTS.md in the source repository); --hold-lengths holds every frame to the given lengths",
+                               "for the long bones; result.json's refine block reports them). Experimental: on "
+                               "a real OpenPose trial the prior is outweighed and the girdles move 5-7 times "
+                               "their tolerance (RESULTS.md in the source repository); --hold-lengths holds "
+                               "every frame to the given lengths",
                                flag="--fit-lengths/--hold-lengths")
     girdle_tol: float = 0.03
     torso_tol: float = 0.02

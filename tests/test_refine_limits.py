@@ -16,7 +16,7 @@ from gaitjax._data.mocap import mocap_sequence
 from gaitjax._model.body import JOINT_INDEX as J
 from gaitjax._model.frames import flexion_deg, sagittal_angles, torso_frame
 from gaitjax._model.geometry import so3_exp
-from gaitjax._model.joint_limits import LIMIT_NAMES, JointLimits, limit_angles, limit_residuals
+from gaitjax._model.joint_limits import LIMIT_NAMES, JointLimits, limit_angles, limit_report, limit_residuals
 from gaitjax._settings import RefineSettings
 
 
@@ -160,7 +160,6 @@ def test_limit_report_counts_a_knee_bent_backwards(walk):
     """``limit_report`` (the sweeps' "outside joint limits"): a possible walk has no frame
     outside; a right knee turned to 30 degrees of hyperextension in three frames is 20 degrees past
     its -10 limit there, and nothing else moves."""
-    from gaitjax._model.joint_limits import limit_report
     pos = walk.joints3d
     assert limit_report(pos) == {"frames": 0, "worst_deg": 0.0, "by_angle": {}}
     flex = flexion_deg(pos, "RHP", "RKN", "RAK")

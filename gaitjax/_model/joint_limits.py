@@ -29,10 +29,11 @@ values and a database for comparison studies", Haemophilia 17, 2011), hence the 
 hip -20..+30), so the limits only ever act on postures no body can take: a knee bent backwards,
 a thigh swung 50 degrees behind the torso.
 
-``limit_report`` counts the frames of an answer outside the ranges (``result.json``'s
-``joint_limits``, the sweeps' "outside joint limits").  ``limit_residuals`` is zero inside the range and grows linearly beyond it (in units of
+``limit_residuals`` is zero inside the range and grows linearly beyond it (in units of
 ``sigma``), so its square is a squared hinge: once differentiable, and exactly zero (value and
-gradient) inside the range, so it cannot move a posture that is inside.
+gradient) inside the range, so it cannot move a posture that is inside.  ``limit_report`` counts
+the frames of an answer outside the ranges (``result.json``'s ``joint_limits``, the sweeps'
+"outside joint limits").
 """
 
 from __future__ import annotations
@@ -127,9 +128,7 @@ def limit_report(joints3d: np.ndarray, limits: JointLimits = JointLimits(),
     """The frames of ``joints3d [N, 14, 3]`` with a joint outside its range of motion
     (this module's ranges) by more than ``tolerance_deg``: ``frames`` (how many), ``worst_deg`` (the
     largest excess, 0 inside every range) and ``by_angle`` (``LIMIT_NAMES`` -> frames, those with any)."""
-    a = np.degrees(limit_angles(np.asarray(joints3d, np.float64)))          # [N, 8]
-    lo, hi = np.degrees(limits.as_array())
-    excess = np.maximum(a - hi, 0.0) + np.maximum(lo - a, 0.0)
+    excess = limit_residuals(np.asarray(joints3d, np.float64), limits.as_array(), np.radians(1.0))   # [N, 8] deg
     excess = np.where(np.isfinite(excess), excess, 0.0)
     out_ = excess > tolerance_deg
     counts = out_.sum(0)
