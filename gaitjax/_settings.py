@@ -313,6 +313,8 @@ class RefineSettings:
         width, hip width, neck-shoulder, pelvis-hip), torso_tol (neck-pelvis) and limb_tol (upper
         arm, forearm, thigh, shank), their sum neck-pelvis + thigh + shank (the walker's size, which
         one camera does not see) within stature_tol; off: every frame held to the given lengths
+    length_bound : with fit_lengths, no group's change leaves the prior's mean by more than this
+        many of its tolerances (a smooth bound: ``segment_fit.to_delta``)
     detector_format : whose joints the 2-D points are; the prior's mean is the given (anatomical)
         lengths plus that format's typical offsets (``_model.detector_offsets``); "anatomical":
         none.  Only with fit_lengths
@@ -351,15 +353,16 @@ class RefineSettings:
     limit_sigma_deg: float = 1.0
     fit_lengths: bool = option(False, "fit the segment lengths to the detector's points, one set for the "
                                "sequence with the given lengths as a prior (a few cm for the girdles, 1.5 cm "
-                               "for the long bones; result.json's refine block reports them). Experimental: on "
-                               "a real OpenPose trial the prior is outweighed and the girdles move 5-7 times "
-                               "their tolerance (RESULTS.md in the source repository); --hold-lengths holds "
-                               "every frame to the given lengths",
+                               "for the long bones, each change bounded at 2.5 of them; result.json's refine block "
+                               "reports them). Experimental: on a real OpenPose trial the fitted lengths made the "
+                               "answer worse than the given ones (RESULTS.md in the source repository); "
+                               "--hold-lengths holds every frame to the given lengths",
                                flag="--fit-lengths/--hold-lengths")
     girdle_tol: float = 0.03
     torso_tol: float = 0.02
     limb_tol: float = 0.015
     stature_tol: float = 0.005
+    length_bound: float = 2.5
     detector_format: DetectorFormat = "anatomical"
 
     def __post_init__(self):
@@ -371,7 +374,7 @@ class RefineSettings:
             raise InputError(f"refine: noise_floor is a share of the person's image height in [0, 0.2), got "
                              f"{self.noise_floor!r}")
         for name in ("huber", "bone_sigma", "neck_pelvis_sigma", "shoulder_sigma", "accel_scale", "floor_sigma", "temper_px",
-                     "tol", "limit_sigma_deg", "girdle_tol", "torso_tol", "limb_tol", "stature_tol"):
+                     "tol", "limit_sigma_deg", "girdle_tol", "torso_tol", "limb_tol", "stature_tol", "length_bound"):
             object.__setattr__(self, name, check_number(name, getattr(self, name), positive=True))
         for name, lo in (("rounds", 1), ("max_steps", 1), ("window", 8), ("overlap", 0)):
             v = getattr(self, name)

@@ -15,6 +15,7 @@ import pytest
 from gaitjax import InputError
 from gaitjax._continuous.banded import TimeBandedNormal, linear_triples
 from gaitjax._continuous.refine import refine
+from gaitjax._continuous.refine_problem import bound_excess
 from gaitjax._continuous.segment_fit import GROUP_NAMES, length_prior
 from gaitjax._data.walker import WalkerParams, camera_pose, parse_view, walk_world
 from gaitjax._model.body import JOINT_INDEX as J
@@ -119,6 +120,35 @@ def test_fitted_lengths_undo_the_lean_of_a_girdle_mismatch(wide, fits):
     assert fitted.max_length_residual_mm < 5.0                           # against the fitted lengths
     s = json.loads(json.dumps(fitted.summary()))
     assert s["lengths"]["length_change_mm"]["hip width"] == pytest.approx(change["hip width"])
+
+
+def test_a_change_costs_nothing_inside_its_bound_and_its_excess_beyond():
+    """The bound's residual is 0 inside ``centre ± bound`` and the excess (m) beyond, either way;
+    the prior's bound is ``length_bound`` tolerances, and a held prior keeps it."""
+    centre, bound = np.array([0.0, 0.01, -0.02]), np.array([0.03, 0.03, 0.015])
+    np.testing.assert_allclose(bound_excess(np.array([0.029, -0.019, -0.034]), centre, bound), 0.0)
+    np.testing.assert_allclose(bound_excess(np.array([0.05, -0.03, 0.0]), centre, bound), [0.02, 0.01, 0.005])
+    s = RefineSettings(length_bound=2.0)
+    prior = length_prior(BodyModel.default(1.75), s)
+    np.testing.assert_allclose(prior.bound, 2.0 * prior.tol)
+    np.testing.assert_allclose(prior.held(np.ones(9)).bound, prior.bound)
+    with pytest.raises(InputError, match="length_bound"):
+        RefineSettings(length_bound=0.0)
+
+
+def test_a_change_beyond_its_bound_stops_at_it(wide):
+    """The girdles 6 cm wider than given, the changes bounded at one tolerance (3 cm): the fit
+    converges at the bounds (within 2 mm: the hinge is stiff, not hard) and reports them."""
+    given, x, uv, cam = wide
+    res = refine(x, uv, given, cam, 30.0, pixel_sigma=1.0, head=False, rounds=1, fit_lengths=True,
+                 length_bound=1.0)
+    change, bound = res.lengths["length_change_mm"], res.lengths["length_bound_mm"]
+    for name in ("shoulder width", "hip width"):
+        assert bound[name] == pytest.approx(30.0)
+        assert 29.5 < change[name] < 32.0, change
+    assert {"shoulder width", "hip width"} <= set(res.lengths["at_bound"])
+    assert all(abs(c) <= bound[n] + 2.0 for n, c in change.items())
+    assert res.converged
 
 
 def test_detector_offsets_move_the_prior():

@@ -6,7 +6,8 @@ then, with the head in the fit, a rotation vector (3) that turns the head pose t
 from.  With the segment lengths in the fit (``fit_lengths``), the unknowns are ``(y, delta [G])``:
 ``delta`` is the change of each group of segments (``segment_fit.LENGTH_GROUPS``, m), one for the
 whole window.  Residuals (``refine`` says what each one means) come as ``(per_frame [N, Ru],
-per_triple [N-2, 44])``, and ``per_global [G + 1]`` (the lengths' prior) with ``delta``: every per-frame
+per_triple [N-2, 44])``, and ``per_global [2 G + 1]`` (the lengths' prior, then each change beyond
+its bound) with ``delta``: every per-frame
 row touches one frame (and ``delta``), every acceleration row three and every level row two,
 which is what ``TimeBandedNormal`` needs to solve the damped Gauss-Newton steps exactly in
 ``O(N P^3)`` (with ``delta``: plus ``O(N P^2 G)``, its Schur complement).
@@ -29,6 +30,9 @@ from .banded import TimeBandedNormal, linear_triples
 N_JOINTS = len(JOINTS)
 #: Weight (per metre, per radian) holding a padding frame's unknowns at their start.
 PAD_HOLD = 1e-3
+#: A length's change beyond its bound costs its excess in units of this (m): a stiff hinge, so that
+#: the bound holds to a millimetre or so and the optimum stays finite (the solve converges).
+BOUND_SIGMA = 2e-4
 #: Segments held to their lengths: the 13 bones, RSH-LSH and RHP-LHP; not the torso's diagonals
 #: RSH-PEL, LSH-PEL, which real torsos bend by 1.5 cm (docs/design.md, "Real bodies").
 HELD = np.array([i for i, (a, b) in enumerate(SEGMENTS) if {JOINTS[a], JOINTS[b]} not in ({"RSH", "PEL"}, {"LSH", "PEL"})])
@@ -69,6 +73,8 @@ class Problem(eqx.Module):
     length_rows: Float[Array, "R G"]      # the lengths' prior: residuals (length_rows @ delta - length_prior)
     length_prior: Float[Array, "R"]       #   / length_tol (segment_fit.LengthPrior.rows: each group, the
     length_tol: Float[Array, "R"]         #   stature), m
+    length_centre: Float[Array, "G"]      # the changes' range, centre +- bound (m): beyond it each
+    length_bound: Float[Array, "G"]       #   costs its excess in units of BOUND_SIGMA
 
 
 def _huber(r, k):
@@ -99,6 +105,11 @@ def stance_height(X, up, xp=np):
 
 #: The per-frame residual groups of ``frame_parts``, in their order (``refine``'s diagnosis).
 FRAME_GROUPS = ("reprojection", "head", "lengths", "knowledge", "floor", "level", "limits")
+
+
+def bound_excess(delta, centre, bound, xp=np):
+    """How far (m) each change ``delta [G]`` lies beyond ``centre ± bound``; 0 inside."""
+    return xp.maximum(xp.abs(delta - centre) - bound, 0.0)
 
 
 def frame_parts(u, p: Problem) -> list:
@@ -143,7 +154,8 @@ def residuals(u, p: Problem):
     flat = p.level_weight * jnp.stack([level[1:-1] - level[:-2], last * (level[2:] - level[1:-1])], -1)
     out = (jnp.concatenate(parts, -1), both * jnp.concatenate([acc.reshape(acc.shape[0], -1), flat], -1))
     if isinstance(u, tuple):
-        out += ((p.length_rows @ u[1] - p.length_prior) / p.length_tol,)
+        out += (jnp.concatenate([(p.length_rows @ u[1] - p.length_prior) / p.length_tol,
+                                 bound_excess(u[1], p.length_centre, p.length_bound, jnp) / BOUND_SIGMA]),)
     return out
 
 

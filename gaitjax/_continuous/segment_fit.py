@@ -9,6 +9,12 @@ frame's segments held to ``given + delta`` (within ``bone_sigma`` etc. as before
 held to the prior's mean (0, or the detector's offsets) within the group's tolerance: a few cm
 for the girdles, less for the long bones.
 
+Each change is also bounded, at ``RefineSettings.length_bound`` tolerances about the prior's mean
+(``centre ± bound``): beyond it a change costs its excess in units of 0.2 mm (``BOUND_SIGMA``), a stiff
+hinge like the joints' limits.  Inside the bounds it costs nothing, so an optimum there is the
+unbounded fit's.  Without a bound, 100 frames of a real detector's correlated error moved a hip
+width by 209 mm (seven tolerances) against one prior row a window.
+
 One camera sees no metres: the 2-D points are the same for a walker 4 % smaller and 4 % nearer,
 and the accelerations' prior prefers the smaller one (its accelerations are 4 % smaller).  So the
 stature that the lengths add up to (``STATURE``: neck-pelvis, thigh and shank) is held to the
@@ -68,11 +74,14 @@ def group_matrix() -> np.ndarray:
 @dataclasses.dataclass(frozen=True)
 class LengthPrior:
     """The prior of the changes (m, relative to the given lengths): each group's ``mean [G]`` and
-    ``tol [G]``, and the stature's (``STATURE``'s sum) tolerance ``stature_tol``."""
+    ``tol [G]``, the stature's (``STATURE``'s sum) tolerance ``stature_tol``, and the range
+    ``centre ± bound [G]`` beyond which a change costs its excess (``bound`` inf: none)."""
 
     mean: np.ndarray
     tol: np.ndarray
     stature_tol: float
+    centre: np.ndarray
+    bound: np.ndarray
 
     def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The prior's residuals ``(A delta - b) / t`` as ``(A [G+1, G], b [G+1], t [G+1])``: one row
@@ -84,21 +93,26 @@ class LengthPrior:
     def held(self, delta) -> "LengthPrior":
         """The prior that holds every group at ``delta`` (``HOLD_TOL``)."""
         d = np.asarray(delta, dtype=np.float64)
-        return LengthPrior(d, np.full_like(self.tol, HOLD_TOL), HOLD_TOL)
+        return LengthPrior(d, np.full_like(self.tol, HOLD_TOL), HOLD_TOL, self.centre, self.bound)
+
+    def finite_bound(self) -> np.ndarray:
+        """``bound`` with inf replaced by a bound no length reaches (1e3 m)."""
+        return np.where(np.isfinite(self.bound), self.bound, 1e3)
 
 
 def length_prior(body: BodyModel, settings, prior_lengths: BodyModel | None = None) -> LengthPrior:
     """The changes' prior: the mean change of each group from ``body`` to ``prior_lengths`` (the
     given lengths themselves when None, e.g. ``detector_offsets.prior_lengths``), and each
-    group's tolerance and the stature's from ``settings`` (``RefineSettings``)."""
+    group's tolerance and the stature's from ``settings`` (``RefineSettings``), and each change's
+    bound, ``settings.length_bound`` tolerances about the mean."""
     tol = {"girdle": settings.girdle_tol, "torso": settings.torso_tol, "limb": settings.limb_tol}
     mean = np.zeros(len(LENGTH_GROUPS))
     if prior_lengths is not None:
         diff = np.asarray(prior_lengths.lengths) - np.asarray(body.lengths)
         for g, (_, segs, _) in enumerate(LENGTH_GROUPS):
             mean[g] = np.mean([diff[SEGMENT_NAMES.index(s)] for s in segs])
-    return LengthPrior(mean, np.array([tol[kind] for _, _, kind in LENGTH_GROUPS], dtype=np.float64),
-                       float(settings.stature_tol))
+    t = np.array([tol[kind] for _, _, kind in LENGTH_GROUPS], dtype=np.float64)
+    return LengthPrior(mean, t, float(settings.stature_tol), mean.copy(), float(settings.length_bound) * t)
 
 
 def held_lengths(body: BodyModel, delta) -> np.ndarray:
@@ -121,5 +135,8 @@ def report(body: BodyModel, delta, prior: LengthPrior) -> dict:
             "length_change_mm": {n: float(1000 * d) for n, d in zip(GROUP_NAMES, delta)},
             "length_prior_mm": {n: float(1000 * m) for n, m in zip(GROUP_NAMES, prior.mean)},
             "stature_change_mm": float(1000 * sum(d for n, d in zip(GROUP_NAMES, delta) if n in STATURE)),
+            "length_bound_mm": {n: float(1000 * b) for n, b in zip(GROUP_NAMES, prior.bound)},
+            "at_bound": [n for n, d, c, b in zip(GROUP_NAMES, delta, prior.centre, prior.bound)
+                         if abs(d - c) >= 0.99 * b],   # at it, or beyond by the hinge's give
             "length_change_sigmas": {n: float((d - m) / t) for n, d, m, t in zip(GROUP_NAMES, delta, prior.mean,
                                                                                   prior.tol)}}
