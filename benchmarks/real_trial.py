@@ -18,7 +18,10 @@ scored (``gaitjax score``) in the camera's frame against two references: ``other
 triangulation of the other three cameras' detections (``--reference-cameras``; independent of the
 camera scored), and ``trc``,
 Pose2Sim's TRC (which includes that camera's own detections).  ``reference gap`` is the MPJPE of
-the ``others`` reference against the TRC, the disagreement of the two references.  A refused run
+the ``others`` reference against the TRC, the disagreement of the two references.  The noise
+column holds ``reconstruct``'s pixel-noise estimate against the camera's detections' error
+(``detection_error_px``: against the others' triangulation projected into it, the calibration's
+shift taken out).  A refused run
 records its one-line message as its status.
 
 Writes ``benchmarks/REAL_TRIAL.md`` and ``benchmarks/real_trial.json`` (``--out``: elsewhere); Ctrl-C
@@ -118,6 +121,31 @@ def reference_gap(data: str, camera: str) -> float:
     return score_arrays(cam.to_camera(tri), cam.to_camera(trc))["mpjpe_mm"]
 
 
+def detection_error_px(data: str, camera: str) -> dict:
+    """The camera's detections against the other three cameras' triangulation projected into it
+    (with its lens), over the 14 joints (a pair: its midpoint) wherever both exist: the median
+    shift ``offset_px [2]`` (the calibration's: cam01 and cam03 sit about 30 px off), the RMS per
+    axis with it (``rms_per_axis_px``) and without it (``rms_per_axis_unshifted_px``), and the
+    points counted.  The triangulation's own error counts in it, so it bounds the detector's error
+    from above; ``pixel_sigma_px`` (the noise ``reconstruct`` estimated and weighted the
+    refinement with) is held against the unshifted RMS."""
+    from gaitjax._data.calibration import read_calibration, select_camera
+    from gaitjax._data.triangulate import _walker, keypoint_joints, triangulate_folders
+
+    cams = read_calibration(os.path.join(data, CALIB))
+    others = [c for c in CAMERAS if c != camera]
+    tri = keypoint_joints(triangulate_folders([os.path.join(data, "pose-associated", f"{c}_json") for c in others],
+                                              [select_camera(cams, c) for c in others]))
+    kp = _walker(os.path.join(data, "pose-associated", f"{camera}_json"), "body25b", 0.1)
+    seen = np.where(kp[..., 2:] >= 0.1, kp[..., :2], np.nan)
+    uv = keypoint_joints(np.concatenate([seen, np.zeros_like(seen[..., :1])], -1))[..., :2]
+    d = select_camera(cams, camera).project(tri) - uv                    # [frames, 14, 2]
+    ok = np.isfinite(d).all(-1)
+    offset = np.median(d[ok], 0)
+    return {"offset_px": offset.tolist(), "rms_per_axis_px": float(np.sqrt(np.mean(d[ok] ** 2))),
+            "rms_per_axis_unshifted_px": float(np.sqrt(np.mean((d[ok] - offset) ** 2))), "points": int(ok.sum())}
+
+
 def one(data: str, camera: str, run: str, segments: str, height: float, tmp: str, timeout: float,
         cache: bool = False, lengths: dict | None = None) -> dict:
     out = os.path.join(tmp, f"{camera}_{run}")
@@ -134,6 +162,7 @@ def one(data: str, camera: str, run: str, segments: str, height: float, tmp: str
     row["refined"] = result["refined"]
     row["floor"] = result.get("floor")
     row["segment_lengths_m"] = result["segment_lengths_m"]
+    row["pixel_sigma_px"] = result.get("pixel_sigma_px")
     fitted = (result.get("refine") or {}).get("lengths")
     if fitted is not None:
         row["fitted_lengths"] = fitted
@@ -180,13 +209,17 @@ def table(rows: list[dict], meta: dict) -> str:
              f"time: one process per run, compilation included, on {meta['cpus']} CPUs shared with other jobs "
              f"(load average {meta['load_start']:.1f} at the start, {meta['load_end']:.1f} at the end).", "",
              "| camera | lengths | status | frames scored | others: abs / root-rel / PA | TRC: abs / root-rel / PA "
-             "| reference gap | wall s |", "|---|---|---|---|---|---|---|---|"]
+             "| reference gap | noise estimate / the detections' error, px per axis (ratio) | wall s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         scored = r["others"]["frames"]["scored"] if isinstance(r.get("others"), dict) and "frames" in r["others"] \
             else "-"
         gap = meta["reference_gap_mm"].get(r["camera"])
+        det, est = meta.get("detection_error", {}).get(r["camera"]), r.get("pixel_sigma_px")
+        noise = "-" if det is None or est is None else \
+            f"{est:.2f} / {det['rms_per_axis_unshifted_px']:.1f} = {est / det['rms_per_axis_unshifted_px']:.2f}"
         lines.append(f"| {r['camera']} | {r['run']} | {r['status']} | {scored} | {_cell(r, 'others')} | "
-                     f"{_cell(r, 'trc')} | {'-' if gap is None else f'{gap:.0f}'} | {r['wall_s']:.0f} |")
+                     f"{_cell(r, 'trc')} | {'-' if gap is None else f'{gap:.0f}'} | {noise} | {r['wall_s']:.0f} |")
     if "interrupted_after_runs" in meta:
         lines += ["", f"Interrupted: only the {meta['interrupted_after_runs']} run(s) above finished."]
     return "\n".join(lines) + "\n"
@@ -212,7 +245,8 @@ def main(argv=None) -> int:
     meta = {"commit": code_version(), "data": os.path.abspath(args.data), "height_m": height,
             "cpus": os.cpu_count(), "load_start": os.getloadavg()[0],
             "segment_lengths_m": lengths,
-            "reference_gap_mm": {c: reference_gap(args.data, c) for c in args.cameras}}
+            "reference_gap_mm": {c: reference_gap(args.data, c) for c in args.cameras},
+            "detection_error": {c: detection_error_px(args.data, c) for c in args.cameras}}
     rows = []
     with tempfile.TemporaryDirectory(prefix="gaitjax-real-") as tmp:
         segments = os.path.join(tmp, "segments.json")
