@@ -54,6 +54,7 @@ compilation cache ``compile_ahead`` compiles them before a run's search, where X
 from __future__ import annotations
 
 import dataclasses
+import functools
 import warnings
 
 import jax
@@ -61,7 +62,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from .. import _memory, _progress
+from .. import _compiled, _memory, _progress
 from .._errors import InputError, RefineError, Result
 from .._model.body import JOINT_INDEX, JOINTS, SEG_A, SEG_B, SEGMENT_NAMES, BodyModel, HeadModel
 from .._model.camera import Camera
@@ -247,7 +248,6 @@ def _args(y0, p: Problem, s: RefineSettings) -> tuple:
     return y, p, int(s.max_steps), float(s.tol)
 
 
-
 #: The refinement's compiled programs, by ``_key``: ``solve`` compiled ahead of time, so that
 #: ``compile_ahead`` can compile what a run will need before the search.
 _PROGRAMS: dict = {}
@@ -259,11 +259,25 @@ def _key(y0, p: Problem, max_steps: int, tol: float) -> tuple:
     return tuple((x.shape, str(x.dtype)) for x in leaves) + (max_steps, tol)
 
 
+def _flat_solve(y0, leaves, *, tree, max_steps: int, tol: float):
+    """``solve`` of the problem whose leaves are ``leaves`` (``tree``: its structure), with the
+    solver's result as a flag (True: converged): arrays in and out, which ``_compiled`` stores."""
+    y, result, steps, o0, o1, stats = solve.__wrapped__(y0, jax.tree_util.tree_unflatten(tree, leaves), max_steps, tol)
+    return y, result == optx.RESULTS.successful, steps, o0, o1, stats
+
+
 def _program(args):
-    """``solve`` compiled for ``args = (y0, problem, max_steps, tol)``, compiled on first use."""
+    """``solve`` compiled for ``args = (y0, problem, max_steps, tol)`` on first use (from the
+    store of ``_compiled`` while the persistent cache is on): a callable of the same arguments
+    returning ``(y, converged, steps, objective at y0, at y, stats)``."""
     key = _key(*args)
     if key not in _PROGRAMS:
-        _PROGRAMS[key] = solve.lower(*args).compile()
+        y0, p, max_steps, tol = args
+        leaves, tree = jax.tree_util.tree_flatten(p)
+        compiled = _compiled.program("refine-solve", functools.partial(_flat_solve, tree=tree, max_steps=max_steps,
+                                                                      tol=tol),
+                                     (y0, leaves), statics=(str(tree), max_steps, tol))
+        _PROGRAMS[key] = lambda y0, p, *_: compiled(y0, jax.tree_util.tree_leaves(p))
         _memory.release()
     return _PROGRAMS[key]
 
@@ -356,7 +370,7 @@ def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: Refine
         if progress is not None:
             progress(b - max(a, parts[-2][1] if len(parts) > 1 else 0))
         steps += int(k)
-        converged = bool(result == optx.RESULTS.successful)
+        converged = bool(result)
         ok &= converged and not failed
         obj = (o0, o1)
         stops.append(diagnose.window_stop(converged, failed, int(k), int(s.max_steps), stats, o0, o1, a, b))

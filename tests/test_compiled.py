@@ -1,0 +1,106 @@
+"""Compiled programs stored across processes (``gaitjax/_compiled.py``): a stored program is
+loaded instead of traced, gives the same answer to the last bit, and a stale, corrupt or
+unexportable one falls back to compiling."""
+
+import os
+import types
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from gaitjax import _compiled
+
+
+def f(x, y):
+    return {"s": jnp.sin(x) @ y, "n": jnp.sum(x * x)}
+
+
+def _args(n=5):
+    rng = np.random.default_rng(0)
+    return jnp.asarray(rng.normal(size=(n, 3))), jnp.asarray(rng.normal(size=(3,)))
+
+
+def test_a_stored_program_is_loaded_not_traced_and_gives_the_same_answer(tmp_path, monkeypatch):
+    args = _args()
+    want = jax.jit(f)(*args)
+    first = _compiled.program("f", f, args, folder=str(tmp_path))
+    files = list(tmp_path.glob("f-*.jaxexport"))
+    assert len(files) == 1 and files[0].name.startswith(f"f-{_compiled.code_hash()}-")
+
+    def no_export(*a, **kw):
+        raise AssertionError("traced and exported again")
+
+    monkeypatch.setattr(jax.export, "export", no_export)
+    again = _compiled.program("f", f, args, folder=str(tmp_path))
+    for got in (first(*args), again(*args)):
+        assert jax.tree_util.tree_structure(got) == jax.tree_util.tree_structure(want)
+        for a, b in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want)):
+            assert np.array_equal(np.asarray(a), np.asarray(b))
+    # other shapes, or other statics, are other programs
+    monkeypatch.undo()
+    _compiled.program("f", f, _args(7), folder=str(tmp_path))
+    _compiled.program("f", f, args, statics=(1,), folder=str(tmp_path))
+    assert len(list(tmp_path.glob("f-*.jaxexport"))) == 3
+
+
+def test_a_corrupt_or_stale_program_is_replaced(tmp_path):
+    args = _args()
+    _compiled.program("f", f, args, folder=str(tmp_path))
+    (path,) = tmp_path.glob("f-*.jaxexport")
+    path.write_bytes(b"not a program")
+    stale = tmp_path / "f-0123456789abcdef-0123456789abcdef.jaxexport"      # another version's code
+    stale.write_bytes(b"old")
+    other = tmp_path / "g-0123456789abcdef-0123456789abcdef.jaxexport"      # another program's
+    other.write_bytes(b"old")
+    got = _compiled.program("f", f, args, folder=str(tmp_path))(*args)
+    assert np.array_equal(np.asarray(got["n"]), np.asarray(jax.jit(f)(*args)["n"]))
+    assert jax.export.deserialize(bytearray(path.read_bytes())) is not None        # written anew
+    assert not stale.exists() and other.exists()
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_what_cannot_be_exported_is_compiled_as_usual(tmp_path):
+    def with_callback(x):
+        return jax.pure_callback(lambda v: np.asarray(v) * 2.0, jax.ShapeDtypeStruct(x.shape, x.dtype), x)
+
+    x = jnp.arange(4.0)
+    got = _compiled.program("cb", with_callback, (x,), folder=str(tmp_path))(x)
+    np.testing.assert_array_equal(np.asarray(got), 2.0 * np.arange(4.0))
+    assert not list(tmp_path.iterdir())
+
+
+def test_the_store_lives_in_the_persistent_cache_and_only_while_it_is_on(monkeypatch):
+    def config(on, folder):
+        return types.SimpleNamespace(jax_enable_compilation_cache=on, jax_compilation_cache_dir=folder)
+
+    monkeypatch.setattr(_compiled.jax, "config", config(True, "/c"))
+    assert _compiled.store_folder() == os.path.join("/c", _compiled.FOLDER)
+    for on, folder in ((False, "/c"), (True, None), (True, "")):
+        monkeypatch.setattr(_compiled.jax, "config", config(on, folder))
+        assert _compiled.store_folder() is None
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_the_refinement_through_the_store_is_the_same_to_the_last_bit(tmp_path, monkeypatch):
+    """The refinement's solve exported and stored, then loaded by a later call, gives the joints
+    of the ordinary compiled solve exactly."""
+    from gaitjax import synthetic_walk
+    from gaitjax._continuous import refine as refine_module
+
+    walk = synthetic_walk("front-right", frames=12, noise_px=1.0, seed=3)
+
+    def run():
+        return refine_module.refine(walk.joints3d, walk.joints2d, walk.body, walk.camera, walk.fps,
+                                    head=False, rounds=1).joints3d
+
+    plain = run()
+    monkeypatch.setattr(_compiled, "store_folder", lambda: str(tmp_path))
+    monkeypatch.setattr(refine_module, "_PROGRAMS", {})
+    exported = run()
+    assert len(list(tmp_path.glob("refine-solve-*.jaxexport"))) == 1
+    monkeypatch.setattr(refine_module, "_PROGRAMS", {})
+    monkeypatch.setattr(jax.export, "export", lambda *a, **kw: pytest.fail("exported again"))
+    loaded = run()
+    assert np.array_equal(plain, exported) and np.array_equal(plain, loaded)
