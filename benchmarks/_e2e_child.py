@@ -10,8 +10,9 @@ noise ``sigma`` px, written as OpenPose JSON with the side files ``gaitjax recon
 ``height``: ``--height`` (m) instead of the true ``--segments``; ``chain`` > 1 repeats the walk forwards and backwards in time (continuous positions at every
 join) to make a long recording.  Then ``gaitjax reconstruct`` runs twice in this process with
 its defaults: the first (``cold``) compiles, the second (``warm``) is what a long recording
-pays per frame (``runs: 1``: once, cold, for the longest recordings).  With ``full_check`` a third run takes the full (unbounded) DP without the
-refinement, whose optimum the benchmark compares; with ``astar`` two more take
+pays per frame (``runs: 1``: once, cold, for the longest recordings).  With ``full_check`` a third run takes the full (unbounded) DP, refinement
+included (the second pass's knowledge is read off the first pass's refined answer), whose
+optimum the benchmark compares; with ``astar`` two more take
 ``--solver both --no-refine`` (the A* cross-check; the second's times count).  Prints one JSON
 line.
 """
@@ -106,8 +107,9 @@ def main(spec: dict) -> dict:
                             "nodes_expanded": both["astar"]["nodes_expanded"],
                             "dp_cost": both.get("exact_cost", both["cost"])}
         if spec.get("full_check"):
-            _, full = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o3"), spec["fps"],
-                                   ["--dp", "full", "--no-refine"])
+            # with the refinement: the second pass's problem is built on the first's refined
+            # answer (the walker's traits), so without it the two runs solve different problems
+            _, full = _reconstruct(os.path.join(tmp, "in"), os.path.join(tmp, "o3"), spec["fps"], ["--dp", "full"])
             out["full_cost"], out["full_path"] = full["cost"], full["path"]
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     out["seconds"] = time.perf_counter() - t0

@@ -19,7 +19,7 @@ start``: a newcomer's first run, once in a fresh process without a compilation c
 a second process after a first filled a new one.  The 60-frame 30-fps instances also time the paper's A* (``--solver both``, the opt-in
 cross-check) against the exact DP in the same run, and assert that it reaches the DP's cost.
 ``--quick``: one walk, front-right, 30 and 60 frames.  ``--groups A,B``: only those
-groups (their files get the groups' names).  ``--long``: also a 10-minute recording, 18,000 frames
+groups (the store keeps the others' earlier results).  ``--long``: also a 10-minute recording, 18,000 frames
 at 30 fps (07_03 front-right, 60 frames chained 300 times), run once, cold, for its frame rate and
 peak memory (about an hour on one core).
 
@@ -31,7 +31,10 @@ only.  The benchmark asserts, on the 30-fps front-right instances, that the opti
 cost) is the full (unbounded) DP's, and it reports whether it is the baseline's; with
 ``--same-problem`` (a baseline with the same knowledge) a different one fails.
 
-Writes ``benchmarks/E2E.md`` and ``benchmarks/e2e.json`` (``--quick``: under ``benchmarks/results/``).
+``benchmarks/e2e.json`` keeps the latest result of every group, each with the run that measured it
+(commit, date, baseline, machine, command).  A run replaces its own groups' results there and leaves
+the others, and ``benchmarks/E2E.md`` is rebuilt from all of it: one current table, whose runs table
+says which commit each group was measured at (``--quick``: under ``benchmarks/results/``).
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from datetime import datetime, timezone
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -53,6 +57,10 @@ WALKS = ("07_03", "08_08", "16_15")
 BANDAI_WALKS = ("bandai:sad", "bandai:elderly")
 #: The last commit before the speed work of issue 13 (the candidate stage by prefixes).
 BASELINE = "ca4f783"
+#: The store of every group's latest results, and the page made from it.
+STORE, PAGE = "e2e.json", "E2E.md"
+#: The store's layout: ``{"format", "runs": [run], "results": [result with "run": its run's id]}``.
+FORMAT = 2
 
 
 def instances(quick: bool, long: bool = False) -> list[dict]:
@@ -153,7 +161,9 @@ def _rate(rs: list[dict], group: str, walk: str | None = None, which: str = "new
     return (pts[-1][0] - pts[0][0]) / (pts[-1][1] - pts[0][1])
 
 
-def tables(rs: list[dict], baseline: str | None) -> str:
+def tables(rs: list[dict], baseline: str | None = None) -> str:
+    """The markdown tables of results ``rs``; ``baseline`` names the baseline in the headers (None:
+    "baseline", for results whose runs had different ones: the runs table names each)."""
     from ._util import table
 
     stages = ("head_pose_s", "candidates_s", "dp_s", "refine_s")
@@ -233,6 +243,55 @@ def tables(rs: list[dict], baseline: str | None) -> str:
     return "\n".join(md)
 
 
+def load_store(folder: str) -> dict:
+    """The store in ``folder`` (empty where there is none, or one in an older layout)."""
+    path = os.path.join(folder, STORE)
+    try:
+        with open(path) as f:
+            store = json.load(f)
+    except FileNotFoundError:
+        store = None
+    if not isinstance(store, dict) or store.get("format") != FORMAT:
+        if store is not None:
+            print(f"[e2e] {path} has an older layout; starting a new store", file=sys.stderr)
+        store = {"format": FORMAT, "runs": [], "results": []}
+    return store
+
+
+def merge(store: dict, run: dict, results: list[dict]) -> dict:
+    """``store`` with ``run``'s groups replaced by its ``results``; runs left without results are dropped."""
+    groups = set(run["groups"])
+    kept = [r for r in store["results"] if r["spec"]["group"] not in groups]
+    new = [dict(r, run=run["id"]) for r in results]
+    live = {r["run"] for r in kept}
+    runs = [dict(x, groups=sorted({r["spec"]["group"] for r in kept if r["run"] == x["id"]}))
+            for x in store["runs"] if x["id"] in live]
+    return {"format": FORMAT, "runs": runs + [run], "results": kept + new}
+
+
+def page(store: dict) -> str:
+    """E2E.md: which run measured each group, then the tables of every group's latest results."""
+    from ._util import table
+
+    runs = {x["id"]: x for x in store["runs"]}
+    order = {g: i for i, g in enumerate(dict.fromkeys(s["group"] for s in instances(False, True)))}
+    rs = sorted(store["results"], key=lambda r: order.get(r["spec"]["group"], len(order)))
+    baselines = {runs[r["run"]].get("baseline") for r in rs if "old" in r}
+    rows = []
+    for x in store["runs"]:
+        m = x.get("machine") or {}
+        cpu = (m.get("lscpu") or {}).get("Model name", "?")
+        bad = sum(len(r.get("failures", [])) for r in rs if r["run"] == x["id"])
+        checks = f"{bad} failed" if bad else "passed"
+        rows.append([", ".join(x["groups"]), x["commit"], x["date"], x.get("baseline") or "none",
+                     f"{cpu}, {m.get('cpus', '?')} CPUs, jax {m.get('jax', '?')}", "`" + x["command"] + "`",
+                     checks + (f": {x['note']}" if x.get("note") else "")])
+    head = table("The runs that measured each group (the latest run of a group replaces its rows)",
+                 ["groups", "commit", "date (UTC)", "baseline", "machine", "command", "optimum checks"], rows)
+    return ("<!-- made by python -m benchmarks e2e from e2e.json; do not edit -->\n\n" + head + "\n"
+            + tables(rs, baselines.pop() if len(baselines) == 1 else None))
+
+
 def _write(path: str, text: str) -> None:
     with open(path + ".tmp", "w") as f:
         f.write(text)
@@ -244,11 +303,12 @@ def main(argv=None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="one walk, 30 and 60 frames")
     p.add_argument("--baseline", default=BASELINE, help="revision to compare with ('none': no comparison)")
-    p.add_argument("--out", default=None, help="folder for E2E.md and e2e.json")
+    p.add_argument("--out", default=None, help="folder of the store (e2e.json) and its page (E2E.md)")
     p.add_argument("--serial", action="store_true",
                    help="run the baseline after the new code on the same core instead of at once on the other")
     p.add_argument("--cores", default="0,1", help="the cores of the new code's and the baseline's runs (default 0,1)")
-    p.add_argument("--groups", default=None, help="only these instance groups, comma-separated (e.g. 'marginal 30 fps,views')")
+    p.add_argument("--groups", default=None, help="only these instance groups, comma-separated (e.g. 'marginal 30 fps,views'); "
+                   "the store keeps the other groups' earlier results")
     p.add_argument("--same-problem", action="store_true",
                    help="fail when the baseline's optimum differs (for a baseline with the same knowledge and "
                    "costs; the default BASELINE predates the view knowledge of issue 12, so its optima differ)")
@@ -260,9 +320,15 @@ def main(argv=None) -> int:
 
     specs = instances(args.quick, args.long)
     if args.groups:
-        specs = [s for s in specs if s["group"] in args.groups.split(",")]
+        wanted = args.groups.split(",")
+        known = list(dict.fromkeys(s["group"] for s in instances(args.quick, True)))
+        unknown = [g for g in wanted if g not in known]
+        if unknown:
+            p.error(f"no such group {', '.join(map(repr, unknown))}; the groups are {', '.join(map(repr, known))}")
+        specs = [s for s in specs if s["group"] in wanted]
+        if not specs:
+            p.error(f"the groups {args.groups!r} have no instances here (the '10 min' group needs --long)")
     core_new, core_old = (int(c) for c in args.cores.split(","))
-    stem = "E2E" if not args.groups else "E2E." + args.groups.replace(" ", "-").replace(",", ".")
     baseline = None if args.baseline == "none" else args.baseline
     with tempfile.TemporaryDirectory(prefix="gaitjax-baseline-") as tmp:
         old_tree = None
@@ -284,7 +350,8 @@ def main(argv=None) -> int:
                         r["old"] = fut_old.result()
                 results.append(r)
                 r["same_optimum_as_baseline"] = _same(r["new"], r.get("old"))
-                failures += _check(r["new"], r.get("old"), args.same_problem)
+                r["failures"] = _check(r["new"], r.get("old"), args.same_problem)
+                failures += r["failures"]
                 n = r["new"]
                 print(f"[e2e] {i + 1}/{len(specs)} {_key(s)}: warm {n.get('warm_s', float('nan')):.1f} s"
                       + (f", baseline {r['old'].get('warm_s', float('nan')):.1f} s" if "old" in r else "")
@@ -292,12 +359,17 @@ def main(argv=None) -> int:
         finally:
             if old_tree:
                 subprocess.run(["git", "worktree", "remove", "--force", old_tree], cwd=ROOT, check=False)
-    md = tables(results, baseline)
-    print(md)
     flags = " ".join(a if " " not in a else repr(a) for a in (argv if argv is not None else sys.argv[1:]))
-    _write(os.path.join(out, stem + ".md"), f"<!-- python -m benchmarks e2e {flags} -->\n\n" + md)
-    _write(os.path.join(out, stem.lower() + ".json"), json.dumps({"machine": machine(), "baseline": baseline,
-                                                       "results": results, "failures": failures}, indent=1))
+    from ._util import code_version
+
+    run = {"id": datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S"), "commit": code_version(),
+           "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M"), "baseline": baseline,
+           "command": f"python -m benchmarks e2e {flags}".strip(), "machine": machine(),
+           "groups": sorted({s["group"] for s in specs})}
+    store = merge(load_store(out), run, results)
+    print(tables(results, baseline))
+    _write(os.path.join(out, STORE), json.dumps(store, indent=1))
+    _write(os.path.join(out, PAGE), page(store))
     for f in failures:
         print(f"[e2e] FAIL {f}", file=sys.stderr)
     return 1 if failures else 0
