@@ -273,10 +273,8 @@ def page(store: dict) -> str:
     """E2E.md: which run measured each group, then the tables of every group's latest results."""
     from ._util import table
 
-    runs = {x["id"]: x for x in store["runs"]}
     order = {g: i for i, g in enumerate(dict.fromkeys(s["group"] for s in instances(False, True)))}
     rs = sorted(store["results"], key=lambda r: order.get(r["spec"]["group"], len(order)))
-    baselines = {runs[r["run"]].get("baseline") for r in rs if "old" in r}
     rows = []
     for x in store["runs"]:
         m = x.get("machine") or {}
@@ -289,7 +287,7 @@ def page(store: dict) -> str:
     head = table("The runs that measured each group (the latest run of a group replaces its rows)",
                  ["groups", "commit", "date (UTC)", "baseline", "machine", "command", "optimum checks"], rows)
     return ("<!-- made by python -m benchmarks e2e from e2e.json; do not edit -->\n\n" + head + "\n"
-            + tables(rs, baselines.pop() if len(baselines) == 1 else None))
+            + tables(rs))                                   # each run's baseline: the runs table
 
 
 def _write(path: str, text: str) -> None:
@@ -307,8 +305,9 @@ def main(argv=None) -> int:
     p.add_argument("--serial", action="store_true",
                    help="run the baseline after the new code on the same core instead of at once on the other")
     p.add_argument("--cores", default="0,1", help="the cores of the new code's and the baseline's runs (default 0,1)")
-    p.add_argument("--groups", default=None, help="only these instance groups, comma-separated (e.g. 'marginal 30 fps,views'); "
-                   "the store keeps the other groups' earlier results")
+    p.add_argument("--groups", default=None,
+                   help="only these instance groups, comma-separated (e.g. 'marginal 30 fps,views'); the store "
+                   "keeps the other groups' earlier results")
     p.add_argument("--same-problem", action="store_true",
                    help="fail when the baseline's optimum differs (for a baseline with the same knowledge and "
                    "costs; the default BASELINE predates the view knowledge of issue 12, so its optima differ)")
