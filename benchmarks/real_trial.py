@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import io
 import json
 import os
@@ -105,19 +106,26 @@ def references(data: str, camera: str) -> dict[str, list[str]]:
     return {"others": ["--reference-cameras", *others], "trc": ["--reference", os.path.join(data, TRC)]}
 
 
-def reference_gap(data: str, camera: str) -> float:
-    """MPJPE (mm) of the other cameras' triangulation against the TRC, in the camera's frame."""
+@functools.lru_cache(maxsize=None)
+def _others_triangulated(data: str, camera: str):
+    """``(camera's calibration, the other three cameras' triangulation [frames, 14, 3], world m)``."""
     from gaitjax._data.calibration import read_calibration, select_camera
     from gaitjax._data.triangulate import keypoint_joints, triangulate_folders
-    from gaitjax._data.trc import read_trc, to_world, trc_joints
-    from gaitjax._scoring import score as score_arrays
 
     cams = read_calibration(os.path.join(data, CALIB))
     others = [c for c in CAMERAS if c != camera]
     tri = keypoint_joints(triangulate_folders([os.path.join(data, "pose-associated", f"{c}_json") for c in others],
                                               [select_camera(cams, c) for c in others]))
+    return select_camera(cams, camera), tri
+
+
+def reference_gap(data: str, camera: str) -> float:
+    """MPJPE (mm) of the other cameras' triangulation against the TRC, in the camera's frame."""
+    from gaitjax._data.trc import read_trc, to_world, trc_joints
+    from gaitjax._scoring import score as score_arrays
+
+    cam, tri = _others_triangulated(data, camera)
     trc = to_world(trc_joints(read_trc(os.path.join(data, TRC))))
-    cam = select_camera(cams, camera)
     return score_arrays(cam.to_camera(tri), cam.to_camera(trc))["mpjpe_mm"]
 
 
@@ -129,17 +137,13 @@ def detection_error_px(data: str, camera: str) -> dict:
     points counted.  The triangulation's own error counts in it, so it bounds the detector's error
     from above; ``pixel_sigma_px`` (the noise ``reconstruct`` estimated and weighted the
     refinement with) is held against the unshifted RMS."""
-    from gaitjax._data.calibration import read_calibration, select_camera
-    from gaitjax._data.triangulate import _walker, keypoint_joints, triangulate_folders
+    from gaitjax._data.triangulate import _walker, keypoint_joints
 
-    cams = read_calibration(os.path.join(data, CALIB))
-    others = [c for c in CAMERAS if c != camera]
-    tri = keypoint_joints(triangulate_folders([os.path.join(data, "pose-associated", f"{c}_json") for c in others],
-                                              [select_camera(cams, c) for c in others]))
+    cam, tri = _others_triangulated(data, camera)
     kp = _walker(os.path.join(data, "pose-associated", f"{camera}_json"), "body25b", 0.1)
     seen = np.where(kp[..., 2:] >= 0.1, kp[..., :2], np.nan)
     uv = keypoint_joints(np.concatenate([seen, np.zeros_like(seen[..., :1])], -1))[..., :2]
-    d = select_camera(cams, camera).project(tri) - uv                    # [frames, 14, 2]
+    d = cam.project(tri) - uv                                            # [frames, 14, 2]
     ok = np.isfinite(d).all(-1)
     offset = np.median(d[ok], 0)
     return {"offset_px": offset.tolist(), "rms_per_axis_px": float(np.sqrt(np.mean(d[ok] ** 2))),

@@ -314,7 +314,7 @@ class RefineSettings:
         arm, forearm, thigh, shank), their sum neck-pelvis + thigh + shank (the walker's size, which
         one camera does not see) within stature_tol; off: every frame held to the given lengths
     length_bound : with fit_lengths, no group's change leaves the prior's mean by more than this
-        many of its tolerances (a smooth bound: ``segment_fit.to_delta``)
+        many of its tolerances (a stiff hinge: ``refine_problem.bound_excess``)
     detector_format : whose joints the 2-D points are; the prior's mean is the given (anatomical)
         lengths plus that format's typical offsets (``_model.detector_offsets``); "anatomical":
         none.  Only with fit_lengths

@@ -222,7 +222,7 @@ def _problem(a: int, b: int, size: int, d: _Data, body: BodyModel, camera: Camer
         limit_sigma=f(np.radians(s.limit_sigma_deg)), limits_on=f(1.0 if s.limits else 0.0),
         length_groups=f(segment_fit.group_matrix()), **dict(zip(("length_rows", "length_prior", "length_tol"),
                                                                map(f, prior.rows()))),
-        length_centre=f(prior.centre), length_bound=f(prior.finite_bound()))
+        length_centre=f(prior.centre), length_bound=f(prior.bound))
 
 
 def _length_prior(body: BodyModel, s: RefineSettings) -> segment_fit.LengthPrior:

@@ -75,7 +75,7 @@ def group_matrix() -> np.ndarray:
 class LengthPrior:
     """The prior of the changes (m, relative to the given lengths): each group's ``mean [G]`` and
     ``tol [G]``, the stature's (``STATURE``'s sum) tolerance ``stature_tol``, and the range
-    ``centre ± bound [G]`` beyond which a change costs its excess (``bound`` inf: none)."""
+    ``centre ± bound [G]`` beyond which a change costs its excess."""
 
     mean: np.ndarray
     tol: np.ndarray
@@ -94,10 +94,6 @@ class LengthPrior:
         """The prior that holds every group at ``delta`` (``HOLD_TOL``)."""
         d = np.asarray(delta, dtype=np.float64)
         return LengthPrior(d, np.full_like(self.tol, HOLD_TOL), HOLD_TOL, self.centre, self.bound)
-
-    def finite_bound(self) -> np.ndarray:
-        """``bound`` with inf replaced by a bound no length reaches (1e3 m)."""
-        return np.where(np.isfinite(self.bound), self.bound, 1e3)
 
 
 def length_prior(body: BodyModel, settings, prior_lengths: BodyModel | None = None) -> LengthPrior:
