@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._candidates.candidate_set import knowledge_context
-from ._candidates.knowledge import DISCRETE_PRIORS, default_knowledge, discrete_priors
+from ._candidates.knowledge import DISCRETE_PRIORS, default_knowledge, discrete_priors, walker_terms
 from ._errors import InputError
 from ._model.body import JOINTS, LABELLED_JOINTS, BodyModel
 from ._model.walker_priors import ARM_RESIDUALS, FOREARM_RESIDUALS, GIRDLES, LEGS, N_RESIDUALS, walker_residuals
@@ -100,5 +100,5 @@ def cost_terms(interp: Interpretation, body: BodyModel, settings: Settings = Set
         if k.name == "walker_frame" and "up" in ctx:
             r = walker_residuals(pos, ctx["up"], ctx["walker_forward"][:, 0], priors)
             for name, sl in WALKER_GROUPS:
-                out[f"walker_frame: {name}"] = float(k.weight * 0.5 * np.sum(r[:, sl] ** 2))
+                out[f"walker_frame: {name}"] = float(k.weight * np.sum(walker_terms(r)[:, sl]))
     return out

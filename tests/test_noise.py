@@ -292,3 +292,54 @@ def test_field_metrics_and_the_error_budget(walk):
     assert b["root_mm"] + b["flip_mm"] + b["in_basin_mm"] == pytest.approx(field_metrics(x, t)["mpjpe_mm"])
     assert b["flipped_share"]["right_arm"] == 0.5 and b["flipped_share"]["left_leg"] == 0.0
     assert b["flip_mm"] == pytest.approx(1000 * 0.2 * 30 / (60 * 14)) and b["in_basin_mm"] < 1e-9
+
+
+def test_the_elbow_flexes_towards_the_upper_arms_own_front():
+    """The elbow's one-sided residual is taken in the upper arm's own front (forward less its
+    component along the upper arm), not along forward: an arm pumped forwards, the upper arm 60
+    degrees ahead and the forearm flexed 100 degrees (pointing forwards and up), bends the right
+    way (0), where forward's component alone read it as bent 0.5 backwards (Bandai's "active"
+    take paid up to 300 a frame for its true arm); the same arm hyperextended by 20 degrees is
+    caught, in both numpy and JAX."""
+    import jax.numpy as jnp
+    from gaitjax._model.walker_priors import FOREARM_RESIDUALS
+    J = JOINT_INDEX
+    up, fwd = np.array([0.0, 1.0, 0.0]), np.array([[1.0, 0.0, 0.0]])
+    x = np.zeros((1, 14, 3))
+    x[0, J["NCK"]] = [0.0, 1.5, 0.0]
+    x[0, J["RSH"]], x[0, J["LSH"]] = [0.0, 1.45, 0.2], [0.0, 1.45, -0.2]
+    x[0, J["RHP"]], x[0, J["LHP"]] = [0.0, 0.95, 0.1], [0.0, 0.95, -0.1]
+    x[0, J["PEL"]] = [0.0, 0.95, 0.0]
+
+    def arm(upper_deg, elbow_deg):                  # swung forwards from straight down, in the plane
+        a, b = np.radians(upper_deg), np.radians(upper_deg + elbow_deg)
+        for sh, el, wr in (("RSH", "REB", "RWR"), ("LSH", "LEB", "LWR")):
+            x[0, J[el]] = x[0, J[sh]] + 0.3 * np.array([np.sin(a), -np.cos(a), 0.0])
+            x[0, J[wr]] = x[0, J[el]] + 0.25 * np.array([np.sin(b), -np.cos(b), 0.0])
+        return x.copy()
+
+    bend = lambda pos, xp=np: xp.asarray(walker_residuals(pos, up, fwd, xp=xp))[0, FOREARM_RESIDUALS][1::2]  # noqa: E731
+    pumped = arm(60.0, 100.0)
+    np.testing.assert_array_equal(bend(pumped), 0.0)
+    fore = (pumped[0, J["RWR"]] - pumped[0, J["REB"]]) / 0.25
+    upper = (pumped[0, J["REB"]] - pumped[0, J["RSH"]]) / 0.3
+    assert -np.dot(fore - upper, fwd[0]) > 0.5       # the old reading: bent backwards
+    back = arm(60.0, -20.0)
+    expected = np.sin(np.radians(20.0)) / np.radians(WalkerPriors().elbow_back_deg)
+    np.testing.assert_allclose(bend(back), expected, rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(bend(jnp.asarray(back), jnp)), expected, rtol=1e-6)
+
+
+def test_the_discrete_walker_terms_are_squares_but_the_upper_arms_cauchy():
+    """``walker_terms``: 0.5 r^2 for every residual but the upper arms', whose loss equals it near
+    0, stays below it, and grows only logarithmically far out."""
+    from gaitjax._candidates.knowledge import ARM_CAUCHY, walker_terms
+    r = np.linspace(-6.0, 6.0, 13)[:, None] * np.ones(N_RESIDUALS)
+    q = walker_terms(r)
+    others = np.ones(N_RESIDUALS, bool)
+    others[ARM_RESIDUALS] = False
+    np.testing.assert_allclose(q[:, others], 0.5 * r[:, others] ** 2)
+    arms = q[:, ARM_RESIDUALS]
+    assert np.all(arms <= 0.5 * r[:, ARM_RESIDUALS] ** 2 + 1e-12)
+    np.testing.assert_allclose(walker_terms(np.full((1, N_RESIDUALS), 1e-3))[0, ARM_RESIDUALS], 0.5e-6, rtol=1e-5)
+    np.testing.assert_allclose(arms[-1], 0.5 * ARM_CAUCHY ** 2 * np.log1p(36.0 / ARM_CAUCHY ** 2))

@@ -170,3 +170,28 @@ def test_the_first_pass_sees_its_sample_and_the_answer_every_frame():
     assert r.first_pass["joints3d"].shape == (30, 14, 3)
     assert r.joints3d.shape == (64, 14, 3)
     assert np.linalg.norm(r.joints3d - seq.joints3d, axis=-1).mean() < 2e-3
+
+
+def test_arms_that_go_out_as_they_swing_are_not_mirrored(monkeypatch):
+    """A swaggering walker (``arms-out`` with the upper arms 20 degrees out plus 2.5 per degree of
+    swing, so -10..50 degrees over a stride), noise-free front-right: where both depths of an arm
+    lie tolerances from the walker's mean, squares charge the truth more than smoothness pays
+    back and take both arms' mirrors; the upper arms' Cauchy loss (``knowledge.ARM_CAUCHY``)
+    leaves smoothness to decide there, and the walk is recovered."""
+    import dataclasses
+    from gaitjax import WALKER_PRESETS, Observations, Settings, evaluate, interpret
+    from gaitjax._candidates import knowledge
+    from gaitjax._settings import CandidateSettings, RefineSettings, SearchSettings
+    params = dataclasses.replace(WALKER_PRESETS["arms-out"], arm_out_deg=20.0, arm_out_swing=2.5)
+    seq = synthetic_walk(30.0, frames=30, params=params, camera_height=1.0)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    s = Settings(candidates=CandidateSettings(walking_rules="walker", root="pnp", traits="walker"),
+                 search=SearchSettings(stance_weight=1000.0), refine=RefineSettings(enabled=False))
+    arms = ("right_arm", "left_arm")
+    m = evaluate(interpret(obs, seq.body, seq.camera, seq.head, s, truth=seq.joints3d), seq.joints3d)
+    assert min(m["limb_label_accuracy"][a] for a in arms) > 0.9
+    assert m["discrete"]["mpjpe_mm"] < 2.0
+    monkeypatch.setattr(knowledge, "ARM_CAUCHY", 1e6)          # squares: both arms mirrored
+    m = evaluate(interpret(obs, seq.body, seq.camera, seq.head, s, truth=seq.joints3d), seq.joints3d)
+    assert max(m["limb_label_accuracy"][a] for a in arms) < 0.3
+    assert m["discrete"]["mpjpe_mm"] > 20.0

@@ -25,7 +25,7 @@ from .._errors import InputError
 from .._model.body import BodyModel
 from .._model.body import JOINT_INDEX as J
 from .._model.frames import flexion_deg, swing_deg, torso_frame, torso_unit
-from .._model.walker_priors import WalkerPriors, walker_residuals
+from .._model.walker_priors import ARM_RESIDUALS, WalkerPriors, walker_residuals
 from .._settings import check_number
 
 
@@ -211,17 +211,38 @@ def discrete_priors(priors: WalkerPriors) -> WalkerPriors:
 DISCRETE_PRIORS = discrete_priors(WalkerPriors())
 
 
+#: Scale (tolerances) of the upper arms' Cauchy loss in the discrete stage (``walker_terms``).
+#: A walker's arms leave the torso's plane by more over a stride than the traits' spread allows:
+#: Bandai's "masculine" take, 18-39 degrees out, took the mirror of its arms in half the frames
+#: under squares, since there both depths lie tolerances away from the walker's mean and the
+#: square charged the truth more than smoothness could pay back (noise-free front-right: 14.6
+#: mm; with Cauchy's loss 3.0).  At 1.0 "active" lost an arm it keeps at 2.0; at 3.0 "masculine"
+#: is mirrored again (13.8 mm).
+ARM_CAUCHY = 1.5
+
+
+def walker_terms(r: np.ndarray) -> np.ndarray:
+    """The discrete stage's cost per walker-frame residual ``r [..., N_RESIDUALS]`` (units of the
+    tolerances): ``0.5 r^2``, except the upper arms' ``0.5 c^2 log(1 + r^2 / c^2)``
+    (``c = ARM_CAUCHY``), equal near 0 and flat where both depths of an arm are far out, so that
+    smoothness decides there."""
+    q = 0.5 * r * r
+    c2 = ARM_CAUCHY * ARM_CAUCHY
+    q[..., ARM_RESIDUALS] = 0.5 * c2 * np.log1p(r[..., ARM_RESIDUALS] ** 2 / c2)
+    return q
+
+
 def _walker_frame(pos, residual, body, tol, ctx):
-    """The knowledge in the walker's own frame (``walker_priors``): half the summed squares of its
-    residuals (in units of their tolerances, ``ctx["priors"]``, else ``DISCRETE_PRIORS``), in the
-    frame ``ctx["up"]``, ``ctx["walker_forward"]``; 0 without one.  The same formula the continuous
-    refinement fits."""
+    """The knowledge in the walker's own frame (``walker_priors``): ``walker_terms`` of its
+    residuals (in units of their tolerances, ``ctx["priors"]``, else ``DISCRETE_PRIORS``), summed,
+    in the frame ``ctx["up"]``, ``ctx["walker_forward"]``; 0 without one.  The continuous
+    refinement fits the same residuals in least squares."""
     up, forward = ctx.get("up"), ctx.get("walker_forward")
     if up is None or forward is None:
         return np.zeros(pos.shape[:-2])
     priors = ctx.get("priors", DISCRETE_PRIORS)
     r = walker_residuals(pos, up, np.broadcast_to(forward, pos.shape[:-2] + (3,)), priors)
-    return 0.5 * np.sum(r * r, axis=-1)
+    return np.sum(walker_terms(r), axis=-1)
 
 
 def _neck_ahead(pos, residual, body, tol, ctx):

@@ -103,8 +103,11 @@ class WalkerParams:
       ``forearm_out_deg`` tilt the upper arm and the forearm outwards of the sagittal plane;
       the upper arm swings ``arm_swing`` times the hip's swing, opposite to the leg of its side,
       about ``arm_swing_offset_deg`` forwards of the torso's axis (so a walker leaning forwards
-      with arms hanging plumb has an offset of about the lean); the elbow flexes ``elbow_deg`` on
-      average, plus ``elbow_swing`` times the upper arm's swing from its mean.
+      with arms hanging plumb has an offset of about the lean), and leaves the plane by
+      ``arm_out_swing`` degrees more per degree of that swing forwards (a swaggering walker's
+      arms go out as they swing: Bandai's "masculine" take, 18-39 degrees out over a stride);
+      the elbow flexes ``elbow_deg`` on average, plus ``elbow_swing`` times the upper arm's swing
+      from its mean.
     - legs, in the pelvis' frame: ``thigh_out_deg`` and ``shank_out_deg`` tilt them outwards (so
       the step width follows: ``step_width``); ``hip_swing_scale`` scales the hip's flexion curve
       (the step length with it), ``knee_scale`` the knee's.
@@ -140,6 +143,7 @@ class WalkerParams:
     forearm_out_deg: float = 3.0
     arm_swing: float = 0.6
     arm_swing_offset_deg: float = 0.0
+    arm_out_swing: float = 0.0
     elbow_deg: float = 28.0
     elbow_swing: float = 0.5
     thigh_out_deg: float = 0.0
@@ -158,10 +162,11 @@ class WalkerParams:
             v = getattr(self, name)
             if not (np.isfinite(v) and abs(v) <= limit):
                 raise InputError(f"walker: {name} must be a number of degrees in [-{limit:g}, {limit:g}], got {v}")
-        for name in ("phase0", "bob", "sway", "shoulder_drop", "arm_swing", "elbow_swing"):
+        for name in ("phase0", "bob", "sway", "shoulder_drop", "arm_swing", "elbow_swing", "arm_out_swing"):
             v = getattr(self, name)
-            if not np.isfinite(v) or (name != "phase0" and v < 0):
-                raise InputError(f"walker: {name} must be a {'finite' if name == 'phase0' else 'non-negative'} "
+            signed = name in ("phase0", "arm_out_swing")
+            if not np.isfinite(v) or (not signed and v < 0):
+                raise InputError(f"walker: {name} must be a {'finite' if signed else 'non-negative'} "
                                  f"number, got {v}")
 
     def body(self) -> BodyModel:
@@ -296,8 +301,9 @@ def walk_world(params: WalkerParams, frames: int, body: BodyModel | None = None,
     else:
         put("RSH", get("NCK") + L["NCK-RSH"] * rot(R_tor, ez))
         put("LSH", get("NCK") - L["NCK-LSH"] * rot(R_tor, ez))
-    arm, fore = params.arm_out_deg * deg, params.forearm_out_deg * deg
+    fore = params.forearm_out_deg * deg
     for side, hip, knee, sh, el, sgn in (("R", hip_r, knee_r, sh_r, el_r, 1.0), ("L", hip_l, knee_l, sh_l, el_l, -1.0)):
+        arm = (params.arm_out_deg + params.arm_out_swing * (sh - params.arm_swing_offset_deg)) * deg
         def limb(a, b, R, angle, out):      # b hangs from a, swung forwards by angle, out of the plane by out
             return get(a) + L[f"{a}-{b}"] * rot(R, _sagittal(angle * deg, sgn * out))
 

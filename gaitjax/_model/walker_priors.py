@@ -128,8 +128,11 @@ def walker_residuals(pos, up, forward, priors: WalkerPriors = WalkerPriors(), xp
     for a, b, c, sign in FOREARMS:
         fore = seg(b, c)
         out.append((sign * xp.sum(fore * lat, -1) - xp.sin(priors.forearm_out_deg * rad)) / (priors.forearm_deg * rad))
-        # the elbow bends forwards: the forearm is ahead of the upper arm's line, never behind it
-        out.append(xp.maximum(-xp.sum((fore - seg(a, b)) * forward, -1), 0.0) / (priors.elbow_back_deg * rad))
+        # the elbow flexes forwards: the forearm turns towards the upper arm's own front (forward
+        # less its component along the upper arm), never behind it
+        upper = seg(a, b)
+        front = unit(forward - xp.sum(forward * upper, -1, keepdims=True) * upper, xp)
+        out.append(xp.maximum(-xp.sum(fore * front, -1), 0.0) / (priors.elbow_back_deg * rad))
     out.append(xp.sum(t * lat, -1) / (priors.lean_deg * rad))
     out.append((xp.sum(t * forward, -1) - xp.sin(priors.lean_forward_deg * rad)) / (priors.lean_forward_tol_deg * rad))
     for a, b in GIRDLES:
