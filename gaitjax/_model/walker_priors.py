@@ -21,9 +21,11 @@ arms (2)               upper arm outwards of the torso's sagittal plane (its    
                        reads 2.2 and 9.0 deg
 forearms (2 + 2)       forearm (elbow to wrist) outwards of the sagittal         6 +- 12 deg
                        plane: -4..14 deg mean, 2-15 deg spread; and the          (bend: none
-                       elbow bends forwards (the forearm minus the upper         behind, 6 deg)
-                       arm's direction, along forward: 0.09-0.8, never
-                       negative).  A wrist mirrored in depth bends it
+                       elbow flexes forwards: the forearm along the upper        behind, 6 deg)
+                       arm's own front (forward less its component along
+                       the upper arm) is never negative (along forward
+                       alone, an arm pumped forwards, the forearm up, read
+                       as bent backwards).  A wrist mirrored in depth bends it
                        backwards head-on and from behind, and turns it
                        20-80 deg out of the plane from the back-right
                        (120-135 deg)
