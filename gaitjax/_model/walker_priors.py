@@ -3,8 +3,9 @@
 ``up`` (unit) and ``forward`` (unit, horizontal) come from the sequence (``walker_frame``);
 ``lateral = forward x up`` is the walker's right (the upper arms take the torso's,
 ``forward x`` the pelvis-neck axis).  Each residual is an angle (radians, as the
-sine of it) in units of its tolerance; the discrete stage adds ``weight x 0.5 x sum r^2`` to a
-candidate's unary cost, the continuous refinement takes the residuals themselves.
+sine of it) in units of its tolerance; the discrete stage adds ``weight x sum walker_terms(r)``
+(``knowledge.py``: ``0.5 r^2``, Cauchy's loss for the upper arms) to a candidate's unary cost,
+the continuous refinement takes the residuals themselves.
 
 =====================  ======================================================  ==================
 residuals              what holds on real walking (CMU 07_03, 08_08, 16_15)      default tolerance
