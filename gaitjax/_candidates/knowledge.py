@@ -216,8 +216,9 @@ DISCRETE_PRIORS = discrete_priors(WalkerPriors())
 #: Bandai's "masculine" take, 18-39 degrees out, took the mirror of its arms in half the frames
 #: under squares, since there both depths lie tolerances away from the walker's mean and the
 #: square charged the truth more than smoothness could pay back (noise-free front-right: 14.6
-#: mm; with Cauchy's loss 3.0).  At 1.0 "active" lost an arm it keeps at 2.0; at 3.0 "masculine"
-#: is mirrored again (13.8 mm).
+#: mm; with Cauchy's loss 3.0).  At 1.0 "giant" did better (6.3 mm against 9.2) but "active"
+#: lost an arm (10.6 mm, measured before the elbow's own front, with which 1.5 keeps it at 7.0);
+#: at 2.0 "giant" kept less (10.2); at 3.0 "masculine" is mirrored again (13.8 mm).
 ARM_CAUCHY = 1.5
 
 
