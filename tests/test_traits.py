@@ -118,20 +118,24 @@ def test_traits_walker_is_two_passes_and_records_the_first():
     assert fixed.first_pass is None and fixed.priors == WalkerPriors()
 
 
+def _discrete_metrics(params, frames: int, traits: str) -> dict:
+    """``evaluate``'s metrics of the discrete stage (no refinement) on a noise-free synthetic walk
+    of ``params`` from 30 degrees, 1 m up, under the walker-frame rules and ``traits``."""
+    from gaitjax import Observations, Settings, evaluate, interpret
+    from gaitjax._settings import CandidateSettings, RefineSettings, SearchSettings
+    seq = synthetic_walk(30.0, frames=frames, params=params, camera_height=1.0)
+    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
+    s = Settings(candidates=CandidateSettings(walking_rules="walker", root="pnp", traits=traits),
+                 search=SearchSettings(stance_weight=1000.0), refine=RefineSettings(enabled=False))
+    return evaluate(interpret(obs, seq.body, seq.camera, seq.head, s, truth=seq.joints3d), seq.joints3d)
+
+
 def test_a_walker_built_to_provoke_the_mirror_is_not_mirrored():
     """The ``arms-out`` walker (upper arms 25 degrees out, forearms 15, a 12-degree lean): under the
     CMU-tuned means both arms come out at their mirror depths in every frame, under the walker's
     traits neither (docs/design.md, "Knowledge that generalises")."""
-    from gaitjax import WALKER_PRESETS, Observations, Settings, evaluate, interpret
-    from gaitjax._settings import CandidateSettings, RefineSettings, SearchSettings
-    seq = synthetic_walk(30.0, frames=15, params=WALKER_PRESETS["arms-out"], camera_height=1.0)
-    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
-    out = {}
-    for traits in ("fixed", "walker"):
-        s = Settings(candidates=CandidateSettings(walking_rules="walker", root="pnp", traits=traits),
-                     search=SearchSettings(stance_weight=1000.0), refine=RefineSettings(enabled=False))
-        m = evaluate(interpret(obs, seq.body, seq.camera, seq.head, s, truth=seq.joints3d), seq.joints3d)
-        out[traits] = m
+    from gaitjax import WALKER_PRESETS
+    out = {traits: _discrete_metrics(WALKER_PRESETS["arms-out"], 15, traits) for traits in ("fixed", "walker")}
     arms = ("right_arm", "left_arm")
     assert max(out["fixed"]["limb_label_accuracy"][a] for a in arms) < 0.2
     assert out["fixed"]["discrete"]["mpjpe_mm"] > 30.0
@@ -178,20 +182,14 @@ def test_arms_that_go_out_as_they_swing_are_not_mirrored(monkeypatch):
     lie tolerances from the walker's mean, squares charge the truth more than smoothness pays
     back and take both arms' mirrors; the upper arms' Cauchy loss (``knowledge.ARM_CAUCHY``)
     leaves smoothness to decide there, and the walk is recovered."""
-    import dataclasses
-    from gaitjax import WALKER_PRESETS, Observations, Settings, evaluate, interpret
+    from gaitjax import WALKER_PRESETS
     from gaitjax._candidates import knowledge
-    from gaitjax._settings import CandidateSettings, RefineSettings, SearchSettings
     params = dataclasses.replace(WALKER_PRESETS["arms-out"], arm_out_deg=20.0, arm_out_swing=2.5)
-    seq = synthetic_walk(30.0, frames=30, params=params, camera_height=1.0)
-    obs = Observations(seq.joints2d, seq.head2d, seq.fps)
-    s = Settings(candidates=CandidateSettings(walking_rules="walker", root="pnp", traits="walker"),
-                 search=SearchSettings(stance_weight=1000.0), refine=RefineSettings(enabled=False))
     arms = ("right_arm", "left_arm")
-    m = evaluate(interpret(obs, seq.body, seq.camera, seq.head, s, truth=seq.joints3d), seq.joints3d)
+    m = _discrete_metrics(params, 30, "walker")
     assert min(m["limb_label_accuracy"][a] for a in arms) > 0.9
     assert m["discrete"]["mpjpe_mm"] < 2.0
     monkeypatch.setattr(knowledge, "ARM_CAUCHY", 1e6)          # squares: both arms mirrored
-    m = evaluate(interpret(obs, seq.body, seq.camera, seq.head, s, truth=seq.joints3d), seq.joints3d)
+    m = _discrete_metrics(params, 30, "walker")
     assert max(m["limb_label_accuracy"][a] for a in arms) < 0.3
     assert m["discrete"]["mpjpe_mm"] > 20.0
