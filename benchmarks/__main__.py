@@ -10,6 +10,8 @@ benchmarks lengths ...`` the segment lengths from the height alone (``benchmarks
 ``python -m benchmarks real_trial --data DIR`` four real cameras, each scored against the others
 (``benchmarks/real_trial.py``); ``python -m benchmarks detector_error --data DIR`` a real detector's
 2-D error model, each camera against the other three (``benchmarks/detector_error.py``); ``python -m
+benchmarks detector_check`` a detector's own points against the joints at matched noise
+(``benchmarks/detector_check.py``); ``python -m
 benchmarks jobs`` many evaluate jobs on the batch's pool against sequential calls, and a worker's
 memory over them (``benchmarks/jobs.py``).
 """
@@ -49,6 +51,9 @@ def main(argv=None) -> int:
     if argv[:1] == ["jobs"]:
         from . import jobs
         return jobs.main(argv[1:])
+    if argv[:1] == ["detector_check"]:
+        from . import detector_check
+        return detector_check.main(argv[1:])
     if argv[:1] == ["detector_error"]:
         from . import detector_error
         return detector_error.main(argv[1:])

@@ -7,7 +7,8 @@ extra ``evaluate`` flags);
 prints one JSON line: the spec,
 the discrete and the refined field metrics with their error budgets and joint-limit reports
 (``gaitjax._metrics``; the truth's limit report beside them),
-candidate recall, label accuracy, the estimated pixel noise, the stage timings and the seconds.
+candidate recall, label accuracy, the estimated pixel noise and the points' true error
+(``point_error_px``), the stage timings and the seconds.
 The settings are ``evaluate``'s defaults with the exact DP.
 """
 
@@ -38,6 +39,15 @@ def setup(spec: dict, *flags: str):
     return seq, observations(seq, args), evaluate_settings(args)
 
 
+def point_error_px(seq, obs) -> float:
+    """The 2-D points' true error: RMS per image axis of the joints' pixels against the
+    projections of the anatomical joints (px; the points a detector missed left out)."""
+    import numpy as np
+
+    d = np.asarray(obs.joints2d, np.float64) - seq.camera.project(seq.joints3d, "joint")
+    return float(np.sqrt(np.nanmean(d ** 2)))
+
+
 def main(spec: dict) -> dict:
     t0 = time.perf_counter()
     from gaitjax._metrics import evaluate
@@ -48,7 +58,7 @@ def main(spec: dict) -> dict:
         warnings.simplefilter("always", RuntimeWarning)
         interp = interpret(obs, seq.body, seq.camera, seq.head, settings, truth=seq.joints3d)
     m = evaluate(interp, seq.joints3d)
-    return dict(spec, discrete=m["discrete"], refined=m["refined"], candidate_recall=m["candidate_recall"],
+    return dict(spec, point_error_px=point_error_px(seq, obs), discrete=m["discrete"], refined=m["refined"], candidate_recall=m["candidate_recall"],
                 oracle_mpjpe_mm=m["oracle_mpjpe_mm"], truth_limits=m["truth_limits"],
                 label_accuracy=m["label_accuracy"], limb_label_accuracy=m["limb_label_accuracy"],
                 decisive_limb_label_accuracy=m["decisive_limb_label_accuracy"],

@@ -239,7 +239,7 @@ def _run_one(spec: dict, core: int | None, cache: bool = False) -> dict:
 
 def _key(spec: dict) -> str:
     return json.dumps({k: spec[k] for k in sorted(spec) if k in ("walk", "view", "sigma", "seed", "missing",
-                                                                  "outliers", "height", "pitch", "detector")})
+                                                                  "outliers", "height", "pitch", "detector", "flags")})
 
 
 def sweep(specs: list[dict], workers: int, progress=None, partial: str | None = None, cache: bool = False) -> list[dict]:

@@ -51,14 +51,28 @@ def field_metrics(joints3d: np.ndarray, truth: np.ndarray) -> dict:
     """The field's metrics of ``joints3d [N, 14, 3]`` against ``truth`` (m in, mm out):
     ``mpjpe_mm`` (absolute), ``rootrel_mpjpe_mm`` (each posture translated so that its pelvis
     sits on the true pelvis), ``pa_mpjpe_mm`` (after ``procrustes_align``), ``root_error_mm``
-    (the pelvis' error) and ``gross_error_rate`` (joint-frames off by more than 100 mm)."""
+    (the pelvis' error), ``gross_error_rate`` (joint-frames off by more than 100 mm) and the
+    torso's lean (``torso_lean_error``)."""
     x, t = np.asarray(joints3d, np.float64), np.asarray(truth, np.float64)
     err = joint_errors(x, t)
     rel = joint_errors(x - x[:, PELVIS:PELVIS + 1], t - t[:, PELVIS:PELVIS + 1])
     pa = joint_errors(procrustes_align(x, t), t)
     return {"mpjpe_mm": float(1000 * err.mean()), "rootrel_mpjpe_mm": float(1000 * rel.mean()),
             "pa_mpjpe_mm": float(1000 * pa.mean()), "root_error_mm": float(1000 * err[:, PELVIS].mean()),
-            "gross_error_rate": float(np.mean(err > GROSS_ERROR_M))}
+            "gross_error_rate": float(np.mean(err > GROSS_ERROR_M)), **torso_lean_error(x, t)}
+
+
+def torso_lean_error(joints3d: np.ndarray, truth: np.ndarray) -> dict:
+    """How far the torso's axis (pelvis to neck) of ``joints3d [N, 14, 3]`` is turned from
+    ``truth``'s (camera frame, m in, degrees out): ``lean_error_deg``, the mean angle between the
+    two axes; ``lean_to_camera_deg``, the mean signed difference of the axis' elevation towards
+    the camera (``asin(-z / |axis|)``: positive where the answer's neck comes nearer the camera
+    than the truth's, as a torso taken at a wrong depth leans)."""
+    x, t, neck = np.asarray(joints3d, np.float64), np.asarray(truth, np.float64), JOINT_INDEX["NCK"]
+    a, b = unit(x[:, neck] - x[:, PELVIS]), unit(t[:, neck] - t[:, PELVIS])
+    angle = np.degrees(np.arccos(np.clip(np.sum(a * b, -1), -1.0, 1.0)))
+    towards = np.degrees(np.arcsin(np.clip(-a[:, 2], -1, 1)) - np.arcsin(np.clip(-b[:, 2], -1, 1)))
+    return {"lean_error_deg": float(angle.mean()), "lean_to_camera_deg": float(towards.mean())}
 
 
 def nearest_candidates(joints3d: np.ndarray, positions: np.ndarray, counts: np.ndarray) -> np.ndarray:

@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 from gaitjax import InputError, synthetic_walk
 from gaitjax._data.corruption import corrupt
 from gaitjax._metrics import (DECISIVE_M, decisive_limb_label_accuracy, depth_separation, error_budget,
-                              field_metrics, procrustes_align)
+                              field_metrics, procrustes_align, torso_lean_error)
 from gaitjax._model.body import JOINT_INDEX, LABELLED_JOINTS
 from gaitjax._model.walker_priors import ARM_RESIDUALS, FOREARM_RESIDUALS, N_RESIDUALS, WalkerPriors, walker_residuals
 from gaitjax._perception.tracks import clean_tracks, fill_gaps, pixel_noise
@@ -292,6 +292,29 @@ def test_field_metrics_and_the_error_budget(walk):
     assert b["root_mm"] + b["flip_mm"] + b["in_basin_mm"] == pytest.approx(field_metrics(x, t)["mpjpe_mm"])
     assert b["flipped_share"]["right_arm"] == 0.5 and b["flipped_share"]["left_leg"] == 0.0
     assert b["flip_mm"] == pytest.approx(1000 * 0.2 * 30 / (60 * 14)) and b["in_basin_mm"] < 1e-9
+
+
+def test_the_torso_lean_error_is_the_angle_between_the_axes_signed_towards_the_camera(walk):
+    t = walk.joints3d
+    z = field_metrics(t, t)
+    assert z["lean_error_deg"] < 1e-6 and abs(z["lean_to_camera_deg"]) < 1e-6
+    # the neck turned about the pelvis by 12 degrees towards the camera (-z) and 12 away, in the
+    # plane of the axis and the optical axis: the angle is 12 either way, the sign says which
+    pel, nck = JOINT_INDEX["PEL"], JOINT_INDEX["NCK"]
+    truth = np.zeros((2, 14, 3))
+    truth[:, :, 2] = 5.0
+    truth[:, nck] = [0.0, -0.5, 5.0]
+    for sign in (1.0, -1.0):
+        x = truth.copy()
+        th = np.radians(12.0)
+        x[:, nck] = truth[:, pel] + 0.5 * np.array([0.0, -np.cos(th), -sign * np.sin(th)])
+        m = torso_lean_error(x, truth)
+        assert m["lean_error_deg"] == pytest.approx(12.0) and m["lean_to_camera_deg"] == pytest.approx(sign * 12.0)
+    # a sideways turn is an error but not a lean towards the camera
+    x = truth.copy()
+    x[:, nck] = truth[:, pel] + 0.5 * np.array([np.sin(th), -np.cos(th), 0.0])
+    m = torso_lean_error(x, truth)
+    assert m["lean_error_deg"] == pytest.approx(12.0) and abs(m["lean_to_camera_deg"]) < 1e-9
 
 
 def test_the_elbow_flexes_towards_the_upper_arms_own_front():
