@@ -24,6 +24,7 @@ from ._model.camera import Camera
 from ._model.walker_priors import WalkerPriors
 from ._passes import PASS_TIMINGS, _pass, first_pass_frames
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
+from ._perception.neck import with_model_neck
 from ._perception.root import TORSO_SMOOTH_S, head_orientation, root_track, torso_root
 from ._perception.tracks import HEAD_FILL_S, clean_tracks, noise_floor_px, track_sigma
 from ._perception.traits import population_priors
@@ -57,9 +58,11 @@ class Observations:
     confidence : float[frames, 14] in [0, 1], optional   the detector's confidence per joint; 0
         (or NaN pixels) marks a missing point.  Default: 1 where the pixels are finite
     head_confidence : float[frames, P] in [0, 1], optional   the same for the head points
-    neck_midpoint : bool   NCK is the shoulders' midpoint (COCO-17, MediaPipe), not a detected
-        neck: it is not the head model's neck point, so the head is posed from its other points,
-        gives the root's depth on NCK's ray only, and is left out of the refinement
+    neck_midpoint : bool   NCK is the shoulders' midpoint (COCO-17, MediaPipe, BODY_25B, a
+        detector profile's neck), not a detected neck: ``interpret`` moves it to where the body
+        model's neck projects (``neck.with_model_neck``); it is still not the head model's neck
+        point, so the head is posed from its other points, gives the root's depth on NCK's ray
+        only, and is left out of the refinement
 
     A joint may be missing in any frame but not in all of them; a head point in all of them
     (the root then comes from what is seen: ``root.root_track``).
@@ -219,6 +222,7 @@ def interpret(
     """
     timings = {}
     t0 = time.perf_counter()
+    obs = with_model_neck(obs, body)
     (sigma, sigma_source), joints2d, head2d, replaced = _tracks(obs, settings.refine)
     pose, rays, neck, source = _root(joints2d, head2d, ~replaced, obs, body, camera, head, settings.candidates, neck,
                                      up)

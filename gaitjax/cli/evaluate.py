@@ -150,8 +150,9 @@ def observations(seq, args) -> Observations:
     misses, if it draws them), with ``--missing`` and ``--outliers`` applied on top (a head point
     that shares the neck's pixels shares its fate)."""
     joints2d, head2d, _, cj, ch = detected(seq, args)
+    midpoint = detector_of(args).neck == "shoulders"        # the detector's neck, as its format's reader says
     if not (args.missing or args.outliers):
-        return Observations(joints2d, head2d, seq.fps, cj, ch)
+        return Observations(joints2d, head2d, seq.fps, cj, ch, neck_midpoint=midpoint)
     both = np.concatenate([joints2d, head2d[:, 1:]], 1)
     pts, conf = corrupt(both, args.missing, args.outliers, 10_000 + args.seed)
     if cj is not None:
@@ -159,7 +160,7 @@ def observations(seq, args) -> Observations:
         conf = np.where(own == 0, 0.0, np.where(conf >= GOOD_CONFIDENCE[0], own, conf))
     j = pts.shape[1] - head2d.shape[1] + 1
     head, hconf = np.concatenate([pts[:, :1], pts[:, j:]], 1), np.concatenate([conf[:, :1], conf[:, j:]], 1)
-    return Observations(pts[:, :j], head, seq.fps, conf[:, :j], hconf)
+    return Observations(pts[:, :j], head, seq.fps, conf[:, :j], hconf, neck_midpoint=midpoint)
 
 
 def add_parser(sub) -> None:
