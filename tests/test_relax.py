@@ -123,7 +123,9 @@ def test_gradients_are_finite_on_noise_free_data_in_float32():
     seq = synthetic_walk("front-right", frames=8, noise_px=0.0)
     obs = Observations(seq.joints2d, seq.head2d, seq.fps)
     with jax.enable_x64(False):
-        it = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp"))
+        # The discrete stage alone: the candidates, transitions, cost and neck this test uses are
+        # the same with the refinement on (which only compiled a float32 program no test needs).
+        it = interpret(obs, seq.body, seq.camera, seq.head, Settings(solver="dp", refine=RefineSettings(enabled=False)))
         c = it.candidates
         unary = np.where(c.mask, c.unary, 0.0)
         gamma = 0.05 * it.cost
