@@ -80,7 +80,9 @@ def test_the_same_points_in_every_format_give_the_same_3d_result(export, capsys)
     }
     out = {}
     for fmt, (path, extra) in inputs.items():
-        result, joints = reconstruct(export, capsys, path, f"rec_{fmt}", *extra)
+        # one pass (--traits fixed): what is compared is how each format's points are read, which
+        # the walker's second pass would only repeat
+        result, joints = reconstruct(export, capsys, path, f"rec_{fmt}", *extra, "--traits", "fixed")
         assert result["format"] == fmt and result["frames"] == FRAMES
         # COCO-17 and MediaPipe have no neck keypoint: their NCK, the shoulders' midpoint, is not
         # the head model's neck, so the head gives the root's depth only (docs/design.md, "Input formats")
