@@ -22,6 +22,10 @@ from gaitjax.cli.evaluate import export_files
 
 CMU = pathlib.Path(__file__).parent / "data" / "07_03_short.bvh"
 FRAMES = 4
+#: One pass of the pipeline where a test compares reconstructions of the same walk, or checks
+#: what reading the inputs gives: the walker's two passes (``--traits walker``, evaluate's
+#: default, which its reconstruct command repeats) ran it all twice.
+ONE_PASS = ("--traits", "fixed")
 
 
 def _exported(tmp, frames: int):
@@ -63,7 +67,7 @@ def baseline(export):
     import io
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        assert main(cmd + ["--out", str(tmp / "base"), "--json", "--quiet"]) == 0
+        assert main(cmd + ["--out", str(tmp / "base"), "--json", "--quiet", *ONE_PASS]) == 0
     return np.load(tmp / "base" / "joints3d.npz")["joints3d"]
 
 
@@ -80,9 +84,7 @@ def test_the_same_points_in_every_format_give_the_same_3d_result(export, capsys)
     }
     out = {}
     for fmt, (path, extra) in inputs.items():
-        # one pass (--traits fixed): what is compared is how each format's points are read, which
-        # the walker's second pass would only repeat
-        result, joints = reconstruct(export, capsys, path, f"rec_{fmt}", *extra, "--traits", "fixed")
+        result, joints = reconstruct(export, capsys, path, f"rec_{fmt}", *extra, *ONE_PASS)
         assert result["format"] == fmt and result["frames"] == FRAMES
         # COCO-17 and MediaPipe have no neck keypoint: their NCK, the shoulders' midpoint, is not
         # the head model's neck, so the head gives the root's depth only (docs/design.md, "Input formats")
@@ -114,7 +116,7 @@ def test_two_people_in_shuffled_order_reconstruct_the_walker(export, baseline, c
             people = people[::-1]
         doc["people"] = people
         (folder / src.name).write_text(json.dumps(doc))
-    result, joints = reconstruct(export, capsys, folder, "rec_two")
+    result, joints = reconstruct(export, capsys, folder, "rec_two", *ONE_PASS)
     assert result["people_per_frame_max"] == 2
     np.testing.assert_allclose(joints, baseline, atol=1e-6, rtol=0)
 
@@ -128,12 +130,12 @@ def test_a_distorting_lens_is_undone(export, baseline, capsys):
     assert np.abs(j - kp.joints2d).max() > 1.0                 # the lens moves points by pixels (2 px near the centre)
     folder = write_openpose(tmp / "distorted", j, h)
     (tmp / "calib.yml").write_text(opencv_yaml(cam, lens))
-    result, joints = reconstruct(export, capsys, folder, "rec_dist", camera=tmp / "calib.yml")
+    result, joints = reconstruct(export, capsys, folder, "rec_dist", *ONE_PASS, camera=tmp / "calib.yml")
     assert result["distortion"]["k1"] == -0.2
     err_mm = 1000 * np.linalg.norm(joints - baseline, axis=-1).max()
     assert err_mm < 1.0, err_mm
     # and without undistortion the same points are wrong by far more
-    _, wrong = reconstruct(export, capsys, folder, "rec_nodist")
+    _, wrong = reconstruct(export, capsys, folder, "rec_nodist", *ONE_PASS)
     assert 1000 * np.linalg.norm(wrong - baseline, axis=-1).max() > 10 * max(err_mm, 1e-3)
 
 
@@ -319,7 +321,7 @@ def test_without_a_head_model_the_standard_head_is_scaled_to_the_segment_lengths
     capsys.readouterr()
     assert main(["reconstruct", str(tmp_path / "keypoints"), "--camera", str(tmp_path / "camera.json"),
                  "--segments", str(tmp_path / "segments.json"), "--fps", "30", "--out", str(tmp_path / "rec"),
-                 "--json", "--quiet", "--noise-floor", "0"]) == 0           # exact points: no detector's floor
+                 "--json", "--quiet", "--noise-floor", "0", *ONE_PASS]) == 0   # exact points: no detector's floor
     result = json.loads(capsys.readouterr().out)
     assert result["head_scale"] == pytest.approx(1.55 / 1.75, rel=0.005)
     assert result["head_in_refinement"] is False
