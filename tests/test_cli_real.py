@@ -102,8 +102,10 @@ def test_reconstruct_bridges_a_gap_and_writes_nothing_on_failure(evaluated, caps
     doc["people"][0]["pose_keypoints_2d"][3 * 4: 3 * 4 + 3] = [0.0, 0.0, 0.0]     # RWrist
     f.write_text(json.dumps(doc))
     exp = src / "export"
+    # --traits fixed: one pass; what is checked (the gap bridged, whatever --max-gap) comes from
+    # the tracks, before any pass
     base = ["reconstruct", str(kp), "--camera", str(exp / "camera.json"), "--fps", "30",
-            "--head-model", str(exp / "head_model.json"), "--solver", "dp", "--quiet", "--json"]
+            "--head-model", str(exp / "head_model.json"), "--solver", "dp", "--traits", "fixed", "--quiet", "--json"]
     rec = run_json(base + ["--segments", str(exp / "segments.json"), "--out", str(tmp_path / "r")], capsys)
     assert rec["bridged"] == [{"joint": "RWR", "first_frame": 1, "last_frame": 1, "frames": 1}]
     assert rec["inferred"] == {"RWR": [1]}
