@@ -377,7 +377,8 @@ def test_disk_full_mid_write(work, walker9, earlier):
     script = work.root / "disk_full.py"
     script.write_text(DISK_FULL)
     before = snapshot(earlier)
-    proc = gaitjax_cli(work, *recon_args(walker9, earlier), script=script,
+    # --traits fixed: one pass of the pipeline before the writes, which are what is tested
+    proc = gaitjax_cli(work, *recon_args(walker9, earlier), "--traits", "fixed", script=script,
                        env={"FAIL_FSYNC_AT": "3", "FAIL_UNDER": str(earlier)})
     assert proc.returncode == 2, proc.stderr
     assert proc.stdout == ""
