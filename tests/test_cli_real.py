@@ -1,5 +1,7 @@
 """``gaitjax evaluate`` on a BVH file and ``gaitjax reconstruct`` on its OpenPose export."""
 
+import contextlib
+import io
 import json
 import pathlib
 import shutil
@@ -19,11 +21,18 @@ FAST = ["--frames", "4", "--solver", "dp", "--quiet"]
 
 @pytest.fixture(scope="module")
 def evaluated(tmp_path_factory):
-    """One evaluate run with an OpenPose export and one reconstruct run on that export."""
+    """One evaluate run with an OpenPose export: ``(folder, its JSON result)``.  Run here, not in
+    the first test, so that every test of the module has the export on whichever xdist worker
+    runs it (the gap test skipped where the first test ran on the other)."""
     tmp = tmp_path_factory.mktemp("real")
     argv = ["evaluate", str(CMU), "--view", "front-right", *FAST, "--json", "--out", str(tmp / "eval"),
             "--export-openpose", str(tmp / "export")]
-    return tmp, argv
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(argv) == 0
+    out = buf.getvalue()
+    assert out.count("\n") == 1                        # exactly one JSON object on stdout
+    return tmp, json.loads(out)
 
 
 def run_json(argv, capsys):
@@ -34,8 +43,7 @@ def run_json(argv, capsys):
 
 
 def test_evaluate_then_reconstruct_gives_the_same_joints(evaluated, capsys):
-    tmp, argv = evaluated
-    r = run_json(argv, capsys)
+    tmp, r = evaluated
     for key in ("candidates_per_frame", "candidate_recall", "oracle_mpjpe_mm", "label_accuracy",
                 "mpjpe_mm", "gross_error_rate", "per_joint_error_mm", "exact", "filter_report"):
         assert key in r
@@ -93,8 +101,6 @@ def test_oracle_root_and_noise(tmp_path, capsys):
 
 def test_reconstruct_bridges_a_gap_and_writes_nothing_on_failure(evaluated, capsys, tmp_path):
     src, _ = evaluated
-    if not (src / "export").exists():
-        pytest.skip("needs the export of the first test")
     kp = tmp_path / "kp"
     shutil.copytree(src / "export" / "keypoints", kp)
     f = sorted(kp.iterdir())[1]
