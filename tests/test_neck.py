@@ -45,6 +45,14 @@ def test_the_coefficients_of_a_torso_of_known_shape():
     _, _, b = neck_coefficients(BodyModel.from_positions(_posture((0.01, 0.05, 0.02))[None]))
     assert b == pytest.approx(0.02, abs=1e-9)
     assert np.allclose(neck_coefficients(BodyModel.default(1.7)), 0.0, atol=1e-12)
+    # lengths measured to the shoulders' midpoint add up exactly (NCK-RSH + NCK-LSH = RSH-LSH; the
+    # real trial's TRC gives 0.1663 + 0.1663 = 0.3325): no error from the rounding, nothing moves
+    flat = BodyModel.default(1.7).as_dict()
+    flat["NCK-RSH"] = flat["NCK-LSH"] = 0.1663
+    flat["RSH-LSH"] = 0.1663 + 0.1663
+    assert np.allclose(neck_coefficients(BodyModel.from_dict(flat)), 0.0, atol=1e-9)
+    flat["RSH-LSH"] = 0.36                                    # wider than the neck reaches: on the line
+    assert np.allclose(neck_coefficients(BodyModel.from_dict(flat)), 0.0, atol=1e-9)
 
 
 def test_the_neck_comes_back_exactly_through_an_affine_camera_and_nearly_through_a_pinhole():

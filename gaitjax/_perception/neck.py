@@ -41,12 +41,17 @@ def neck_coefficients(body: BodyModel) -> tuple[float, float, float]:
     xp = (dl * dl - dr * dr) / (2.0 * w)
     yp2 = dr * dr - (xp - w / 2) ** 2
     xn = (al * al - ar * ar) / (2.0 * w)
-    rn2 = ar * ar - (xn - w / 2) ** 2           # the neck's squared distance from the shoulder line
-    if yp2 <= 0 or rn2 < 0:
-        raise InputError("segment lengths: the torso's distances (NCK-RSH, NCK-LSH, RSH-LSH, RSH-PEL, LSH-PEL) "
-                         "do not make a triangle; check the segment lengths")
+    # the neck's squared distance from the shoulder line: 0 where NCK-RSH + NCK-LSH = RSH-LSH (a
+    # T-shaped torso, as lengths measured to the shoulders' midpoint give it), and below 0 where
+    # the shoulders are wider than the neck reaches: then the neck is taken on the shoulder line
+    rn2 = max(ar * ar - (xn - w / 2) ** 2, 0.0)
+    if yp2 <= 0:
+        raise InputError("segment lengths: RSH-PEL and LSH-PEL do not reach below the shoulder line RSH-LSH; "
+                         "check the segment lengths")
     yp = -np.sqrt(yp2)
-    yn = (rn2 + yp * yp - p * p + (xn - xp) ** 2) / (2.0 * yp)
+    # on the circle of radius sqrt(rn2) about the shoulder line, at NCK-PEL from the pelvis (the
+    # nearest point of the circle where the lengths do not quite agree)
+    yn = float(np.clip((rn2 + yp * yp - p * p + (xn - xp) ** 2) / (2.0 * yp), -np.sqrt(rn2), np.sqrt(rn2)))
     beta = float(np.sqrt(max(rn2 - yn * yn, 0.0)))
     # NCK - MS = (xn, yn) = alpha (MS - PEL) + gamma (RSH - LSH) = alpha (-xp, -yp) + gamma (w, 0)
     alpha = yn / -yp
