@@ -58,7 +58,7 @@ class Observations:
     confidence : float[frames, 14] in [0, 1], optional   the detector's confidence per joint; 0
         (or NaN pixels) marks a missing point.  Default: 1 where the pixels are finite
     head_confidence : float[frames, P] in [0, 1], optional   the same for the head points
-    neck_midpoint : bool   NCK is the shoulders' midpoint (COCO-17, MediaPipe, BODY_25B, a
+    neck_midpoint : bool   NCK is the shoulders' midpoint (COCO-17, MediaPipe, an ``evaluate``
         detector profile's neck), not a detected neck: ``interpret`` moves it to where the body
         model's neck projects (``neck.with_model_neck``); it is still not the head model's neck
         point, so the head is posed from its other points, gives the root's depth on NCK's ray

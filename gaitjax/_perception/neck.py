@@ -1,8 +1,8 @@
 """The body model's neck where the 2-D points give only the shoulders' midpoint.
 
-COCO-17, MediaPipe and BODY_25B have no neck keypoint: the readers make NCK the midpoint of
-the shoulders (``Observations.neck_midpoint``), and a detector's "neck" is that midpoint by
-training.  The body model's NCK need not lie there: given lengths measured by another system
+COCO-17 and MediaPipe have no neck keypoint: their readers make NCK the midpoint of the
+shoulders (``Observations.neck_midpoint``; BODY_25B's reader does too, but is not flagged), and
+a detector's "neck" is that midpoint by training.  The body model's NCK need not lie there: given lengths measured by another system
 (a motion-capture skeleton, a lab's anthropometry) put it at the base of the neck, 37-48 mm
 above the shoulders' midpoint on the CMU and Bandai skeletons.  Taken as the model's neck, the
 midpoint shortens the torso in the image by that much, and the candidates tilt the torso in
