@@ -58,7 +58,8 @@ def main(spec: dict) -> dict:
         warnings.simplefilter("always", RuntimeWarning)
         interp = interpret(obs, seq.body, seq.camera, seq.head, settings, truth=seq.joints3d)
     m = evaluate(interp, seq.joints3d)
-    return dict(spec, point_error_px=point_error_px(seq, obs), discrete=m["discrete"], refined=m["refined"], candidate_recall=m["candidate_recall"],
+    return dict(spec, point_error_px=point_error_px(seq, obs), discrete=m["discrete"], refined=m["refined"],
+                candidate_recall=m["candidate_recall"],
                 oracle_mpjpe_mm=m["oracle_mpjpe_mm"], truth_limits=m["truth_limits"],
                 label_accuracy=m["label_accuracy"], limb_label_accuracy=m["limb_label_accuracy"],
                 decisive_limb_label_accuracy=m["decisive_limb_label_accuracy"],

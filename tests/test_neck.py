@@ -9,6 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from gaitjax import BodyModel, Settings, WalkerParams, synthetic_walk
+from gaitjax._data.corruption import detector_points
 from gaitjax._metrics import field_metrics
 from gaitjax._model.body import JOINT_INDEX as J
 from gaitjax._perception.neck import model_neck, neck_coefficients, with_model_neck
@@ -30,10 +31,8 @@ def _posture(neck=(0.01, 0.05, 0.0)):
 
 
 def _midpoint(x):
-    """``x [..., 14, 3]`` with NCK at the shoulders' midpoint."""
-    m = np.array(x, dtype=np.float64)
-    m[..., J["NCK"], :] = 0.5 * (m[..., J["RSH"], :] + m[..., J["LSH"], :])
-    return m
+    """``x [..., 14, 3]`` with NCK at the shoulders' midpoint (the detector's neck, no other offset)."""
+    return detector_points(x, 0.0, 0.0, "shoulders")
 
 
 def test_the_coefficients_of_a_torso_of_known_shape():
@@ -103,9 +102,7 @@ def midpoint_walk():
     noise-free, with NCK and the head's neck point at the shoulders' midpoint, as COCO's reader
     makes them."""
     seq = synthetic_walk("front-right", frames=30, params=WalkerParams(shoulder_drop=0.05))
-    mid = seq.joints3d.copy()
-    mid[:, J["NCK"]] = 0.5 * (mid[:, J["RSH"]] + mid[:, J["LSH"]])
-    j2 = seq.camera.project(mid, "joint")
+    j2 = seq.camera.project(_midpoint(seq.joints3d), "joint")
     h2 = seq.head2d.copy()
     h2[:, 0] = j2[:, J["NCK"]]
     return seq, Observations(j2, h2, seq.fps, neck_midpoint=True)
