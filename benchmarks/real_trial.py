@@ -52,6 +52,8 @@ ALL_RUNS = RUNS + ("segments-fit", "height-fit")
 TRC = "pose-3d/S00_P00_T01_BalancingTrial_0-100.trc"
 CALIB = "Calib_qualisys.toml"
 FPS = 60
+#: The normal distribution's sd over its median absolute deviation.
+ROBUST = 1.4826
 
 
 def reference_inputs(data: str) -> tuple[dict, float]:
@@ -146,8 +148,22 @@ def detection_error_px(data: str, camera: str) -> dict:
     d = cam.project(tri) - uv                                            # [frames, 14, 2]
     ok = np.isfinite(d).all(-1)
     offset = np.median(d[ok], 0)
+    r = d[ok] - offset
     return {"offset_px": offset.tolist(), "rms_per_axis_px": float(np.sqrt(np.mean(d[ok] ** 2))),
-            "rms_per_axis_unshifted_px": float(np.sqrt(np.mean((d[ok] - offset) ** 2))), "points": int(ok.sum())}
+            "rms_per_axis_unshifted_px": float(np.sqrt(np.mean(r ** 2))),
+            "robust_sd_per_axis_px": float(ROBUST * np.median(np.abs(r - np.median(r, 0)))),
+            "points": int(ok.sum())}
+
+
+def reference_factors(path: str = os.path.join(HERE, "detector_error.json")) -> dict:
+    """Per camera, ``benchmarks/detector_error.json``'s ``reference_factor``: by simulation, how much
+    the other three cameras' triangulation error inflates the measured spread of the camera's
+    detections (``{}`` where that file is missing)."""
+    if not os.path.exists(path):
+        return {}
+    with open(path) as f:
+        d = json.load(f)
+    return {c["camera"]: {"factor": c["reference_factor"], "commit": d.get("commit")} for c in d["cameras"]}
 
 
 def one(data: str, camera: str, run: str, segments: str, height: float, tmp: str, timeout: float,
@@ -200,7 +216,10 @@ def _cell(row: dict, ref: str) -> str:
 
 
 def table(rows: list[dict], meta: dict) -> str:
-    lines = [f"## A real trial: four calibrated cameras, each scored against the others (at {meta['commit']})", "",
+    again = f"; the detections' error measured again at {meta['detection_error_at']}" \
+        if "detection_error_at" in meta else ""
+    lines = [f"## A real trial: four calibrated cameras, each scored against the others (at {meta['commit']}{again})",
+             "",
              "Pose2Sim's demo BalancingTrial (OpenPose BODY_25B, 100 frames at 60 Hz, a person balancing on one "
              "leg and stepping, not walking). `gaitjax reconstruct` with its defaults and the inputs only "
              "(`--format body25b --camera Calib_qualisys.toml --camera-name camNN --fps 60`, the floor from the "
@@ -209,21 +228,33 @@ def table(rows: list[dict], meta: dict) -> str:
              "against the other three cameras triangulated (`others`, independent of the camera) and against "
              "Pose2Sim's TRC (which includes the camera's own detections). `reference gap`: the `others` "
              "reference's MPJPE against the TRC. cam01 and cam03 sit about 30 px off the other cameras (a "
-             "principal point error): their absolute errors are the calibration's as much as the method's. Wall "
+             "principal point error): their absolute errors are the calibration's as much as the method's. "
+             "The noise columns hold `reconstruct`'s pixel-noise estimate against the camera's detections' error "
+             "per axis, measured against the others' triangulation projected into it (the calibration's shift "
+             "taken out): its RMS; the RMS over the camera's reference factor (`benchmarks/DETECTOR_ERROR.md`: "
+             "by simulation, how much the triangulation's own error inflates the spread, so the detector's "
+             "own RMS is about this); and its robust sd (1.4826 MAD), which leaves out the tails (swapped and "
+             "lost points) that dominate the RMS. Wall "
              f"time: one process per run, compilation included, on {meta['cpus']} CPUs shared with other jobs "
              f"(load average {meta['load_start']:.1f} at the start, {meta['load_end']:.1f} at the end).", "",
              "| camera | lengths | status | frames scored | others: abs / root-rel / PA | TRC: abs / root-rel / PA "
-             "| reference gap | noise estimate / the detections' error, px per axis (ratio) | wall s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| reference gap | noise estimate px | the detections' error px per axis: RMS (estimate / it) "
+             "| RMS over the reference factor (estimate / it) | robust sd (estimate / it) | wall s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         scored = r["others"]["frames"]["scored"] if isinstance(r.get("others"), dict) and "frames" in r["others"] \
             else "-"
         gap = meta["reference_gap_mm"].get(r["camera"])
         det, est = meta.get("detection_error", {}).get(r["camera"]), r.get("pixel_sigma_px")
-        noise = "-" if det is None or est is None else \
-            f"{est:.2f} / {det['rms_per_axis_unshifted_px']:.1f} = {est / det['rms_per_axis_unshifted_px']:.2f}"
+        factor = (meta.get("reference_factor", {}).get(r["camera"]) or {}).get("factor")
+        errors = [] if det is None else [det["rms_per_axis_unshifted_px"],
+                                         None if factor is None else det["rms_per_axis_unshifted_px"] / factor,
+                                         det.get("robust_sd_per_axis_px")]
+        noise = " | ".join("-" if e is None or est is None else f"{e:.1f} ({est / e:.2f})" for e in errors) \
+            if errors else "- | - | -"
         lines.append(f"| {r['camera']} | {r['run']} | {r['status']} | {scored} | {_cell(r, 'others')} | "
-                     f"{_cell(r, 'trc')} | {'-' if gap is None else f'{gap:.0f}'} | {noise} | {r['wall_s']:.0f} |")
+                     f"{_cell(r, 'trc')} | {'-' if gap is None else f'{gap:.0f}'} | "
+                     f"{'-' if est is None else f'{est:.2f}'} | {noise} | {r['wall_s']:.0f} |")
     if "interrupted_after_runs" in meta:
         lines += ["", f"Interrupted: only the {meta['interrupted_after_runs']} run(s) above finished."]
     return "\n".join(lines) + "\n"
@@ -241,16 +272,30 @@ def main(argv=None) -> int:
                    help="use the persistent compilation cache (the wall times then leave out compiling)")
     p.add_argument("--timeout", type=float, default=3600.0, help="seconds per reconstruct run")
     p.add_argument("--out", default=HERE, help="folder of REAL_TRIAL.md and real_trial.json")
+    p.add_argument("--from-json", metavar="FILE",
+                   help="run nothing: keep FILE's runs, measure the detections' error again (--data; it needs "
+                        "no reconstruct) and rewrite the table")
     args = p.parse_args(argv)
     os.environ.setdefault("GAITJAX_NO_CACHE", "1")
     from ._util import code_version, machine
+
+    if args.from_json:
+        with open(args.from_json) as f:
+            meta = json.load(f)
+        rows = meta.pop("rows")
+        cameras = sorted({r["camera"] for r in rows})
+        meta["detection_error"] = {c: detection_error_px(args.data, c) for c in cameras}
+        meta["reference_factor"] = reference_factors()
+        meta["detection_error_at"] = code_version()
+        return _write(table(rows, meta), meta, rows, args.out)
 
     lengths, height = reference_inputs(args.data)
     meta = {"commit": code_version(), "data": os.path.abspath(args.data), "height_m": height,
             "cpus": os.cpu_count(), "load_start": os.getloadavg()[0],
             "segment_lengths_m": lengths,
             "reference_gap_mm": {c: reference_gap(args.data, c) for c in args.cameras},
-            "detection_error": {c: detection_error_px(args.data, c) for c in args.cameras}}
+            "detection_error": {c: detection_error_px(args.data, c) for c in args.cameras},
+            "reference_factor": reference_factors()}
     rows = []
     with tempfile.TemporaryDirectory(prefix="gaitjax-real-") as tmp:
         segments = os.path.join(tmp, "segments.json")
@@ -268,14 +313,20 @@ def main(argv=None) -> int:
             meta["interrupted_after_runs"] = len(rows)
             print(f"[real_trial] interrupted: writing the {len(rows)} run(s) that finished", file=sys.stderr)
     meta["load_end"] = os.getloadavg()[0]
-    md = table(rows, meta)
+    meta["machine"] = machine()
+    return _write(table(rows, meta), meta, rows, args.out)
+
+
+def _write(md: str, meta: dict, rows: list[dict], out: str) -> int:
+    """Print the table and write ``REAL_TRIAL.md`` and ``real_trial.json`` into ``out`` (each whole or
+    not at all)."""
     print(md)
-    os.makedirs(args.out, exist_ok=True)
+    os.makedirs(out, exist_ok=True)
     for name, text in (("REAL_TRIAL.md", md), ("real_trial.json", json.dumps(
-            dict(meta, machine=machine(), rows=rows), indent=1, default=str) + "\n")):
-        path = os.path.join(args.out, name)
+            dict(meta, rows=rows), indent=1, default=str) + "\n")):
+        path = os.path.join(out, name)
         with open(path + ".tmp", "w") as f:
             f.write(text)
         os.replace(path + ".tmp", path)
-    print(f"[real_trial] wrote {args.out}/REAL_TRIAL.md, real_trial.json", file=sys.stderr)
+    print(f"[real_trial] wrote {out}/REAL_TRIAL.md, real_trial.json", file=sys.stderr)
     return 0
