@@ -224,6 +224,9 @@ def test_a_long_absence_splits_the_walk_into_segments_reconstructed_alone(long_e
     assert np.isnan(joints[gone]).all() and np.isfinite(np.delete(joints, gone, 0)).all()
     assert result["labels"][12] == "-" * 13 and result["path"][15] == -1 and result["candidates_per_frame"][19] == 0
     assert result["sagittal_angles_deg"]["right_knee"][14] is None
+    held = result["refine"]["knowledge"]["per_frame"]          # the segments' reports joined
+    assert len(held) == 31 and all(held[f] is None for f in range(10, 21))
+    assert all(isinstance(held[f], list) for f in [*range(10), *range(21, 31)])
     csv = (tmp / "rec_split" / "joints3d.csv").read_text().splitlines()
     assert csv[1 + 14 * 11].startswith("11,NCK,nan,nan,nan")
     cost = 0.0

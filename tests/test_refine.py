@@ -308,6 +308,8 @@ def test_cli_demo_refines_by_default_and_soft_json(tmp_path, capsys):
                                      "unreliable_frames", "max_length_residual_mm", "reprojection_rms_px", "stop"}
     assert result["refine"]["stop"]["reason"] in ("converged", "max_steps", "stalled")
     assert result["refine"]["objective_after"] <= result["refine"]["objective_before"]
+    # the noise-free synthetic walker holds to its walking knowledge in every frame
+    assert result["refine"]["knowledge"] == {"within": 3.0, "frames": 0, "by_item": {}, "per_frame": [[]] * 8}
     for name in ("discrete", "refined"):
         assert set(result[name]) >= {"mpjpe_mm", "rootrel_mpjpe_mm", "pa_mpjpe_mm", "root_error_mm", "budget"}
     assert result["refined"]["mpjpe_mm"] < 5.0                      # noise-free synthetic walker

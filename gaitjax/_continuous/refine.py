@@ -67,6 +67,7 @@ from .._errors import InputError, RefineError, Result
 from .._model.body import JOINT_INDEX, JOINTS, SEG_A, SEG_B, SEGMENT_NAMES, BodyModel, HeadModel
 from .._model.camera import Camera
 from .._model.detector_offsets import prior_lengths
+from .._model.walker_priors import knowledge_held
 from .._perception.tracks import track_sigma
 from .._perception.walker_frame import frame_from_posture, window_half
 from .._settings import RefineSettings, check_number
@@ -109,6 +110,10 @@ class RefineResult:
     lengths : dict | None             with ``fit_lengths``: the fitted lengths and their changes
                                       (``segment_fit.report``); the held segments' residuals
                                       are then against the fitted lengths
+    knowledge : dict                  where the walking knowledge did not hold in the answer:
+                                      ``walker_priors.knowledge_held`` of the settings' priors
+                                      (their own tolerances, not widened), in the walker frame
+                                      of the answer
     result : Result                   ``successful``, or ``not_converged`` (what ``strict`` raises
                                       ``RefineError`` for)
     """
@@ -126,6 +131,7 @@ class RefineResult:
     reprojection_rms_px: float
     stop: dict = dataclasses.field(default_factory=dict)
     lengths: dict | None = None
+    knowledge: dict = dataclasses.field(default_factory=dict)
 
     @property
     def result(self) -> Result:
@@ -138,7 +144,7 @@ class RefineResult:
                 "iterations": self.iterations, "converged": self.converged,
                 "unreliable_frames": list(self.unreliable_frames),
                 "max_length_residual_mm": self.max_length_residual_mm,
-                "reprojection_rms_px": self.reprojection_rms_px, "stop": self.stop,
+                "reprojection_rms_px": self.reprojection_rms_px, "stop": self.stop, "knowledge": self.knowledge,
                 **({"lengths": self.lengths} if self.lengths is not None else {})}
 
 
@@ -439,7 +445,7 @@ def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, sett
         steps += k                                   # an earlier round's frame is provisional: the last
         #                                              round's convergence is the one that counts
     frame_up, forward = frame_from_posture(x, up, window_half(fps))
-    res = _result(x, d, body, camera, sigma, frame_up, forward, obj, steps, ok, diag, delta, prior)
+    res = _result(x, d, body, camera, sigma, frame_up, forward, obj, steps, ok, diag, delta, prior, s.priors)
     if not ok:
         msg = f"refinement stopped without converging in {steps} Levenberg-Marquardt steps ({res.stop['detail']})"
         if s.strict:
@@ -448,7 +454,8 @@ def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, sett
     return res
 
 
-def _result(x, d: _Data, body, camera, sigma, up, forward, obj, steps, ok, diag, delta, prior) -> RefineResult:
+def _result(x, d: _Data, body, camera, sigma, up, forward, obj, steps, ok, diag, delta, prior,
+            priors) -> RefineResult:
     proj = camera.intrinsics().project(x)
     seen = d.weight > 0
     err = np.linalg.norm(proj - d.uv, axis=-1)
@@ -463,4 +470,5 @@ def _result(x, d: _Data, body, camera, sigma, up, forward, obj, steps, ok, diag,
     stop = diagnose.combine(diag[0], diag[1], diag[2], repro)
     lengths = None if delta is None else segment_fit.report(body, delta, prior)
     return RefineResult(x, float(sigma), up, forward, obj[0], obj[1], int(steps), bool(ok),
-                        [int(f) for f in unreliable], worst, rms, stop, lengths)
+                        [int(f) for f in unreliable], worst, rms, stop, lengths,
+                        knowledge_held(x, up, forward, priors))

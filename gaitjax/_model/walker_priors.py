@@ -66,6 +66,17 @@ ARM_RESIDUALS = slice(len(LEGS), len(LEGS) + len(ARMS))
 #: Where the forearms' residuals (plane, bend; right then left) lie in ``walker_residuals``.
 FOREARM_RESIDUALS = slice(len(LEGS) + len(ARMS), len(LEGS) + len(ARMS) + 2 * len(FOREARMS))
 N_RESIDUALS = len(LEGS) + len(ARMS) + 2 * len(FOREARMS) + 2 + 3 * len(GIRDLES) + len(SWINGS)
+#: The knowledge's items by name and their rows in ``walker_residuals`` (a girdle's three rows are
+#: one item, its direction's error): what ``knowledge_held`` reports.
+_ITEM_ROWS = (("right_thigh_plane", 1), ("right_shank_plane", 1), ("left_thigh_plane", 1), ("left_shank_plane", 1),
+              ("right_upper_arm_out", 1), ("left_upper_arm_out", 1),
+              ("right_forearm_plane", 1), ("right_elbow_bend", 1), ("left_forearm_plane", 1), ("left_elbow_bend", 1),
+              ("torso_lean_sideways", 1), ("torso_lean_forwards", 1), ("shoulder_girdle", 3), ("pelvis_girdle", 3),
+              ("arm_swing", 1), ("thigh_swing", 1))
+ITEMS = tuple((name, slice(int(end) - k, int(end)))
+              for (name, k), end in zip(_ITEM_ROWS, np.cumsum([k for _, k in _ITEM_ROWS])))
+#: An item holds in a frame while it is within this many of its tolerances.
+HELD_WITHIN = 3.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,3 +158,20 @@ def walker_residuals(pos, up, forward, priors: WalkerPriors = WalkerPriors(), xp
         half = 0.5 * (xp.sum(seg(*right) * forward, -1) + xp.sum(seg(*left) * forward, -1))
         out.append((half - xp.sin(mean * rad)) / (tol * rad))
     return xp.stack(out, axis=-1)
+
+
+def knowledge_held(pos, up, forward, priors: WalkerPriors = WalkerPriors(), within: float = HELD_WITHIN) -> dict:
+    """Where the walking knowledge did not hold in postures ``pos [N, 14, 3]`` (``up [3]``,
+    ``forward [N, 3]`` as ``walker_residuals``'): each item's error in units of its tolerance
+    (``ITEMS``; a girdle's the norm of its three rows), and the items beyond ``within`` of them.
+
+    Returns ``{"within": within, "frames": how many frames have an item beyond, "by_item":
+    {item: frames beyond}, "per_frame": [[items beyond] per frame]}`` (JSON-ready)."""
+    r = np.abs(walker_residuals(np.asarray(pos, dtype=np.float64), np.asarray(up, dtype=np.float64),
+                                np.asarray(forward, dtype=np.float64), priors))
+    err = np.sqrt(np.add.reduceat(r * r, [rows.start for _, rows in ITEMS], axis=-1))    # [N, items]
+    beyond = ~(err <= within)                                              # NaN postures count as beyond
+    names = [name for name, _ in ITEMS]
+    return {"within": float(within), "frames": int(beyond.any(-1).sum()),
+            "by_item": {name: int(n) for name, n in zip(names, beyond.sum(0)) if n},
+            "per_frame": [[names[k] for k in np.flatnonzero(row)] for row in beyond]}

@@ -195,6 +195,18 @@ class Run:
         return 0
 
 
+def knowledge_lines(refine: dict) -> list[str]:
+    """The summary's line on where the refined answer breaks the walking knowledge (``result.json``'s
+    ``refine.knowledge``); none where it holds in every frame."""
+    k = refine.get("knowledge") or {}
+    if not k.get("frames"):
+        return []
+    seen = sum(f is not None for f in k["per_frame"])
+    items = ", ".join(f"{name} {n}" for name, n in sorted(k["by_item"].items(), key=lambda kv: -kv[1]))
+    return [f"walking knowledge broken by more than {k['within']:g} tolerances in {k['frames']} of {seen} frame(s): "
+            f"{items} (not walking as the knowledge has it; refine.knowledge in result.json)"]
+
+
 def summary_lines(result: dict) -> list[str]:
     """The human-readable summary of a run that was evaluated against the truth."""
     out = [
@@ -228,6 +240,7 @@ def summary_lines(result: dict) -> list[str]:
                    f"{r['objective_after']:.4g} in {r['iterations']} steps, reprojection rms "
                    f"{r['reprojection_rms_px']:.2f} px, max length residual {r['max_length_residual_mm']:.2f} mm, "
                    f"unreliable frames {r['unreliable_frames'] or 'none'}")
+        out += knowledge_lines(r)
     if "soft_value" in result:
         p = np.asarray(result["label_probability"])
         out.append(f"soft value {result['soft_value']:.4f} (gamma {result['soft_gamma']:g}); chosen-label "

@@ -6,7 +6,8 @@ into one over all frames, padded between the segments.
 and ``label_probability`` over all frames, NaN / null rows outside the segments; ``refine`` with
 the objectives, iterations and unreliable frames (whole-sequence numbers) of all segments,
 ``converged`` if every one did, the largest length residual, and the noise, up direction and
-reprojection rms weighted by frames; ``soft_value`` summed (the segments' paths are independent).
+reprojection rms weighted by frames, and where the walking knowledge did not hold (``knowledge``,
+per frame; null outside the segments); ``soft_value`` summed (the segments' paths are independent).
 """
 
 from __future__ import annotations
@@ -109,6 +110,16 @@ def combine_continuous(parts, n: int) -> tuple[dict, dict]:
         }
         out["refine"]["unreliable_frames"] = [int(f) + a for (a, _, _, _), x in zip(parts, r)
                                               for f in x["unreliable_frames"]]
+        if len(r) > 1 and "knowledge" in r[0]:
+            rows = [None] * n                       # frames of no segment reconstructed: None
+            by_item: dict = {}
+            for (a, b, _, _), x in zip(parts, r):
+                rows[a:b] = x["knowledge"]["per_frame"]
+                for item, k in x["knowledge"]["by_item"].items():
+                    by_item[item] = by_item.get(item, 0) + k
+            out["refine"]["knowledge"] = {"within": r[0]["knowledge"]["within"],
+                                          "frames": sum(x["knowledge"]["frames"] for x in r),
+                                          "by_item": by_item, "per_frame": rows}
     if "pixel_sigma_from" in ex[0]:
         sources = {e["pixel_sigma_from"] for e in ex}
         out["pixel_sigma_from"] = sources.pop() if len(sources) == 1 else [e["pixel_sigma_from"] for e in ex]

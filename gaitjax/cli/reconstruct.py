@@ -26,8 +26,8 @@ from .._passes import first_pass_frames
 from .._perception.tracks import track_sigma
 from .._pipeline import FirstAnswer, Observations, _tracks, track_noise
 from .._report.reconstruction import angles_png, reconstruction_png
-from ._common import (Run, add_output_flags, float_where, int_at_least, log, nonneg_float, observed_report,
-                      positive_float)
+from ._common import (Run, add_output_flags, float_where, int_at_least, knowledge_lines, log, nonneg_float,
+                      observed_report, positive_float)
 from ._continuous import add_continuous_flags, continuous_outputs
 from ._floor import floor_from, floor_report
 from ._segments import combine, combine_continuous, padded
@@ -367,6 +367,7 @@ def run(args) -> int:
     if lim["frames"]:
         text.append(f"outside the joints' ranges of motion in {lim['frames']} frame(s), up to {lim['worst_deg']:.0f} "
                     "degrees: " + ", ".join(f"{k} {v}" for k, v in lim["by_angle"].items()))
+    text += knowledge_lines(result.get("refine") or {})
     text.append(f"wrote {run_.out}/joints3d.csv (the {'refined' if refined else 'discrete'} answer), "
                 "joints3d.npz, result.json, reconstruction.png, angles.png"
                 + (", joints3d_discrete.csv" if "joints3d_discrete" in arrays else "")
