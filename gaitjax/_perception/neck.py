@@ -2,11 +2,12 @@
 
 COCO-17 and MediaPipe have no neck keypoint: their readers make NCK the midpoint of the
 shoulders (``Observations.neck_midpoint``; BODY_25B's reader does too, but is not flagged), and
-a detector's "neck" is that midpoint by training.  The body model's NCK need not lie there: given lengths measured by another system
-(a motion-capture skeleton, a lab's anthropometry) put it at the base of the neck, 37-48 mm
-above the shoulders' midpoint on the CMU and Bandai skeletons.  Taken as the model's neck, the
-midpoint shortens the torso in the image by that much, and the candidates tilt the torso in
-depth to make up the length: 33 degrees noise-free on CMU 07_03, the root 0.48 m off.
+a detector's "neck" is that midpoint by training.  The body model's NCK need not lie there:
+given lengths measured by another system (a motion-capture skeleton, a lab's anthropometry) put
+it at the base of the neck, 37-48 mm above the shoulders' midpoint on the CMU and Bandai
+skeletons.  Taken as the model's neck, the midpoint shortens the torso in the image by that
+much, and the candidates tilt the torso in depth to make up the length: 33 degrees noise-free on
+CMU 07_03, the root 0.48 m off.
 
 The torso (NCK, RSH, LSH, PEL) is rigid, so the lengths fix where the neck sits against the
 other three: in the plane of RSH, LSH and PEL,

@@ -110,7 +110,7 @@ def combine_continuous(parts, n: int) -> tuple[dict, dict]:
         }
         out["refine"]["unreliable_frames"] = [int(f) + a for (a, _, _, _), x in zip(parts, r)
                                               for f in x["unreliable_frames"]]
-        if len(r) > 1 and "knowledge" in r[0]:
+        if "knowledge" in r[0]:                 # over all n frames, also from one segment of several
             rows = [None] * n                       # frames of no segment reconstructed: None
             by_item: dict = {}
             for (a, b, _, _), x in zip(parts, r):
