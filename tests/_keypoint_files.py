@@ -70,12 +70,18 @@ def write_mmpose(path, joints2d, head2d):
     return path
 
 
-def write_mediapipe(path, joints2d, head2d, image_size=None):
-    """MediaPipe landmarks as dicts; normalised by ``image_size`` (w, h) when given."""
+def write_mediapipe(path, joints2d, head2d, image_size=None, feet2d=None):
+    """MediaPipe landmarks as dicts; normalised by ``image_size`` (w, h) when given.  The feet
+    (heels and foot indices) are ``feet2d [N, 4, 2]`` (``FOOT_POINTS``) where given, else unseen."""
+    from gaitjax._data.mediapipe import FOOT_LANDMARKS
     kp = coco17(joints2d, head2d)
     lm = np.zeros((len(kp), 33, 3))
     lm[:, :, :2] = kp[:, :1, :2]                       # the landmarks not read sit on the nose
     lm[:, :, 2] = 0.5
+    lm[:, list(FOOT_LANDMARKS), 2] = 0.0
+    if feet2d is not None:
+        lm[:, list(FOOT_LANDMARKS), :2] = feet2d
+        lm[:, list(FOOT_LANDMARKS), 2] = 1.0
     lm[:, list(MEDIAPIPE_OF_COCO)] = kp
     scale = np.ones(2) if image_size is None else np.asarray(image_size, dtype=np.float64)
     frames = [[{"x": float(x / scale[0]), "y": float(y / scale[1]), "z": 0.0, "visibility": float(c)}

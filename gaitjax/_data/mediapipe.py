@@ -37,6 +37,9 @@ MEDIAPIPE_POINTS: tuple = ((11, 12), 12, 11, 14, 13, 16, 15, (23, 24), 24, 23, 2
 _NAMES = {0: "nose", 2: "left_eye", 5: "right_eye", 7: "left_ear", 8: "right_ear", 11: "left_shoulder",
           12: "right_shoulder", 13: "left_elbow", 14: "right_elbow", 15: "left_wrist", 16: "right_wrist",
           23: "left_hip", 24: "right_hip", 25: "left_knee", 26: "right_knee", 27: "left_ankle", 28: "right_ankle"}
+#: MediaPipe landmark of each of ``FOOT_POINTS``: right_heel, right_foot_index, left_heel,
+#: left_foot_index (the foot index is the tip of the big toe's side of the foot).
+FOOT_LANDMARKS: tuple[int, ...] = (30, 32, 29, 31)
 SOURCE = tuple(f"MediaPipe {i} {_NAMES[i]}" if isinstance(i, int)
                else f"midpoint of MediaPipe {i[0]} {_NAMES[i[0]]} and {i[1]} {_NAMES[i[1]]}" for i in MEDIAPIPE_POINTS)
 
@@ -112,6 +115,6 @@ def read_mediapipe(path: str | os.PathLike, image_size: tuple[float, float] | No
         if bad.size:
             i, k = (int(x) for x in bad[0])
             raise InputError(f"{label}: person {i} landmark {k} has visibility {p[i, k, 2]:g}, not in [0, 1]")
-        frames.append(Detections(to_points(p, MEDIAPIPE_POINTS), ids, label))
+        frames.append(Detections(to_points(p, MEDIAPIPE_POINTS), ids, label, p[:, list(FOOT_LANDMARKS)]))
     return assemble(frames, [str(path)] * len(frames), SOURCE, min_confidence, max_gap, person, centre, str(path),
                     "mediapipe")

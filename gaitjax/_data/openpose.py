@@ -51,6 +51,9 @@ BODY25_JOINTS: tuple[int, ...] = (1, 2, 5, 3, 6, 4, 7, 8, 9, 12, 10, 13, 11, 14)
 #: BODY_25 index of each head feature, in ``HEAD_POINTS`` order.
 BODY25_HEAD: tuple[int, ...] = (1, 0, 15, 16, 17, 18)
 N_KEYPOINTS = len(BODY25_NAMES)
+#: BODY_25 (and BODY_25B: the same indices) keypoint of each of ``FOOT_POINTS``: RHeel, RBigToe,
+#: LHeel, LBigToe.
+FOOT_INDEX: tuple[int, ...] = (24, 22, 21, 19)
 
 BODY25B_NAMES: tuple[str, ...] = (
     "Nose", "LEye", "REye", "LEar", "REar", "LShoulder", "RShoulder", "LElbow", "RElbow", "LWrist", "RWrist",
@@ -221,7 +224,7 @@ def read_openpose(folder: str | os.PathLike, min_confidence: float = 0.1, max_ga
             i, k = (int(x) for x in bad[0])
             raise InputError(f"frame {f} ({p.name}): people[{i}] keypoint {k} {names[k]} has confidence "
                              f"{kp[i, k, 2]:g}, not in [0, 1]")
-        frames.append(Detections(to_points(kp, layout), ids, f"frame {f} ({p.name})"))
+        frames.append(Detections(to_points(kp, layout), ids, f"frame {f} ({p.name})", kp[:, list(FOOT_INDEX)]))
     guess, why = guess_layout(layout_distances(np.concatenate(raw), min_confidence))
     if guess is not None and guess != layout:
         other = LAYOUTS[guess]
@@ -230,12 +233,12 @@ def read_openpose(folder: str | os.PathLike, min_confidence: float = 0.1, max_ga
 
 
 def openpose_frames(joints2d: np.ndarray, head2d: np.ndarray, prefix: str = "frame", confidence=None,
-                    head_confidence=None) -> dict[str, str]:
+                    head_confidence=None, feet2d=None) -> dict[str, str]:
     """OpenPose BODY_25 JSON text per frame, ``{"<prefix>_<12 digits>_keypoints.json": text}``.
 
     Confidence ``confidence [N, 14]`` / ``head_confidence [N, 6]`` (default 1) for the 19 mapped
-    keypoints, (0, 0, 0) for the feet (not observed) and for a missing point (NaN pixels or
-    confidence 0).  The head's first point is the neck, one keypoint with the joint NCK:
+    keypoints, (0, 0, 0) for the feet unless ``feet2d [N, 4, 2]`` (``FOOT_POINTS``, confidence 1)
+    gives them, and for a missing point (NaN pixels or confidence 0).  The head's first point is the neck, one keypoint with the joint NCK:
     ``head2d[:, 0]`` must equal ``joints2d[:, 0]``.  Numbers are written with full double
     precision, so reading them back gives the same pixels.
     """
@@ -253,6 +256,9 @@ def openpose_frames(joints2d: np.ndarray, head2d: np.ndarray, prefix: str = "fra
         kp[list(BODY25_HEAD), :2] = head2d[f]
         kp[list(BODY25_HEAD), 2] = ch[f]
         kp[list(BODY25_JOINTS), 2] = cj[f]
+        if feet2d is not None:
+            kp[list(FOOT_INDEX), :2] = feet2d[f]
+            kp[list(FOOT_INDEX), 2] = 1.0
         gone = ~np.isfinite(kp[:, :2]).all(-1) | (kp[:, 2] <= 0)
         kp[gone] = 0.0
         doc = {"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": [float(v) for v in kp.ravel()],

@@ -48,7 +48,7 @@ import dataclasses
 import numpy as np
 
 from .._errors import InputError
-from .._model.body import HEAD_POINTS, JOINTS
+from .._model.body import FOOT_POINTS, HEAD_POINTS, JOINTS
 
 #: The 19 points every reader maps onto: the 14 joints, then the head points after the neck.
 POINTS: tuple[str, ...] = JOINTS + HEAD_POINTS[1:]
@@ -78,6 +78,9 @@ class Keypoints:
                                         (head points as ``"head:<name>"``)
     confidence : float64[frames, 14]    the detector's confidence in [0, 1], 0 where missing
     head_confidence : float64[frames, 6]
+    feet2d : float64[frames, 4, 2] or None   pixels of ``FOOT_POINTS`` (heel and big toe per side;
+                                        NaN where missing, never an error); None: the format has none
+    feet_confidence : float64[frames, 4] or None
     format : str                        the reader that made it (``"openpose"``, ``"coco"``, ...)
     people : int                        the most people any frame listed
     segments : tuple of (int, int)      half-open frame ranges where the walker is present (absences
@@ -94,6 +97,8 @@ class Keypoints:
     format: str = "openpose"
     people: int = 1
     segments: tuple = ()
+    feet2d: np.ndarray | None = None
+    feet_confidence: np.ndarray | None = None
 
     def __post_init__(self):
         if not self.segments:
@@ -118,11 +123,14 @@ class Detections:
                                       marks a point not detected
     ids : tuple of int or None        each person's id in the file, None where it has none
     label : str                       how messages name the frame, e.g. ``"frame 3 (f_3.json)"``
+    feet : float64[people, 4, 3] or None   (u, v, confidence) of ``FOOT_POINTS``, where the format
+                                      has them; they take no part in choosing or tracking the walker
     """
 
     points: np.ndarray
     ids: tuple
     label: str
+    feet: np.ndarray | None = None
 
 
 def _kept(segments) -> tuple[bool, ...]:
@@ -326,8 +334,17 @@ def assemble(frames: list[Detections], files, source: tuple[str, ...], min_confi
     uv = np.where(missing[..., None], np.nan, kp[..., :2])
     conf = np.where(missing, 0.0, kp[..., 2])
     j, h = list(range(len(JOINTS))), list(HEAD_INDEX)
+    feet2d = feet_conf = None
+    if any(d.feet is not None for d in frames):
+        fk = np.zeros((n, len(FOOT_POINTS), 3))
+        for f, i in enumerate(chosen):
+            if i is not None and frames[f].feet is not None:
+                fk[f] = frames[f].feet[i]
+        gone = (fk[..., 2] < min_confidence) | (fk == 0.0).all(-1) | ~np.isfinite(fk).all(-1)
+        feet2d = np.where(gone[..., None], np.nan, fk[..., :2])
+        feet_conf = np.where(gone, 0.0, fk[..., 2])
     return Keypoints(uv[:, j], uv[:, h], tuple(str(p) for p in files), bridged, conf[:, j], conf[:, h], fmt,
-                     max((len(d.ids) for d in frames), default=0), segments)
+                     max((len(d.ids) for d in frames), default=0), segments, feet2d, feet_conf)
 
 
 def midpoint(points: np.ndarray, a: int, b: int) -> np.ndarray:

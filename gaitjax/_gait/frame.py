@@ -30,7 +30,7 @@ import dataclasses
 import numpy as np
 
 from .._errors import InputError
-from .._model.body import JOINT_INDEX as J
+from .._model.body import FOOT_POINTS, JOINT_INDEX as J
 from .._model.floor import Floor
 from .._model.geometry import unit
 from .._perception.walker_frame import estimate_up, track_velocity, turn_ends, window_half
@@ -52,8 +52,6 @@ TURN_RATE_DEG_S = 25.0
 RAMP_SPEED_SHARE = 0.8
 #: Pelvis travel (m) below which there is no walking direction.
 MIN_TRAVEL_M = 0.3
-#: Feet: the four foot points, per side heel and toe, ``[N, 3]`` each, camera frame (NaN: missing).
-FOOT_POINTS = ("RHE", "RTO", "LHE", "LTO")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,6 +21,9 @@ JOINTS: tuple[str, ...] = (
     "PEL", "RHP", "LHP", "RKN", "LKN", "RAK", "LAK",
 )
 JOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(JOINTS)}
+#: The foot points, per side heel and big toe (``_feet``): not joints of the model, reconstructed
+#: after it from their pixels and the ankle.
+FOOT_POINTS: tuple[str, ...] = ("RHE", "RTO", "LHE", "LTO")
 ROOT = 0
 
 #: Tree edges (parent, child) in breadth-first order: every parent precedes its children.
