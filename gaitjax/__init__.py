@@ -15,6 +15,7 @@ One public namespace over private stage subpackages, in the order the data flows
 - ``_selection``: walking rules 3-5 (``rule_scores``, ``select_path``);
 - ``_continuous``: the soft DP (``relax``), refinement (``refine``), calibration
   (``calibrate_lengths``);
+- ``_feet``: heels and big toes in 3-D from the reconstructed ankles (``reconstruct_feet``);
 - ``_data``: the synthetic walker (and walkers drawn from the population: ``random_walker``), BVH
   motion capture, keypoints (OpenPose BODY_25 and BODY_25B, COCO-17, MediaPipe:
   ``read_keypoints``, the walker tracked by ``track``), the side files and camera files with
@@ -57,11 +58,12 @@ from ._data.triangulate import keypoint_joints, triangulate, triangulate_folders
 from ._data.trc import Trc, read_trc, to_world, trc_joints
 from ._data.walker import VIEWS, SyntheticSequence, WalkerParams, synthetic_walk
 from ._data.walker_population import WALKER_PRESETS, random_walker
+from ._feet.feet import Feet, reconstruct_feet
 from ._errors import GaitjaxError, InputError, NoCandidateError, NoPathError, RefineError, Result
 from ._explain import cost_terms, with_labels_of
 from ._metrics import error_budget, evaluate, field_metrics, joint_errors, procrustes_align
 from ._model.body import (
-    D, F, HEAD_POINTS, JOINTS, LABELLED_JOINTS, LIMBS, R, SEGMENT_NAMES, SEGMENTS, TREE_EDGES,
+    D, F, FOOT_POINTS, HEAD_POINTS, JOINTS, LABELLED_JOINTS, LIMBS, R, SEGMENT_NAMES, SEGMENTS, TREE_EDGES,
     BodyModel, HeadModel, segment_vectors,
 )
 from ._model.camera import Camera, Intrinsics
@@ -91,7 +93,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     # the body, the camera, the geometry
-    "D", "F", "R", "HEAD_POINTS", "JOINTS", "LABELLED_JOINTS", "LIMBS", "SEGMENTS", "SEGMENT_NAMES",
+    "D", "F", "R", "FOOT_POINTS", "HEAD_POINTS", "JOINTS", "LABELLED_JOINTS", "LIMBS", "SEGMENTS", "SEGMENT_NAMES",
     "TREE_EDGES", "BodyModel", "HeadModel", "Camera", "Intrinsics", "Floor", "segment_vectors", "two_depths",
     "positions_for_labels", "tree_positions", "angular_displacement_np", "torso_frame", "swing_deg",
     "flexion_deg", "sagittal_angles",
@@ -110,6 +112,8 @@ __all__ = [
     # continuous
     "SoftResult", "relax", "soft_value", "soft_value_from_points", "RefineResult", "refine",
     "Calibration", "calibrate_lengths", "length_errors_mm",
+    # feet
+    "Feet", "reconstruct_feet",
     # the pipeline, its settings, evaluation
     "Settings", "CandidateSettings", "SearchSettings", "RuleSettings", "RefineSettings", "Observations",
     "FirstAnswer", "Interpretation", "interpret", "evaluate", "joint_errors", "field_metrics", "procrustes_align",

@@ -147,11 +147,16 @@ def test_feet_are_used_when_present(walker):
         ak = x[:, J[f"{s}AK"]]
         feet[f"{s}HE"] = ak + 0.06 * down
         feet[f"{s}TO"] = feet[f"{s}HE"] + 0.2 * g0.frame.heading
-    g = analyse_gait(x, walker.fps, feet=feet)
-    assert not g.absent and "ankle angles" not in " ".join(g.notes)
+    g = analyse_gait(x, walker.fps, feet=feet, feet_in_events=True)
+    assert not g.absent and "angles are absent" not in " ".join(g.notes) and g.events_from == "heels"
     assert all(e.method.startswith("zeni") and "ankle" not in e.method for e in g.events)
     assert "lowest foot point" in g.frame.floor_from and g.frame.ankle_height_m is None
     assert abs(g.summary["cadence_steps_min"]["mean"] - 110) < 1.0
+    # by default the feet give the ankle angles only: the events and the floor are the ankles'
+    a = analyse_gait(x, walker.fps, feet=feet)
+    assert not a.absent and a.events_from == "ankles" and "come from the ankles" in " ".join(a.notes)
+    assert [(e.kind, e.foot, e.frame) for e in a.events] == [(e.kind, e.foot, e.frame) for e in g0.events]
+    assert a.frame.floor_from == g0.frame.floor_from
     with pytest.raises(InputError, match="feet: no LTO"):
         analyse_gait(x, walker.fps, feet={k: v for k, v in feet.items() if k != "LTO"})
 

@@ -29,6 +29,9 @@ VIEWS: dict[str, float] = {"front": 0.0, "front-right": 40.0, "side": 90.0}
 # Joint-angle key points over the gait cycle (phase, degrees); smoothed by a Fourier fit.
 _HIP = [(0.00, 22), (0.10, 20), (0.30, 4), (0.50, -16), (0.60, -12), (0.75, 8), (0.88, 24)]
 _KNEE = [(0.00, 5), (0.15, 18), (0.40, 5), (0.55, 18), (0.70, 60), (0.80, 50), (0.92, 14)]
+# Ankle dorsiflexion (the angles' sign): plantarflexion after heel strike, dorsiflexion in stance,
+# push-off to toe-off at 62 %, neutral in swing (after Winter's normal walking).
+_ANKLE = [(0.00, 0), (0.07, -5), (0.45, 10), (0.62, -15), (0.75, 0), (0.90, 2)]
 
 
 def _fourier_curve(keys, harmonics: int = 4):
@@ -52,6 +55,7 @@ def _fourier_curve(keys, harmonics: int = 4):
 
 _hip_curve = _fourier_curve(_HIP)
 _knee_curve = _fourier_curve(_KNEE)
+_ankle_curve = _fourier_curve(_ANKLE)
 _HIP_MEAN = float(np.mean(_hip_curve(np.linspace(0, 1, 256, endpoint=False))))
 
 
@@ -210,6 +214,8 @@ class SyntheticSequence:
     head3d : float64[frames, P, 3]      true head feature points, camera frame (m)
     joints2d : float64[frames, 14, 2]   observed joint pixels (with noise if asked)
     head2d : float64[frames, P, 2]      observed head-feature pixels
+    feet3d : float64[frames, 4, 3]      true heel and big toe per side (``FOOT_POINTS``), camera frame
+    feet2d : float64[frames, 4, 2]      their observed pixels (noise drawn after the joints' and head's)
     """
 
     joints3d: np.ndarray
@@ -222,6 +228,8 @@ class SyntheticSequence:
     fps: float
     view: str
     noise_px: float
+    feet3d: np.ndarray | None = None
+    feet2d: np.ndarray | None = None
 
 
 def parse_view(view: str | float) -> tuple[str, float]:
@@ -319,6 +327,43 @@ def walk_world(params: WalkerParams, frames: int, body: BodyModel | None = None,
     return J, heads
 
 
+def walk_feet(params: WalkerParams, joints: np.ndarray, body: BodyModel) -> np.ndarray:
+    """``[frames, 4, 3]``: heel and big toe per side (``FOOT_POINTS``) of world-frame ``joints``.
+
+    Each foot is the rigid triangle of ``_feet.postures.PRIOR_SHARE``'s lengths (ankle-heel,
+    ankle-toe, heel-toe over the leg), its sole (heel to toe) level when the ankle angle is 0 and
+    the shank vertical, in the leg's sagittal plane (spanned by up and the hips' forward), turned
+    from the shank by the ankle angle ``_ANKLE`` of the gait phase."""
+    from .._feet.fit import template
+    from .._feet.postures import PRIOR_SHARE
+    frames = joints.shape[0]
+    t = np.arange(frames) / params.fps
+    p = (params.phase0 + t / (120.0 / params.cadence)) % 1.0
+    leg = 0.5 * sum(body.length(f"{s}HP-{s}KN") + body.length(f"{s}KN-{s}AK") for s in "RL")
+    h0, t0 = template({k: v * leg for k, v in PRIOR_SHARE.items()})
+    f = (t0 - h0) / np.linalg.norm(t0 - h0)
+    n = np.cross([0.0, 0.0, 1.0], f)                       # in the template's plane, across the sole
+    n = n if np.dot(h0, n) > 0 else -n                     # towards the sole (away from the ankle)
+    local = np.array([[h0 @ f, h0 @ n], [t0 @ f, t0 @ n]])  # (along the sole, below the ankle)
+    up = np.array([0.0, 1.0, 0.0])
+    right = joints[:, JOINT_INDEX["RHP"]] - joints[:, JOINT_INDEX["LHP"]]
+    right = right - right[:, 1:2] * up
+    right /= np.linalg.norm(right, axis=-1, keepdims=True)
+    forward = np.cross(up, right)
+    out = []
+    for side, phase in (("R", p), ("L", (p + 0.5) % 1.0)):
+        ak, kn = joints[:, JOINT_INDEX[f"{side}AK"]], joints[:, JOINT_INDEX[f"{side}KN"]]
+        v = np.stack([np.sum((kn - ak) * forward, -1), (kn - ak) @ up], -1)
+        v /= np.linalg.norm(v, axis=-1, keepdims=True)     # the shank upwards, in the sagittal plane
+        beta = np.deg2rad(90.0 - _ankle_curve(phase))      # the foot, turned from it towards forward
+        fx = v[:, 0] * np.cos(beta) + v[:, 1] * np.sin(beta)
+        fy = -v[:, 0] * np.sin(beta) + v[:, 1] * np.cos(beta)
+        f3 = fx[:, None] * forward + fy[:, None] * up
+        n3 = fy[:, None] * forward - fx[:, None] * up      # f turned a right angle towards the sole
+        out += [ak + a * f3 + b * n3 for a, b in local]
+    return np.stack(out, 1)
+
+
 def _turn(J: np.ndarray, heads: np.ndarray, t: np.ndarray, params: WalkerParams):
     """The straight walk (along +x) bent onto a circle: each frame's body turned about the vertical
     by the heading ``turn_deg_s x t`` around its straight-line root, which now travels the arc."""
@@ -401,5 +446,10 @@ def synthetic_walk(
     Rc, centre = camera_pose(yaw, mid, distance, camera_height, pitch_deg)
     joints_c = (joints_w - centre) @ Rc.T
     head_c = (head_w - centre) @ Rc.T
+    feet_c = (walk_feet(params, joints_w, body) - centre) @ Rc.T
     j2, h2 = observe(camera, joints_c, head_c, noise_px, seed, "walker joint", "walker head point")
-    return SyntheticSequence(joints_c, head_c, j2, h2, camera, body, head, float(fps), name, float(noise_px))
+    f2 = camera.project(feet_c, "walker foot point")
+    if noise_px > 0:
+        f2 = f2 + np.random.default_rng([seed, 4]).normal(0.0, noise_px, f2.shape)
+    return SyntheticSequence(joints_c, head_c, j2, h2, camera, body, head, float(fps), name, float(noise_px),
+                             feet_c, f2)

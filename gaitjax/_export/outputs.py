@@ -39,15 +39,16 @@ def gait_files(gait: Gait, title: str) -> dict[str, str | bytes]:
 
 def gait_outputs(joints3d: np.ndarray, fps: float, floor: Floor | None = None, title: str = "gait",
                  feet: dict | None = None, points2d: np.ndarray | None = None,
-                 swaps: np.ndarray | None = None) -> tuple[dict, dict, list[str]]:
+                 swaps: np.ndarray | None = None, feet_in_events: bool = False) -> tuple[dict, dict, list[str]]:
     """``(result.json's "gait", files, log lines)`` of a reconstruction ``joints3d [N, 14, 3]``
     (camera frame, m; NaN where not reconstructed) at ``fps``, with the ``floor`` where known, the
     foot points where given, and the suspected leg swaps per frame: ``swaps [N]``, or those of the
-    input's 2-D points ``points2d [N, 14, 2]`` (``angles.leg_swaps``), else those of ``joints3d``."""
+    input's 2-D points ``points2d [N, 14, 2]`` (``angles.leg_swaps``), else those of ``joints3d``;
+    ``feet_in_events``: as ``analyse_gait``."""
     if swaps is None and points2d is not None:
         swaps = leg_swaps(points2d)
     try:
-        gait = analyse_gait(joints3d, fps, floor, feet, swaps)
+        gait = analyse_gait(joints3d, fps, floor, feet, swaps, feet_in_events)
     except InputError as exc:
         return ({"error": str(exc)}, {"report.html": report_html(title, fps, None, joints3d, str(exc))},
                 [f"warning: no gait analysis: {exc} (report.html says so)"])

@@ -40,6 +40,7 @@ class Gait:
     cycles : dict                       name -> float64[K, 101] over the steady cycles of its side
     cycle_frames : dict                 "R"/"L" -> [(start, end)] fractional frames of those cycles
     leg_swaps : bool[N]                 suspected leg swaps per input frame
+    events_from : str                   "heels" (the feet's) or "ankles"
     """
 
     fps: float
@@ -57,6 +58,7 @@ class Gait:
     cycle_frames: dict
     leg_swaps: np.ndarray
     notes: list
+    events_from: str = "ankles"
 
     @property
     def absent(self) -> list[str]:
@@ -83,7 +85,7 @@ class Gait:
                 "angles_absent": {k: "no foot points" for k in self.absent},
                 "cycles": {k: curve(v) for k, v in self.cycles.items() if len(v)},
                 "leg_swap_frames": [int(i) for i in np.flatnonzero(self.leg_swaps)],
-                "notes": self.notes}
+                "events_from": self.events_from, "notes": self.notes}
 
 
 def longest_run(joints3d: np.ndarray) -> tuple[int, int]:
@@ -96,11 +98,16 @@ def longest_run(joints3d: np.ndarray) -> tuple[int, int]:
 
 
 def analyse_gait(joints3d: np.ndarray, fps: float, floor: Floor | None = None,
-                 feet: dict[str, np.ndarray] | None = None, swaps: np.ndarray | None = None) -> Gait:
+                 feet: dict[str, np.ndarray] | None = None, swaps: np.ndarray | None = None,
+                 feet_in_events: bool = False) -> Gait:
     """The gait analysis of ``joints3d [N, 14, 3]`` (camera frame, m; NaN rows where not
     reconstructed) at ``fps``; ``floor`` where known; ``feet``: ``FOOT_POINTS`` -> ``[N, 3]`` camera
     frame, or None; ``swaps``: suspected leg swaps per frame of the input (default: from
-    ``joints3d``).
+    ``joints3d``).  The feet give the ankle angles and the exported foot markers; the floor, the
+    events and the step lengths come from them too only with ``feet_in_events`` (otherwise from
+    the ankles: reconstructed feet are noisier than the ankles they hang from, and on the CMU
+    walks at 2 px heel events put the step length 1.97 -> 3.25 cm and the cadence 0.66 -> 1.28
+    steps/min off, docs/design.md "Feet").
 
     Raises InputError (one line) for a walk too short for one gait cycle, or whose walking
     direction or floor cannot be estimated."""
@@ -119,12 +126,13 @@ def analyse_gait(joints3d: np.ndarray, fps: float, floor: Floor | None = None,
         if missing:
             raise InputError(f"feet: no {', '.join(missing)} (give all of {', '.join(FOOT_POINTS)})")
         fs = {k: np.asarray(v, dtype=np.float64)[first:end] for k, v in feet.items()}
-    lab = lab_frame(xs, fps, floor, fs)
-    events = detect_events(xs, fps, lab, fs)
+    fe = fs if feet_in_events else None
+    lab = lab_frame(xs, fps, floor, fe)
+    events = detect_events(xs, fps, lab, fe)
     violations = order_violations(events)
     jl = lab.to_lab(xs)
     fl = None if fs is None else {k: lab.to_lab(v) for k, v in fs.items()}
-    rows = steps(jl, fps, lab, events, violations, fl)
+    rows = steps(jl, fps, lab, events, violations, fl if feet_in_events else None)
     for r in rows:
         r["start_s"] += first / fps
         r["end_s"] += first / fps
@@ -137,15 +145,21 @@ def analyse_gait(joints3d: np.ndarray, fps: float, floor: Floor | None = None,
                          "(a cycle runs from one heel strike to the same foot's next)")
     curves = {k: np.array([normalise_cycle(v, a, b) for a, b in frames[k[-1].upper()]]).reshape(-1, 101)
               for k, v in ang.items() if k.endswith(("_r", "_l"))}
+    # a cycle with a frame the angle lacks (a foot point missed: the ankle's) is left out of its curve
+    curves = {k: c[np.isfinite(c).all(1)] for k, c in curves.items()}
     for k in ("pelvis_tilt", "pelvis_list", "pelvis_rotation"):
         curves[k] = np.array([normalise_cycle(ang[k], a, b) for a, b in frames["R"]]).reshape(-1, 101)
     if fs is None:
         notes.append("no foot points: the ankle stands for the heel and the toe (events, step lengths); the ankle "
                      "angles are absent")
+    elif not feet_in_events:
+        notes.append("the events, the floor and the step lengths come from the ankles; the feet give the ankle "
+                     "angles")
     if violations:
         notes.append(f"{len(violations)} gait event(s) out of order (HS R, TO L, HS L, TO R expected)")
     sw = leg_swaps(x) if swaps is None else np.asarray(swaps, dtype=bool)
-    return Gait(fps, first, end, lab, jl, fl, events, violations, rows, summary(rows), ang, curves, frames, sw, notes)
+    return Gait(fps, first, end, lab, jl, fl, events, violations, rows, summary(rows), ang, curves, frames, sw, notes,
+                "ankles" if fe is None else "heels")
 
 
 def _cycles(events: list[Event], lab: LabFrame, fps: float, violations: list[dict]):

@@ -17,9 +17,10 @@ from .._data.people import MIN_SEGMENT_FRAMES
 from .._data.model_json import read_head_model, read_segments
 from .._errors import InputError
 from .._export.outputs import gait_outputs
+from .._feet.feet import reconstruct_feet
 from .._model.distortion import undistort_pixels
 from .._perception.lengths import HEIGHT_RANGE, estimate_lengths, head_depths, scale_head
-from .._model.body import HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, HeadModel
+from .._model.body import FOOT_POINTS, HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, HeadModel
 from .._model.frames import sagittal_angles
 from .._model.joint_limits import limit_report
 from .._passes import first_pass_frames
@@ -108,6 +109,24 @@ def add_parser(sub) -> None:
                    f"{MIN_SEGMENT_FRAMES} frames are reported, not reconstructed). A single keypoint missing is "
                    "bridged however long (result.json: 'inferred'; the CSV's 'inferred' column), unless it is a "
                    "joint missing in every frame")
+    feet = p.add_mutually_exclusive_group()
+    feet.add_argument("--feet", dest="feet", action="store_const", const="on", default="auto",
+                      help="require the feet: each foot's heel and big toe (BODY_25, BODY_25B, MediaPipe) placed in "
+                      "3-D from their pixels and the reconstructed ankle (two depths each, walking knowledge, the "
+                      "smoothest sequence, then a rigid foot fitted to the pixels; the joints do not change). "
+                      "Default: the feet wherever the keypoints have them; an input without any foot point is an "
+                      "error with --feet")
+    feet.add_argument("--no-feet", dest="feet", action="store_const", const="off",
+                      help="leave the feet out even where the keypoints have them (the ankle angle is then absent, "
+                      "and the gait events and step lengths use the ankles)")
+    p.add_argument("--foot-lengths", nargs=3, type=positive_float, default=None, metavar=("AK_HE", "AK_TO", "HE_TO"),
+                   help="the feet's lengths (m): ankle to heel, ankle to big toe, heel to big toe, the same for both "
+                   "feet, as the detector's points lie. Default: each the larger of a prior (a share of thigh + shank "
+                   "measured on a real BODY_25B trial) and what the images show of it (result.json: feet)")
+    p.add_argument("--events-from", choices=("ankles", "heels"), default="ankles",
+                   help="what the gait events, the floor and the step lengths are read from where there are feet: "
+                   "the ankles (default: reconstructed feet are noisier than the ankles they hang from; on motion "
+                   "capture at 2 px heel events put step lengths and cadence twice as far off) or the heels and toes")
     p.add_argument("--no-gait", action="store_true",
                    help="skip the gait analysis: no report.html, gait.csv, angles.mot, joints.trc, joints.bvh, joints.c3d")
     add_flags(p, "reconstruct", ROOT)
@@ -160,9 +179,16 @@ def _inputs(args):
         log(f"{args.keypoints}: {fmt} keypoints (--format auto)", args.quiet or args.json)
     kp = read_keypoints(args.keypoints, fmt, args.min_confidence, args.max_gap, args.person,
                         (camera.cx, camera.cy), args.image_size)
+    if args.feet == "on" and (kp.feet2d is None or not np.isfinite(kp.feet2d).any()):
+        raise InputError(f"--feet: {args.keypoints} has no foot points (" + (
+            f"{fmt} keypoints have none: BODY_25, BODY_25B and MediaPipe do" if kp.feet2d is None else
+            f"every heel and big toe is missing or under --min-confidence {args.min_confidence:g}") + ")")
+    if args.feet == "off":
+        kp = dataclasses.replace(kp, feet2d=None, feet_confidence=None)
     if not distortion.is_zero:
         kp = dataclasses.replace(kp, joints2d=undistort_pixels(kp.joints2d, camera, distortion),
-                                 head2d=undistort_pixels(kp.head2d, camera, distortion))
+                                 head2d=undistort_pixels(kp.head2d, camera, distortion),
+                                 feet2d=None if kp.feet2d is None else undistort_pixels(kp.feet2d, camera, distortion))
     body = read_segments(args.segments) if args.segments is not None else \
         estimate_lengths(_seen(kp.joints2d, kp), camera, args.height)
     quiet = args.quiet or args.json
@@ -333,6 +359,14 @@ def run(args) -> int:
     best = padded(done, n, lambda i: i.best)
     inferred = padded(done, n, lambda i: i.inferred, False)
     labels, path = padded(done, n, lambda i: i.labels, -1), padded(done, n, lambda i: i.path, -1)
+    feet = None
+    if kp.feet2d is not None and np.isfinite(kp.feet2d).any():    # docs/design.md, "Feet"
+        given = None if args.foot_lengths is None else dict(zip(("ankle_heel", "ankle_toe", "heel_toe"), args.foot_lengths))
+        feet = reconstruct_feet(best, kp.feet2d, camera, body, args.fps, kp.feet_confidence, lengths=given,
+                                sigma_px=float(result.get("pixel_sigma_px") or 2.0))
+        result["feet"] = feet.as_dict()
+        arrays = dict(arrays, feet3d=np.stack([feet.points[k] for k in FOOT_POINTS], 1),
+                      feet=np.array(FOOT_POINTS))
     if floor is not None:
         result["floor"] = floor_report(floor, best, args.quiet or args.json)
     result["joint_limits"] = limit_report(best)          # the answer's frames outside the ranges of motion
@@ -368,12 +402,20 @@ def run(args) -> int:
         text.append(f"outside the joints' ranges of motion in {lim['frames']} frame(s), up to {lim['worst_deg']:.0f} "
                     "degrees: " + ", ".join(f"{k} {v}" for k, v in lim["by_angle"].items()))
     text += knowledge_lines(result.get("refine") or {})
+    if feet is not None:
+        f = result["feet"]
+        text.append("feet: heel and big toe in " + ", ".join(f"{k} {v}" for k, v in f["frames"].items())
+                    + f" frame(s); lengths ({f['lengths_from']}) ankle-heel {f['lengths_m']['ankle_heel']:.3f}, "
+                    f"ankle-toe {f['lengths_m']['ankle_toe']:.3f}, heel-toe {f['lengths_m']['heel_toe']:.3f} m "
+                    "(joints3d.npz: feet3d)")
     text.append(f"wrote {run_.out}/joints3d.csv (the {'refined' if refined else 'discrete'} answer), "
                 "joints3d.npz, result.json, reconstruction.png, angles.png"
                 + (", joints3d_discrete.csv" if "joints3d_discrete" in arrays else "")
                 + (", joints3d_floor.csv (floor frame)" if "joints3d_floor.csv" in files else ""))
     if not args.no_gait:      # the gait analysis, its exports and report.html (docs/design.md, "Gait analysis")
-        result["gait"], gait_files, gait_text = gait_outputs(best, args.fps, floor, title, points2d=kp.joints2d)
+        result["gait"], gait_files, gait_text = gait_outputs(best, args.fps, floor, title, points2d=kp.joints2d,
+                                                               feet=None if feet is None else feet.points,
+                                                               feet_in_events=args.events_from == "heels")
         files.update(gait_files)
         text += gait_text
     return run_.finish(result, files, text)

@@ -13,6 +13,7 @@ import numpy as np
 from .._errors import InputError
 from .._export.outputs import gait_files
 from .._gait.analysis import analyse_gait
+from .._model.body import FOOT_POINTS
 from .._model.floor import Floor
 from ._common import log, write_files
 
@@ -33,9 +34,9 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def load_result(folder: str) -> tuple[np.ndarray, float, dict]:
-    """``(joints3d [N, 14, 3] camera frame, fps, result.json)`` of a reconstruction folder; InputError
-    naming the file that is missing or unreadable."""
+def load_result(folder: str) -> tuple[np.ndarray, float, dict, np.ndarray | None]:
+    """``(joints3d [N, 14, 3] camera frame, fps, result.json, feet3d [N, 4, 3] or None)`` of a
+    reconstruction folder; InputError naming the file that is missing or unreadable."""
     d = Path(folder)
     if not d.is_dir():
         raise InputError(f"{folder}: not a folder (give the --out folder of 'gaitjax reconstruct')")
@@ -46,6 +47,7 @@ def load_result(folder: str) -> tuple[np.ndarray, float, dict]:
     try:
         with np.load(npz) as z:
             joints, fps = np.asarray(z["joints3d"], dtype=np.float64), float(z["fps"])
+            feet = np.asarray(z["feet3d"], dtype=np.float64) if "feet3d" in z else None
     except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
         raise InputError(f"{npz}: not a reconstruction's joints3d.npz ({exc})") from None
     try:
@@ -54,11 +56,13 @@ def load_result(folder: str) -> tuple[np.ndarray, float, dict]:
         raise InputError(f"{js}: not readable JSON ({exc})") from None
     if joints.ndim != 3 or joints.shape[1:] != (14, 3):
         raise InputError(f"{npz}: joints3d has shape {joints.shape}, expected [frames, 14, 3]")
-    return joints, fps, result
+    if feet is not None and feet.shape != (len(joints), len(FOOT_POINTS), 3):
+        raise InputError(f"{npz}: feet3d has shape {feet.shape}, expected [{len(joints)}, {len(FOOT_POINTS)}, 3]")
+    return joints, fps, result, feet
 
 
 def run(args) -> int:
-    joints, fps, result = load_result(args.result_dir)
+    joints, fps, result, feet = load_result(args.result_dir)
     fl = result.get("floor")
     floor = None if not fl else Floor.from_normal(fl["up"], fl.get("camera_height_m"))
     swaps = result.get("gait", {}).get("leg_swap_frames")
@@ -66,7 +70,9 @@ def run(args) -> int:
     if swaps is not None:
         mask = np.zeros(len(joints), dtype=bool)
         mask[[i for i in swaps if 0 <= i < len(joints)]] = True
-    gait = analyse_gait(joints, fps, floor, swaps=mask)
+    heels = result.get("gait", {}).get("events_from") == "heels"          # as reconstruct's --events-from
+    gait = analyse_gait(joints, fps, floor, None if feet is None else dict(zip(FOOT_POINTS, np.moveaxis(feet, 1, 0))),
+                        swaps=mask, feet_in_events=heels)
     name = os.path.basename(os.path.normpath(str(result.get("input", args.result_dir))))
     title = f"{name}: {len(joints)} frames at {fps:g} fps"
     files = gait_files(gait, title)
