@@ -67,6 +67,11 @@ BANDAI: dict[str, str] = {
     "RKN": "LowerLeg_R", "LKN": "LowerLeg_L", "RAK": "Foot_R", "LAK": "Foot_L",
 }
 PRESETS: dict[str, dict[str, str]] = {"cmu-daz": CMU_DAZ, "bandai": BANDAI}
+#: Per preset, the BVH point at each big toe (``RTO``, ``LTO``): the end of the foot's chain.
+TOES: dict[str, dict[str, str]] = {"cmu-daz": {"RTO": "rFoot_End", "LTO": "lFoot_End"},
+                                   "bandai": {"RTO": "Toes_R_End", "LTO": "Toes_L_End"}}
+#: The toe heights (over the walk) under this quantile are the stance frames that set the sole.
+STANCE_QUANTILE = 0.3
 #: ``joint_map="auto"``: the preset whose joint names the file has.
 AUTO = "auto"
 UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
@@ -120,6 +125,9 @@ class BvhJoints:
         (+Y for BVH files that follow the usual Y-up convention).
     preset : str or None
         The built-in joint map used (``PRESETS``), None for one given as a file or a mapping.
+    feet : float64[F, 4, 3] or None
+        Heel and big toe per side (``FOOT_POINTS``), metres, world frame, for a preset's
+        skeleton (``foot_points``); None for a joint map given as a file or a mapping.
     """
 
     joints: np.ndarray
@@ -128,6 +136,38 @@ class BvhJoints:
     source_frames: np.ndarray
     up_axis: np.ndarray
     preset: str | None = None
+    feet: np.ndarray | None = None
+
+
+def foot_points(pos: np.ndarray, rot: np.ndarray, names, jmap: Mapping[str, str], toes: Mapping[str, str],
+                up: np.ndarray) -> np.ndarray:
+    """``[F, 4, 3]``: heel and big toe per side (``FOOT_POINTS``) of a skeleton's world positions
+    ``pos [F, J, 3]`` and global rotations ``rot [F, J, 3, 3]``.
+
+    The toe is the BVH point ``toes`` names.  A BVH has no heel, so the heel is a virtual marker:
+    the point rigid in the ankle joint's frame at ``_feet.postures.PRIOR_SHARE``'s distance from
+    the ankle (scaled by the toe's) and angle from the toe (their triangle's), on the sole's side;
+    the sole's side is the world's down in the ankle's frame, averaged over the stance frames
+    (the toe's height under its ``STANCE_QUANTILE``), where the foot is about level."""
+    from .._feet.fit import template
+    from .._feet.postures import PRIOR_SHARE
+    tmpl = template(PRIOR_SHARE)
+    cos = tmpl[0] @ tmpl[1] / (np.linalg.norm(tmpl[0]) * np.linalg.norm(tmpl[1]))
+    out = []
+    for side in "RL":
+        ak, to = names.index(jmap[f"{side}AK"]), names.index(toes[f"{side}TO"])
+        Rt = np.swapaxes(rot[:, ak], -1, -2)
+        toe_local = np.median(np.einsum("fij,fj->fi", Rt, pos[:, to] - pos[:, ak]), 0)
+        height = pos[:, to] @ up
+        stance = height <= np.quantile(height, STANCE_QUANTILE)
+        down = np.einsum("fij,j->fi", Rt[stance], -up).mean(0)
+        e1 = toe_local / np.linalg.norm(toe_local)
+        e2 = down - (down @ e1) * e1
+        e2 /= np.linalg.norm(e2)
+        reach = np.linalg.norm(toe_local) * np.linalg.norm(tmpl[0]) / np.linalg.norm(tmpl[1])
+        heel_local = reach * (cos * e1 + np.sqrt(1.0 - cos * cos) * e2)
+        out += [pos[:, ak] + np.einsum("fij,j->fi", rot[:, ak], heel_local), pos[:, to]]
+    return np.stack(out, 1)
 
 
 def preset_for(names, src: str) -> str:
@@ -246,4 +286,7 @@ def load_bvh_joints(path, joint_map: str | Mapping[str, str] = AUTO,
     up = np.zeros(3)
     k = int(np.argmax(np.abs(up_vec)))
     up[k] = 1.0 if up_vec[k] >= 0 else -1.0
-    return BvhJoints(joints, rot[:, cols[JOINTS.index("NCK")]], float(fps), where, up, preset)
+    feet = None
+    if preset in TOES and all(b in bvh.names for b in TOES[preset].values()):
+        feet = foot_points(pos * scale, rot, bvh.names, jmap, TOES[preset], up)
+    return BvhJoints(joints, rot[:, cols[JOINTS.index("NCK")]], float(fps), where, up, preset, feet)

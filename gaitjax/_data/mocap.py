@@ -152,7 +152,13 @@ def mocap_sequence(
     j2, h2 = observe(camera, joints_c, head_c, noise_px, seed, "capture joint", "head point")
     if noise_px > 0:
         h2[:, 0] = j2[:, 0]          # one neck detection: the head's NCK is the body's
+    feet_c = feet2d = None
+    if bvh.feet is not None:         # their noise drawn after the joints' and head's
+        feet_c = (bvh.feet @ W.T - centre_w) @ Rc.T
+        feet2d = camera.project(feet_c, "capture foot point")
+        if noise_px > 0:
+            feet2d = feet2d + np.random.default_rng([seed, 4]).normal(0.0, noise_px, feet2d.shape)
     seq = SyntheticSequence(joints_c, head_c, j2, h2, camera, measured_body(joints_w), head,
-                            float(bvh.fps), name, float(noise_px))
+                            float(bvh.fps), name, float(noise_px), feet_c, feet2d)
     R_world = Rc @ W
     return seq, MocapView(R_world, W.T @ centre_w, W[0])

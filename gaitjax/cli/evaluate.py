@@ -17,6 +17,7 @@ from .._data.model_json import camera_json, head_model_json, segments_json
 from .._data.openpose import openpose_frames
 from .._data.walker import VIEWS
 from .._errors import InputError
+from .._model.body import JOINT_INDEX
 from .._metrics import evaluate
 from .._pipeline import Observations
 from .._report.figures import stick_figure_png
@@ -188,25 +189,42 @@ def add_parser(sub) -> None:
 
 
 def export_files(seq, obs) -> dict[str, str]:
-    """The files of ``--export-openpose``: keypoints/ and the side files reconstruct takes."""
+    """The files of ``--export-openpose``: keypoints/ (with the capture's heels and big toes where
+    it has them, ``BvhJoints.feet``) and the side files reconstruct takes."""
     files = {f"keypoints/{k}": v for k, v in openpose_frames(obs.joints2d, obs.head2d, confidence=obs.confidence,
-                                                             head_confidence=obs.head_confidence).items()}
+                                                             head_confidence=obs.head_confidence,
+                                                             feet2d=seq.feet2d).items()}
     files["camera.json"] = camera_json(seq.camera)
     files["segments.json"] = segments_json(seq.body)
     files["head_model.json"] = head_model_json(seq.head)
     return files
 
 
-def reconstruct_command(export_dir: str, fps: float, args, noise_floor: float = 0.0) -> str:
+def reconstruct_command(export_dir: str, fps: float, args, noise_floor: float = 0.0, feet: dict | None = None) -> str:
     """The ``reconstruct`` command that runs the same on the OpenPose export (``noise_floor``: the
-    share of the person's image height evaluate floored the pixel noise at)."""
+    share of the person's image height evaluate floored the pixel noise at; ``feet``: the
+    capture's foot lengths, ``measured_foot_lengths``)."""
     d = export_dir.rstrip("/")
     return (f"gaitjax reconstruct {d}/keypoints --camera {d}/camera.json --segments {d}/segments.json "
             f"--head-model {d}/head_model.json --fps {fps:g} --solver {args.solver} --rules {args.rules} "
             f"--root {'torso' if args.root == 'torso' else 'pnp'} "
             f"--merge-mm {args.merge_mm:g} --stance-weight {args.stance_weight:g} --traits {args.traits} "
             f"--noise-floor {100 * noise_floor:g}"
-            + (f" --k {args.k}" if args.k is not None else "") + (" --no-refine" if args.no_refine else ""))
+            + (f" --k {args.k}" if args.k is not None else "") + (" --no-refine" if args.no_refine else "")
+            + ("" if feet is None else " --foot-lengths " + " ".join(f"{feet[k]:.5f}" for k in ("ankle_heel", "ankle_toe",
+                                                                                              "heel_toe"))))
+
+
+def measured_foot_lengths(seq) -> dict | None:
+    """The capture's foot lengths (m; medians over frames, both feet), or None without feet."""
+    if seq.feet3d is None:
+        return None
+    f, x = seq.feet3d, seq.joints3d
+    d = lambda a, b: np.linalg.norm(a - b, axis=-1)  # noqa: E731
+    ak = {s: x[:, JOINT_INDEX[f"{s}AK"]] for s in "RL"}
+    return {"ankle_heel": float(np.median(np.concatenate([d(f[:, 0], ak["R"]), d(f[:, 2], ak["L"])]))),
+            "ankle_toe": float(np.median(np.concatenate([d(f[:, 1], ak["R"]), d(f[:, 3], ak["L"])]))),
+            "heel_toe": float(np.median(np.concatenate([d(f[:, 0], f[:, 1]), d(f[:, 2], f[:, 3])])))}
 
 
 def evaluate_settings(args, **fixed):
@@ -250,7 +268,8 @@ def run(args) -> int:
     run_.stamp(result, interp.timings)
     if export is not None:
         result["export_openpose"] = str(export)
-        result["reconstruct_command"] = reconstruct_command(str(export), seq.fps, args, settings.refine.noise_floor)
+        result["reconstruct_command"] = reconstruct_command(str(export), seq.fps, args, settings.refine.noise_floor,
+                                                           measured_foot_lengths(seq))
 
     title = f"{os.path.basename(args.bvh)}, view {seq.view}, {obs.frames} frames at {seq.fps:g} fps, noise {seq.noise_px:g} px"
     if info is not None:
