@@ -17,8 +17,9 @@ rotation ``R0_t`` (``start_rotations``); Levenberg-Marquardt (optimistix) finds 
   forwards, and without this the fit can slide over to it;
 - ``RIDGE d``, which keeps frames padded into a window determined.
 
-Windows of ``WINDOW`` frames (padded to it, so one compilation serves every run) are solved at
-once (vmap) and cross-faded over ``OVERLAP`` frames (``_continuous/windows``).
+Windows of ``WINDOW`` frames (a short run padded to it) are solved ``BATCH`` at a time (vmap; the
+last batch padded with copies), so that one compilation serves every run of every length, and
+cross-faded over ``OVERLAP`` frames (``_continuous/windows``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from .._model.camera import Camera, Intrinsics
 from .._model.geometry import so3_exp
 from .postures import AHEAD_MIN, AHEAD_TOL, ANKLE_RANGE_DEG, ANKLE_TOL_DEG, LATERAL_TOL
 
-WINDOW, OVERLAP = 32, 8
+WINDOW, OVERLAP, BATCH = 32, 8, 4
 RIDGE = 1e-3
 MAX_STEPS = 50
 
@@ -123,10 +124,12 @@ def fit_foot(heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, knee: np.ndar
     real = pad(np.ones(T), 0.0)
     smooth = real[:, 2:] * real[:, 1:-1] * real[:, :-2]
     w = pad(weight, 0.0) * real[..., None]
-    d = _solve(jnp.asarray(pad(R0, None)), jnp.asarray(pad(ankle, None)), jnp.asarray(pad(knee, None)),
-               jnp.asarray(pad(frame, None)), jnp.asarray(pad(pixels, None)), jnp.asarray(w), jnp.asarray(smooth), jnp.asarray(tmpl),
-               jnp.asarray(camera.as_array()), float(accel_tol), float(sigma))
-    d = np.asarray(d, dtype=np.float64)
+    inputs = [pad(R0, None), pad(ankle, None), pad(knee, None), pad(frame, None), pad(pixels, None), w, smooth]
+    extra = -len(spans) % BATCH
+    inputs = [np.concatenate([x, np.repeat(x[-1:], extra, 0)]) for x in inputs]
+    fixed = (jnp.asarray(tmpl), jnp.asarray(camera.as_array()), float(accel_tol), float(sigma))
+    d = np.concatenate([np.asarray(_solve(*(jnp.asarray(x[b: b + BATCH]) for x in inputs), *fixed), dtype=np.float64)
+                        for b in range(0, len(inputs[0]), BATCH)])[:len(spans)]
     R = so3_exp(d, np) @ pad(R0, None)
     rel = np.einsum("bwij,pj->bwpi", R, tmpl)
     parts = [(a, b, rel[i, : b - a]) for i, (a, b) in enumerate(spans)]
