@@ -53,4 +53,8 @@ def test_reconstruct_and_score_a_real_camera(tmp_path, capsys):
         # one camera, a person balancing, the discrete answer: not accurate, but in the right place
         # (a wrong axis or extrinsic puts it metres off)
         assert s["mpjpe_mm"] < 600 and s["rootrel_mpjpe_mm"] < 300 and s["pa_mpjpe_mm"] < 200, s
+        # BODY_25B has heels and big toes: reconstructed, and scored against the reference's own
+        f = s["feet"]
+        assert f["ankle_frames"] == {"r": FRAMES, "l": FRAMES} and f["mm"] < 600, f
+        assert all(v["from_ankle_mm"] < 150 for v in f["points"].values()), f
     assert abs(tri["mpjpe_mm"] - trc["mpjpe_mm"]) < 60                # the two references agree to a few cm

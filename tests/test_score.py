@@ -12,7 +12,7 @@ from gaitjax._data.calibration import read_calibrated_camera
 from gaitjax._data.trc import read_trc, to_world, trc_joints
 from gaitjax._errors import InputError
 from gaitjax._model.body import JOINTS
-from gaitjax._scoring import score
+from gaitjax._scoring import score, score_feet
 from gaitjax.cli import main
 from gaitjax.cli.reconstruct import joints_csv
 
@@ -68,15 +68,38 @@ def test_one_joint_moved_and_frames_skipped():
         score(ref[:, :13], ref)
 
 
-def _result_dir(tmp, joints, csv=False):
+def _result_dir(tmp, joints, csv=False, feet=None):
     tmp.mkdir(parents=True)
     if csv:
         (tmp / "joints3d.csv").write_text(joints_csv(joints))
     else:
         buf = io.BytesIO()
-        np.savez(buf, joints3d=joints, joints=np.array(JOINTS))
+        np.savez(buf, joints3d=joints, joints=np.array(JOINTS), **({} if feet is None else {"feet3d": feet}))
         (tmp / "joints3d.npz").write_bytes(buf.getvalue())
     return tmp
+
+
+def reference_feet(name="cam02"):
+    """The TRC excerpt's heels and big toes (``FOOT_POINTS``) in camera ``name``'s frame."""
+    trc = read_trc(TRC)
+    pts = np.stack([trc.marker(m) for m in ("RHeel", "RBigToe", "LHeel", "LBigToe")], 1)
+    return read_calibrated_camera(CALIB, name).to_camera(to_world(pts))
+
+
+def test_the_feet_are_scored_against_the_reference_s():
+    """Feet shifted with their joints: the shift as the error, nothing from the ankle, the same ankle
+    angles; one toe moved 5 cm in one frame, one heel missing in another; the offset."""
+    ref, feet = reference(), reference_feet()
+    x, f = ref + SHIFT, feet + SHIFT
+    f[3, 1] += np.array([0.05, 0.0, 0.0])
+    f[5, 2] = np.nan
+    s = score_feet(x, f, ref, feet)
+    assert s["points"]["RHE"] == {"frames": 20, "mm": pytest.approx(130.0), "from_ankle_mm": pytest.approx(0.0, abs=1e-9)}
+    assert s["points"]["RTO"]["from_ankle_mm"] == pytest.approx(50.0 / 20)
+    assert s["points"]["LHE"]["frames"] == 19 and s["ankle_frames"] == {"r": 20, "l": 19}
+    assert s["ankle_rmse_deg"]["l"] == pytest.approx(0.0, abs=1e-6) and s["ankle_rmse_deg"]["r"] > 0.1
+    shifted = score_feet(ref[1:], feet[1:], ref, feet, offset=1)
+    assert shifted["mm"] == pytest.approx(0.0, abs=1e-9) and shifted["points"]["LTO"]["frames"] == 19
 
 
 def run(argv, capsys, status=0):
@@ -89,10 +112,11 @@ def test_the_command_end_to_end(tmp_path, capsys):
     ref = reference()
     x = ref + SHIFT
     x[7] = np.nan
-    res = _result_dir(tmp_path / "res", x)
+    res = _result_dir(tmp_path / "res", x, feet=reference_feet() + SHIFT)
     out = json.loads(run(["score", str(res), "--reference", str(TRC), "--camera", str(CALIB), "--camera-name",
                           "cam02", "--json"], capsys).out)
     assert out["camera"] == "cam_02" and out["reference"]["kind"] == "trc"
+    assert out["feet"]["mm"] == pytest.approx(130.0) and out["feet"]["ankle_frames"] == {"r": 19, "l": 19}
     assert out["mpjpe_mm"] == pytest.approx(130.0) and out["rootrel_mpjpe_mm"] == pytest.approx(0.0, abs=1e-6)
     assert out["frames"]["scored"] == 19 and out["frames"]["skipped_reconstruction"] == 1
     assert json.loads((res / "score.json").read_text()) == out

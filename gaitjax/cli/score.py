@@ -14,11 +14,13 @@ import numpy as np
 from .._data.calibration import camera_of_folder, is_calibration, read_calibration, select_camera
 from .._data.formats import detect
 from .._data.model_json import read_json
+from .._data.openpose import FOOT_INDEX
 from .._data.triangulate import keypoint_joints, triangulate_folders
 from .._data.trc import POSE2SIM_AXES, axes_matrix, read_trc, to_world, trc_joints
 from .._errors import InputError
-from .._model.body import JOINTS
-from .._scoring import score
+from .._export.trc import MARKERS as TRC_MARKERS
+from .._model.body import FOOT_POINTS, JOINTS
+from .._scoring import score, score_feet
 from ._common import log, nonneg_float, print_json, write_files
 
 
@@ -63,6 +65,19 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
     p.add_argument("--quiet", action="store_true", help="no log on stderr")
     p.set_defaults(func=run)
+
+
+def read_feet3d(folder: str | os.PathLike) -> np.ndarray | None:
+    """``float64[frames, 4, 3]``: a reconstruction folder's feet (``joints3d.npz``'s ``feet3d``), or
+    None where it has none."""
+    npz = Path(folder) / "joints3d.npz"
+    if not npz.is_file():
+        return None
+    try:
+        with np.load(npz) as z:
+            return np.asarray(z["feet3d"], dtype=np.float64) if "feet3d" in z else None
+    except (OSError, ValueError) as err:
+        raise InputError(f"{npz}: cannot read feet3d: {err}") from None
 
 
 def read_joints3d(folder: str | os.PathLike) -> np.ndarray:
@@ -139,8 +154,10 @@ def _layout(folders, fmt: str) -> str:
     return "body25" if k == "openpose" else k
 
 
-def reference_joints(args, cameras: dict, camera) -> tuple[np.ndarray, dict]:
-    """The reference ``[frames, 14, 3]`` in ``camera``'s frame, and what it is, for score.json."""
+def reference_joints(args, cameras: dict, camera) -> tuple[np.ndarray, dict, np.ndarray | None]:
+    """The reference ``[frames, 14, 3]`` in ``camera``'s frame, what it is (for score.json), and its
+    feet ``[frames, 4, 3]`` (``FOOT_POINTS``: the TRC's ``RHeel``, ``RBigToe``, ... markers, or the
+    cameras' triangulated heels and big toes), None where it has none."""
     if args.reference is not None:
         axes_matrix(args.reference_axes)
         markers = None
@@ -148,15 +165,21 @@ def reference_joints(args, cameras: dict, camera) -> tuple[np.ndarray, dict]:
             markers = read_json(args.marker_map, "marker map")
             if not isinstance(markers, dict):
                 raise InputError(f"{args.marker_map}: a marker map is an object {{joint: marker or [two markers]}}")
-        world = to_world(trc_joints(read_trc(args.reference), markers), args.reference_axes)
+        trc = read_trc(args.reference)
+        world = to_world(trc_joints(trc, markers), args.reference_axes)
+        names = [TRC_MARKERS[k] for k in FOOT_POINTS]
+        feet = None
+        if all(n in trc.markers for n in names):
+            feet = camera.to_camera(to_world(np.stack([trc.marker(n) for n in names], 1), args.reference_axes))
         return camera.to_camera(world), {"kind": "trc", "file": os.fspath(args.reference),
-                                         "axes": args.reference_axes, "marker_map": args.marker_map}
+                                         "axes": args.reference_axes, "marker_map": args.marker_map}, feet
     pairs = _camera_folders(args.reference_cameras, cameras)
     layout = _layout([f for _, f in pairs], args.reference_format)
     kp = triangulate_folders([f for _, f in pairs], [c for c, _ in pairs], layout, args.min_confidence)
     return camera.to_camera(keypoint_joints(kp, layout)), {
         "kind": "triangulated", "cameras": [c.name for c, _ in pairs], "folders": [f for _, f in pairs],
-        "layout": layout, "includes_scored_camera": camera.name in [c.name for c, _ in pairs]}
+        "layout": layout, "includes_scored_camera": camera.name in [c.name for c, _ in pairs]}, \
+        camera.to_camera(kp[:, list(FOOT_INDEX)])
 
 
 def text_lines(s: dict) -> list[str]:
@@ -170,6 +193,13 @@ def text_lines(s: dict) -> list[str]:
              f"root {s['root_error_mm']:.1f} mm, gross {100 * s['gross_error_rate']:.1f} %",
              "joint   MPJPE  root-rel     PA (mm)"]
     lines += [f"{j:<5} {v['mpjpe']:7.1f} {v['rootrel']:9.1f} {v['pa']:6.1f}" for j, v in s["per_joint_mm"].items()]
+    if "feet" in s:
+        f = s["feet"]
+        fmt = lambda v, u: "-" if v is None else f"{v:.1f}{u}"  # noqa: E731
+        lines.append("feet: heels and big toes " + ", ".join(f"{k} {fmt(v['mm'], ' mm')} ({fmt(v['from_ankle_mm'], ' mm')} "
+                                                             "from its ankle)" for k, v in f["points"].items())
+                     + f"; ankle angle RMSE right {fmt(f['ankle_rmse_deg']['r'], ' deg')}, left "
+                     f"{fmt(f['ankle_rmse_deg']['l'], ' deg')}")
     return lines
 
 
@@ -179,10 +209,13 @@ def run(args) -> int:
     cameras = read_calibration(args.camera)
     camera = select_camera(cameras, args.camera_name, str(args.camera))
     joints = read_joints3d(args.result)
-    reference, what = reference_joints(args, cameras, camera)
+    reference, what, reference_feet = reference_joints(args, cameras, camera)
     result = {"result": os.fspath(args.result), "camera": camera.name, "frames_offset": args.frames_offset,
               "reference": what}
     result.update(score(joints, reference, args.frames_offset))
+    feet = read_feet3d(args.result)
+    if feet is not None and reference_feet is not None:
+        result["feet"] = score_feet(joints, feet, reference, reference_feet, args.frames_offset)
     out = Path(args.out if args.out is not None else args.result)
     write_files(out, {"score.json": json.dumps(result, indent=2) + "\n"})
     if args.json:
