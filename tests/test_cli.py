@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from gaitjax.cli import main
@@ -26,6 +27,10 @@ def test_demo_json_and_files(tmp_path, capsys):
     assert result["frames"] == 9 and len(result["candidates_per_frame"]) == 9
     assert set(result["per_joint_error_mm"]["RKN"]) == {"mean", "var"}
     assert abs(result["astar"]["cost"] - result["exact"]["cost"]) <= 1e-6 * result["exact"]["cost"]
+    # the walker's feet, noise-free, from the refined ankles (a few mm off): within a centimetre
+    assert result["feet"]["frames"] == {k: 9 for k in ("RHE", "RTO", "LHE", "LTO")}
+    assert result["feet"]["error_mm"] < 10 and result["feet"]["ankle_rmse_deg"] < 3
+    assert np.load(out / "joints3d.npz")["feet3d"].shape == (9, 4, 3)
     names = {p.name for p in out.iterdir()}
     assert names == {"result.json", "per_joint_errors.md", "stick_figures.png", "joints3d.npz"}
     assert json.loads((out / "result.json").read_text())["mpjpe_mm"] == result["mpjpe_mm"]

@@ -61,6 +61,12 @@ def _sagittal(d: np.ndarray, frame: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(_dot(d, frame[..., 0]), -_dot(d, frame[..., 1])))
 
 
+def ankle_angle(knee: np.ndarray, ankle: np.ndarray, heel: np.ndarray, toe: np.ndarray) -> np.ndarray:
+    """``float64[N]`` degrees: 90 less the angle between the shank (ankle -> knee) and the foot (heel
+    -> toe), positive dorsiflexion; points ``[N, 3]`` in any one frame."""
+    return 90.0 - np.degrees(np.arccos(np.clip(_dot(_unit(knee - ankle), _unit(toe - heel)), -1, 1)))
+
+
 def joint_angles(joints_lab: np.ndarray, heading_lab: np.ndarray, feet_lab: dict | None = None) -> dict[str, np.ndarray]:
     """``{name: float64[N]}`` (degrees) of ``NAMES`` from lab-frame joints ``[N, 14, 3]``, the
     per-frame walking direction ``[N, 3]`` and, where given, the lab-frame foot points; the
@@ -83,8 +89,8 @@ def joint_angles(joints_lab: np.ndarray, heading_lab: np.ndarray, feet_lab: dict
         u, w = _unit(thigh), _unit(shank)
         out[f"knee_angle_{s.lower()}"] = np.degrees(np.arctan2(-_dot(np.cross(u, w), P[..., 2]), _dot(u, w)))
         if has_feet:
-            foot = _unit(feet_lab[f"{s}TO"] - feet_lab[f"{s}HE"])
-            out[f"ankle_angle_{s.lower()}"] = 90.0 - np.degrees(np.arccos(np.clip(_dot(-w, foot), -1, 1)))
+            out[f"ankle_angle_{s.lower()}"] = ankle_angle(x[:, J[f"{s}KN"]], x[:, J[f"{s}AK"]], feet_lab[f"{s}HE"],
+                                                          feet_lab[f"{s}TO"])
         upper = x[:, J[f"{s}EB"]] - x[:, J[f"{s}SH"]]
         fore = x[:, J[f"{s}WR"]] - x[:, J[f"{s}EB"]]
         out[f"arm_flex_{s.lower()}"] = _sagittal(upper, T)

@@ -11,6 +11,9 @@ import numpy as np
 
 from .._data.walker import VIEWS, WalkerParams, parse_view, synthetic_walk
 from .._data.walker_population import WALKER_PRESETS, walker_named
+from .._feet.feet import reconstruct_feet
+from .._gait.angles import ankle_angle
+from .._model.body import FOOT_POINTS, JOINT_INDEX
 from .._metrics import evaluate
 from .._pipeline import Observations
 from .._report.figures import stick_figure_png
@@ -67,6 +70,20 @@ def walker_of(args) -> WalkerParams:
     return dataclasses.replace(walker_named(args.walker, args.walker_seed), **given)
 
 
+def feet_errors(feet, seq, best: np.ndarray) -> dict:
+    """``error_mm`` (mean distance of the recovered heels and toes from the truth's) and
+    ``ankle_rmse_deg`` (both ankles' angle, every frame, the recovered shank and foot against the
+    true ones) of the demo's feet on the recovered joints ``best``."""
+    truth = {k: seq.feet3d[:, i] for i, k in enumerate(FOOT_POINTS)}
+    err = np.mean([np.nanmean(np.linalg.norm(feet.points[k] - truth[k], axis=-1)) for k in FOOT_POINTS])
+    d = []
+    for s in "RL":
+        kn, ak = (JOINT_INDEX[f"{s}{j}"] for j in ("KN", "AK"))
+        d.append(ankle_angle(seq.joints3d[:, kn], seq.joints3d[:, ak], truth[f"{s}HE"], truth[f"{s}TO"])
+                 - ankle_angle(best[:, kn], best[:, ak], feet.points[f"{s}HE"], feet.points[f"{s}TO"]))
+    return {"error_mm": 1000.0 * float(err), "ankle_rmse_deg": float(np.sqrt(np.nanmean(np.square(d))))}
+
+
 def run(args) -> int:
     run_ = Run(args, "gaitjax-out")
     name, _ = parse_view(args.view)
@@ -88,6 +105,9 @@ def run(args) -> int:
         result["fr_threshold_mm"] = 1000.0 * settings.search.fr_threshold
     if interp.revised is not None:
         result.update(paths_report(interp, seq.joints3d, settings.selection))
+    feet = reconstruct_feet(interp.best, seq.feet2d, seq.camera, seq.body, seq.fps,
+                            sigma_px=float(interp.pixel_sigma) or 1.0)        # docs/design.md, "Feet"
+    result["feet"] = feet.as_dict() | feet_errors(feet, seq, interp.best)
     t_soft = time.perf_counter()
     extra, arrays = continuous_outputs(args, interp)
     result.update(extra)
@@ -97,11 +117,15 @@ def run(args) -> int:
 
     title = f"synthetic walker, view {seq.view}, {args.frames} frames, noise {seq.noise_px:g} px"
     buf = io.BytesIO()
-    np.savez(buf, truth=seq.joints3d, recovered=interp.best, path=interp.path, labels=interp.labels, **arrays)
+    np.savez(buf, truth=seq.joints3d, recovered=interp.best, path=interp.path, labels=interp.labels,
+             feet_truth=seq.feet3d, feet3d=np.stack([feet.points[k] for k in FOOT_POINTS], 1), **arrays)
     files = {
         "joints3d.npz": buf.getvalue(),
         "per_joint_errors.md": per_joint_markdown(result["per_joint_error_mm"], f"Per-joint position error, {title}"),
         "stick_figures.png": stick_figure_png(seq.joints3d, interp.best, title),
     }
-    text = summary_lines(result) + [f"wrote {run_.out}/result.json, per_joint_errors.md, stick_figures.png, joints3d.npz"]
+    f = result["feet"]
+    text = summary_lines(result) + [
+        f"feet: heels and big toes {f['error_mm']:.1f} mm from the truth, ankle angle RMSE {f['ankle_rmse_deg']:.1f} deg",
+        f"wrote {run_.out}/result.json, per_joint_errors.md, stick_figures.png, joints3d.npz"]
     return run_.finish(result, files, text)
