@@ -192,7 +192,9 @@ def one(data: str, camera: str, run: str, segments: str, height: float, tmp: str
         s = score(out, data, camera, ref, os.path.join(out, f"score_{name}"))
         row[name] = s if "error" in s else {k: s[k] for k in (
             "mpjpe_mm", "rootrel_mpjpe_mm", "pa_mpjpe_mm", "root_error_mm", "gross_error_rate", "root_offset_mm",
-            "frames", "per_joint_mm")}
+            "frames", "per_joint_mm", "feet") if k in s}
+    if result.get("feet"):
+        row["feet"] = result["feet"]
     return row
 
 
@@ -255,6 +257,28 @@ def table(rows: list[dict], meta: dict) -> str:
         lines.append(f"| {r['camera']} | {r['run']} | {r['status']} | {scored} | {_cell(r, 'others')} | "
                      f"{_cell(r, 'trc')} | {'-' if gap is None else f'{gap:.0f}'} | "
                      f"{'-' if est is None else f'{est:.2f}'} | {noise} | {r['wall_s']:.0f} |")
+    feet = [r for r in rows if any(isinstance(r.get(k), dict) and "feet" in r[k] for k in ("others", "trc"))]
+    if feet:
+        lines += ["", "The feet (BODY_25B's heels and big toes, placed from the reconstructed ankles; `gaitjax score`'s "
+                  "`feet`): the heels' and toes' mean distance from the reference's (absolute, and each from its own "
+                  "ankle, mm), and each foot's ankle angle RMSE (°), the reconstruction's shank and foot against the "
+                  "reference's; the foot lengths `reconstruct` estimated (ankle-heel, ankle-toe, heel-toe, m).", "",
+                  "| camera | lengths | others: feet mm / from ankle / ankle R / L ° | TRC: feet mm / from ankle / "
+                  "ankle R / L ° | foot lengths m |", "|---|---|---|---|---|"]
+        for r in feet:
+            cells = []
+            for k in ("others", "trc"):
+                f = (r.get(k) or {}).get("feet")
+                if not f:
+                    cells.append("-")
+                    continue
+                rel = [v["from_ankle_mm"] for v in f["points"].values() if v["from_ankle_mm"] is not None]
+                a = f["ankle_rmse_deg"]
+                fmt = lambda v: "-" if v is None else f"{v:.0f}"  # noqa: E731
+                cells.append(f"{fmt(f['mm'])} / {fmt(np.mean(rel) if rel else None)} / {fmt(a['r'])} / {fmt(a['l'])}")
+            fl = (r.get("feet") or {}).get("lengths_m") or {}
+            lens = " / ".join(f"{fl[k]:.3f}" for k in ("ankle_heel", "ankle_toe", "heel_toe") if k in fl) or "-"
+            lines.append(f"| {r['camera']} | {r['run']} | {cells[0]} | {cells[1]} | {lens} |")
     if "interrupted_after_runs" in meta:
         lines += ["", f"Interrupted: only the {meta['interrupted_after_runs']} run(s) above finished."]
     return "\n".join(lines) + "\n"
