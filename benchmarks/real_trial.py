@@ -259,8 +259,8 @@ def table(rows: list[dict], meta: dict) -> str:
                      f"{'-' if est is None else f'{est:.2f}'} | {noise} | {r['wall_s']:.0f} |")
     feet = [r for r in rows if any(isinstance(r.get(k), dict) and "feet" in r[k] for k in ("others", "trc"))]
     if feet:
-        lines += ["", "The feet (BODY_25B's heels and big toes, placed from the reconstructed ankles; `gaitjax score`'s "
-                  "`feet`): the heels' and toes' mean distance from the reference's (absolute, and each from its own "
+        lines += ["", "The feet (BODY_25B's heels and big toes, placed from the reconstructed ankles; "
+                  "`gaitjax score`'s `feet`): the heels' and toes' mean distance from the reference's (absolute, and each from its own "
                   "ankle, mm), and each foot's ankle angle RMSE (°), the reconstruction's shank and foot against the "
                   "reference's; the foot lengths `reconstruct` estimated (ankle-heel, ankle-toe, heel-toe, m).", "",
                   "| camera | lengths | others: feet mm / from ankle / ankle R / L ° | TRC: feet mm / from ankle / "

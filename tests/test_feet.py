@@ -128,7 +128,8 @@ def test_the_fit_takes_noise_out_of_the_chosen_feet():
         seq = synthetic_walk(view, frames=60, noise_px=2.0, seed=1)
         feet = reconstruct_feet(seq.joints3d, seq.feet2d, seq.camera, seq.body, seq.fps, sigma_px=2.0)
         truth = _truth(seq)
-        mean = lambda pts: np.mean([np.nanmean(np.linalg.norm(pts[k] - truth[k], axis=-1)) for k in truth])  # noqa: E731
+        def mean(pts):
+            return np.mean([np.nanmean(np.linalg.norm(pts[k] - truth[k], axis=-1)) for k in truth])
         assert mean(feet.points) < 0.7 * mean(feet.chosen), view
         assert mean(feet.points) < 0.025, view
 

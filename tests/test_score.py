@@ -94,7 +94,8 @@ def test_the_feet_are_scored_against_the_reference_s():
     f[3, 1] += np.array([0.05, 0.0, 0.0])
     f[5, 2] = np.nan
     s = score_feet(x, f, ref, feet)
-    assert s["points"]["RHE"] == {"frames": 20, "mm": pytest.approx(130.0), "from_ankle_mm": pytest.approx(0.0, abs=1e-9)}
+    assert s["points"]["RHE"] == {"frames": 20, "mm": pytest.approx(130.0),
+                                  "from_ankle_mm": pytest.approx(0.0, abs=1e-9)}
     assert s["points"]["RTO"]["from_ankle_mm"] == pytest.approx(50.0 / 20)
     assert s["points"]["LHE"]["frames"] == 19 and s["ankle_frames"] == {"r": 20, "l": 19}
     assert s["ankle_rmse_deg"]["l"] == pytest.approx(0.0, abs=1e-6) and s["ankle_rmse_deg"]["r"] > 0.1

@@ -15,10 +15,12 @@ import numpy as np
 
 from .._errors import InputError
 from .._gait.angles import body_frame
+from .._gait.signal import runs
 from .._model.body import FOOT_POINTS, JOINT_INDEX as J, BodyModel
 from .._model.camera import Camera
 from .fit import fit_foot
-from .postures import PRIOR_SHARE, accel_tol, directions, estimate_lengths, foot_candidates, knowledge_cost, rays, smoothest
+from .postures import (PRIOR_SHARE, accel_tol, directions, estimate_lengths, foot_candidates, knowledge_cost, rays,
+                       smoothest)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -32,6 +34,7 @@ class Feet:
     postures : int[N, 2]  the chosen posture per frame (index into ``postures.POSTURES``), right
                           then left foot; -1 where the foot is not reconstructed
     cost : float64[2]  each foot's posture cost (knowledge + smoothness), right then left
+    fitted : bool  whether the rigid foot was fitted (``fit``), else ``points`` are ``chosen``
     """
 
     points: dict
@@ -47,11 +50,6 @@ class Feet:
         return {"lengths_m": {k: round(v, 4) for k, v in self.lengths.items()}, "lengths_from": self.lengths_from,
                 "frames": {k: int(np.isfinite(v).all(-1).sum()) for k, v in self.points.items()},
                 "posture_cost": {s: float(c) for s, c in zip("RL", self.cost)}, "fitted": self.fitted}
-
-
-def _runs(ok: np.ndarray):
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
-    return zip(edges[::2], edges[1::2])
 
 
 def reconstruct_feet(joints3d: np.ndarray, feet2d: np.ndarray, camera: Camera, body: BodyModel, fps: float,
@@ -96,7 +94,7 @@ def reconstruct_feet(joints3d: np.ndarray, feet2d: np.ndarray, camera: Camera, b
         px = feet2d[:, 2 * i: 2 * i + 2]
         ok = (np.isfinite(ak).all(-1) & np.isfinite(kn).all(-1) & np.isfinite(px).all((-1, -2))
               & np.isfinite(frame).all((-1, -2)))
-        for a, b in _runs(ok):
+        for a, b in runs(ok):
             cand = foot_candidates(ak[a:b], rays(px[a:b, 0], camera), rays(px[a:b, 1], camera), lengths)
             emit = knowledge_cost(cand, ak[a:b], kn[a:b], frame[a:b], lengths)
             path, c = smoothest(emit, directions(cand, ak[a:b]), tol)

@@ -105,7 +105,8 @@ def fit_foot(heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, knee: np.ndar
              pixels: np.ndarray, weight: np.ndarray, camera: Camera, lengths: dict, sigma: float,
              accel_tol: float) -> tuple:
     """One run of ``T`` frames of one foot: the chosen ``heel, toe``, the ``ankle, knee`` ``[T, 3]``
-    (camera frame, m), the pelvis frame ``[T, 3, 3]`` (columns forward, up, right), the undistorted heel and toe ``pixels [T, 2, 2]`` and their ``weight
+    (camera frame, m), the pelvis frame ``[T, 3, 3]`` (columns forward, up, right), the
+    undistorted heel and toe ``pixels [T, 2, 2]`` and their ``weight
     [T, 2]`` (the square root of the confidence); ``sigma`` px, ``accel_tol`` (share of a length
     per frame squared).  Returns the fitted ``(heel, toe)``, ``[T, 3]`` each."""
     T = len(ankle)

@@ -126,6 +126,7 @@ def run(args) -> int:
     }
     f = result["feet"]
     text = summary_lines(result) + [
-        f"feet: heels and big toes {f['error_mm']:.1f} mm from the truth, ankle angle RMSE {f['ankle_rmse_deg']:.1f} deg",
+        f"feet: heels and big toes {f['error_mm']:.1f} mm from the truth, ankle angle RMSE "
+        f"{f['ankle_rmse_deg']:.1f} deg",
         f"wrote {run_.out}/result.json, per_joint_errors.md, stick_figures.png, joints3d.npz"]
     return run_.finish(result, files, text)

@@ -211,8 +211,8 @@ def reconstruct_command(export_dir: str, fps: float, args, noise_floor: float = 
             f"--merge-mm {args.merge_mm:g} --stance-weight {args.stance_weight:g} --traits {args.traits} "
             f"--noise-floor {100 * noise_floor:g}"
             + (f" --k {args.k}" if args.k is not None else "") + (" --no-refine" if args.no_refine else "")
-            + ("" if feet is None else " --foot-lengths " + " ".join(f"{feet[k]:.5f}" for k in ("ankle_heel", "ankle_toe",
-                                                                                              "heel_toe"))))
+            + ("" if feet is None else " --foot-lengths "
+               + " ".join(f"{feet[k]:.5f}" for k in ("ankle_heel", "ankle_toe", "heel_toe"))))
 
 
 def measured_foot_lengths(seq) -> dict | None:

@@ -361,7 +361,8 @@ def run(args) -> int:
     labels, path = padded(done, n, lambda i: i.labels, -1), padded(done, n, lambda i: i.path, -1)
     feet = None
     if kp.feet2d is not None and np.isfinite(kp.feet2d).any():    # docs/design.md, "Feet"
-        given = None if args.foot_lengths is None else dict(zip(("ankle_heel", "ankle_toe", "heel_toe"), args.foot_lengths))
+        given = None if args.foot_lengths is None else \
+            dict(zip(("ankle_heel", "ankle_toe", "heel_toe"), args.foot_lengths))
         feet = reconstruct_feet(best, kp.feet2d, camera, body, args.fps, kp.feet_confidence, lengths=given,
                                 sigma_px=float(result.get("pixel_sigma_px") or 2.0))
         result["feet"] = feet.as_dict()

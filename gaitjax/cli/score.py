@@ -196,8 +196,8 @@ def text_lines(s: dict) -> list[str]:
     if "feet" in s:
         f = s["feet"]
         fmt = lambda v, u: "-" if v is None else f"{v:.1f}{u}"  # noqa: E731
-        lines.append("feet: heels and big toes " + ", ".join(f"{k} {fmt(v['mm'], ' mm')} ({fmt(v['from_ankle_mm'], ' mm')} "
-                                                             "from its ankle)" for k, v in f["points"].items())
+        lines.append("feet: heels and big toes " + ", ".join(
+            f"{k} {fmt(v['mm'], ' mm')} ({fmt(v['from_ankle_mm'], ' mm')} from its ankle)" for k, v in f["points"].items())
                      + f"; ankle angle RMSE right {fmt(f['ankle_rmse_deg']['r'], ' deg')}, left "
                      f"{fmt(f['ankle_rmse_deg']['l'], ' deg')}")
     return lines
