@@ -114,11 +114,10 @@ def add_parser(sub) -> None:
                       help="require the feet: each foot's heel and big toe (BODY_25, BODY_25B, MediaPipe) placed in "
                       "3-D from their pixels and the reconstructed ankle (two depths each, walking knowledge, the "
                       "smoothest sequence, then a rigid foot fitted to the pixels; the joints do not change). "
-                      "Default: the feet wherever the keypoints have them; an input without any foot point is an "
-                      "error with --feet")
-    feet.add_argument("--no-feet", dest="feet", action="store_const", const="off",
-                      help="leave the feet out even where the keypoints have them (the ankle angle is then absent, "
-                      "and the gait events and step lengths use the ankles)")
+                      "Without --feet or --no-feet: the feet wherever the keypoints have them. With --feet, an input "
+                      "without any foot point is an error")
+    feet.add_argument("--no-feet", dest="feet", action="store_const", const="off", default=argparse.SUPPRESS,
+                      help="leave the feet out even where the keypoints have them (the ankle angle is then absent)")
     p.add_argument("--foot-lengths", nargs=3, type=positive_float, default=None, metavar=("AK_HE", "AK_TO", "HE_TO"),
                    help="the feet's lengths (m): ankle to heel, ankle to big toe, heel to big toe, the same for both "
                    "feet, as the detector's points lie. Default: each the larger of a prior (a share of thigh + shank "
