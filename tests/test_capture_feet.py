@@ -38,6 +38,11 @@ def test_a_capture_s_feet_are_its_toes_and_a_heel_rigid_in_the_foot():
     feet = {k: b.feet[:, i] for i, k in enumerate(FOOT_POINTS)}
     ang = joint_angles(b.joints, np.tile([1.0, 0.0, 0.0], (60, 1)), feet)
     assert -40 < ang["ankle_angle_r"].min() and ang["ankle_angle_r"].max() < 40
+    # the preset's map given as a mapping is the same skeleton: the same feet; another map has none
+    from gaitjax._data.bvh_joints import CMU_DAZ
+    np.testing.assert_array_equal(load_bvh_joints(path, dict(CMU_DAZ), fps=30, frames=60).feet, b.feet)
+    other = dict(CMU_DAZ, RWR="rIndex1")
+    assert load_bvh_joints(path, other, fps=30, frames=60).feet is None
 
 
 def test_evaluate_exports_the_feet_and_their_lengths(tmp_path, capsys):

@@ -126,8 +126,8 @@ class BvhJoints:
     preset : str or None
         The built-in joint map used (``PRESETS``), None for one given as a file or a mapping.
     feet : float64[F, 4, 3] or None
-        Heel and big toe per side (``FOOT_POINTS``), metres, world frame, for a preset's
-        skeleton (``foot_points``); None for a joint map given as a file or a mapping.
+        Heel and big toe per side (``FOOT_POINTS``), metres, world frame, where the joint map is
+        a preset's (by name or the same mapping; ``foot_points``); None for another joint map.
     """
 
     joints: np.ndarray
@@ -287,6 +287,7 @@ def load_bvh_joints(path, joint_map: str | Mapping[str, str] = AUTO,
     k = int(np.argmax(np.abs(up_vec)))
     up[k] = 1.0 if up_vec[k] >= 0 else -1.0
     feet = None
-    if preset in TOES and all(b in bvh.names for b in TOES[preset].values()):
-        feet = foot_points(pos * scale, rot, bvh.names, jmap, TOES[preset], up)
+    skeleton = next((k for k, v in PRESETS.items() if v == jmap), None)     # a preset's map, however given
+    if skeleton in TOES and all(b in bvh.names for b in TOES[skeleton].values()):
+        feet = foot_points(pos * scale, rot, bvh.names, jmap, TOES[skeleton], up)
     return BvhJoints(joints, rot[:, cols[JOINTS.index("NCK")]], float(fps), where, up, preset, feet)
