@@ -74,6 +74,7 @@ def one(walk: str, view: str, sigma: float, seed: int, heels: bool = False) -> d
     from gaitjax._gait.analysis import analyse_gait
     from gaitjax._model.body import FOOT_POINTS
     from gaitjax._pipeline import interpret
+    from gaitjax._scoring import score_feet
     from gaitjax.cli.evaluate import measured_foot_lengths
 
     from ._fidelity_child import setup
@@ -86,10 +87,10 @@ def one(walk: str, view: str, sigma: float, seed: int, heels: bool = False) -> d
     out = dict(spec, events_from="heels" if heels else "ankles")
     try:
         truth_feet = {k: seq.feet3d[:, i] for i, k in enumerate(FOOT_POINTS)}
-        feet = reconstruct_feet(interp.best, seq.feet2d, seq.camera, seq.body, seq.fps,
-                                lengths=measured_foot_lengths(seq), sigma_px=float(interp.pixel_sigma)).points
-        out["feet_mm"] = 1000 * float(np.mean([np.nanmean(np.linalg.norm(feet[k] - truth_feet[k], axis=-1))
-                                               for k in FOOT_POINTS]))
+        recovered = reconstruct_feet(interp.best, seq.feet2d, seq.camera, seq.body, seq.fps,
+                                     lengths=measured_foot_lengths(seq), sigma_px=float(interp.pixel_sigma))
+        feet = recovered.points
+        out["feet_mm"] = score_feet(interp.best, recovered.stacked, seq.joints3d, seq.feet3d)["mm"]
         out.update(compare(analyse_gait(seq.joints3d, seq.fps, feet=truth_feet, feet_in_events=heels),
                            analyse_gait(interp.best, seq.fps, feet=feet, feet_in_events=heels)))
     except Exception as exc:                      # a failed analysis is a row that says why

@@ -335,11 +335,11 @@ def walk_feet(params: WalkerParams, joints: np.ndarray, body: BodyModel) -> np.n
     the shank vertical, in the leg's sagittal plane (spanned by up and the hips' forward), turned
     from the shank by the ankle angle ``_ANKLE`` of the gait phase."""
     from .._feet.fit import template
-    from .._feet.postures import PRIOR_SHARE
+    from .._feet.postures import PRIOR_SHARE, leg_length
     frames = joints.shape[0]
     t = np.arange(frames) / params.fps
     p = (params.phase0 + t / (120.0 / params.cadence)) % 1.0
-    leg = 0.5 * sum(body.length(f"{s}HP-{s}KN") + body.length(f"{s}KN-{s}AK") for s in "RL")
+    leg = leg_length(body)
     h0, t0 = template({k: v * leg for k, v in PRIOR_SHARE.items()})
     f = (t0 - h0) / np.linalg.norm(t0 - h0)
     n = np.cross([0.0, 0.0, 1.0], f)                       # in the template's plane, across the sole

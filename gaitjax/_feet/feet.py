@@ -45,6 +45,11 @@ class Feet:
     cost: np.ndarray
     fitted: bool
 
+    @property
+    def stacked(self) -> np.ndarray:
+        """``float64[N, 4, 3]``: ``points`` in ``FOOT_POINTS`` order (``joints3d.npz``'s ``feet3d``)."""
+        return np.stack([self.points[k] for k in FOOT_POINTS], 1)
+
     def as_dict(self) -> dict:
         """result.json's ``"feet"``."""
         return {"lengths_m": {k: round(v, 4) for k, v in self.lengths.items()}, "lengths_from": self.lengths_from,

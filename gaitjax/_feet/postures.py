@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._gait.angles import ankle_angle
 from .._model.body import JOINT_INDEX as J, BodyModel
 from .._model.camera import Camera
 from .._model.geometry import two_depths
@@ -64,6 +65,11 @@ def _across(ray: np.ndarray, point: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(np.sum(point * point, -1) - ra * ra, 0.0))
 
 
+def leg_length(body: BodyModel) -> float:
+    """Thigh + shank (m), the mean of the two sides: what ``PRIOR_SHARE`` is a share of."""
+    return 0.5 * sum(body.length(f"{s}HP-{s}KN") + body.length(f"{s}KN-{s}AK") for s in "RL")
+
+
 def estimate_lengths(joints3d: np.ndarray, feet2d: np.ndarray, camera: Camera, body: BodyModel,
                      sigma_px: float = 0.0) -> dict:
     """``{ankle_heel, ankle_toe, heel_toe}`` (m) for camera-frame joints ``[N, 14, 3]`` and the foot
@@ -71,7 +77,7 @@ def estimate_lengths(joints3d: np.ndarray, feet2d: np.ndarray, camera: Camera, b
     prior and the ``LENGTH_QUANTILE`` of its foreshortened image over both feet and all frames,
     the pixel noise's share taken out of each frame's square (``2 (sigma_px z / f)^2``: noise of
     ``sigma_px`` per axis lengthens a short image on average)."""
-    leg = 0.5 * sum(body.length(f"{s}HP-{s}KN") + body.length(f"{s}KN-{s}AK") for s in "RL")
+    leg = leg_length(body)
     seen = {k: [] for k in PRIOR_SHARE}
     for i, s in enumerate("RL"):
         ak = joints3d[:, J[f"{s}AK"]]
@@ -113,10 +119,7 @@ def knowledge_cost(cand: np.ndarray, ak: np.ndarray, kn: np.ndarray, frame: np.n
     rigid = ((span - heel_toe) / (HEEL_TOE_TOL * heel_toe)) ** 2
     ahead = np.sum(foot * forward[:, None], -1) / heel_toe
     behind = (np.maximum(AHEAD_MIN - ahead, 0.0) / AHEAD_TOL) ** 2
-    shank = kn - ak
-    shank = shank / np.linalg.norm(shank, axis=-1, keepdims=True)
-    cos = np.sum(shank[:, None] * foot, -1) / np.maximum(span, 1e-9)
-    ankle = 90.0 - np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    ankle = ankle_angle(kn[:, None], ak[:, None], cand[:, :, 0], cand[:, :, 1])
     lo, hi = ANKLE_RANGE_DEG
     out = ((np.maximum(lo - ankle, 0.0) + np.maximum(ankle - hi, 0.0)) / ANKLE_TOL_DEG) ** 2
     return rigid + behind + out + lateral

@@ -12,9 +12,8 @@ import numpy as np
 from .._data.walker import VIEWS, WalkerParams, parse_view, synthetic_walk
 from .._data.walker_population import WALKER_PRESETS, walker_named
 from .._feet.feet import reconstruct_feet
-from .._gait.angles import ankle_angle
-from .._model.body import FOOT_POINTS, JOINT_INDEX
 from .._metrics import evaluate
+from .._scoring import score_feet
 from .._pipeline import Observations
 from .._report.figures import stick_figure_png
 from .._report.tables import per_joint_markdown
@@ -73,15 +72,10 @@ def walker_of(args) -> WalkerParams:
 def feet_errors(feet, seq, best: np.ndarray) -> dict:
     """``error_mm`` (mean distance of the recovered heels and toes from the truth's) and
     ``ankle_rmse_deg`` (both ankles' angle, every frame, the recovered shank and foot against the
-    true ones) of the demo's feet on the recovered joints ``best``."""
-    truth = {k: seq.feet3d[:, i] for i, k in enumerate(FOOT_POINTS)}
-    err = np.mean([np.nanmean(np.linalg.norm(feet.points[k] - truth[k], axis=-1)) for k in FOOT_POINTS])
-    d = []
-    for s in "RL":
-        kn, ak = (JOINT_INDEX[f"{s}{j}"] for j in ("KN", "AK"))
-        d.append(ankle_angle(seq.joints3d[:, kn], seq.joints3d[:, ak], truth[f"{s}HE"], truth[f"{s}TO"])
-                 - ankle_angle(best[:, kn], best[:, ak], feet.points[f"{s}HE"], feet.points[f"{s}TO"]))
-    return {"error_mm": 1000.0 * float(err), "ankle_rmse_deg": float(np.sqrt(np.nanmean(np.square(d))))}
+    true ones) of the demo's feet on the recovered joints ``best`` (``_scoring.score_feet``)."""
+    s = score_feet(best, feet.stacked, seq.joints3d, seq.feet3d)
+    rmse = [s["ankle_rmse_deg"][k] for k in "rl"]
+    return {"error_mm": s["mm"], "ankle_rmse_deg": float(np.sqrt(np.mean(np.square(rmse))))}
 
 
 def run(args) -> int:
@@ -118,7 +112,7 @@ def run(args) -> int:
     title = f"synthetic walker, view {seq.view}, {args.frames} frames, noise {seq.noise_px:g} px"
     buf = io.BytesIO()
     np.savez(buf, truth=seq.joints3d, recovered=interp.best, path=interp.path, labels=interp.labels,
-             feet_truth=seq.feet3d, feet3d=np.stack([feet.points[k] for k in FOOT_POINTS], 1), **arrays)
+             feet_truth=seq.feet3d, feet3d=feet.stacked, **arrays)
     files = {
         "joints3d.npz": buf.getvalue(),
         "per_joint_errors.md": per_joint_markdown(result["per_joint_error_mm"], f"Per-joint position error, {title}"),

@@ -365,8 +365,7 @@ def run(args) -> int:
         feet = reconstruct_feet(best, kp.feet2d, camera, body, args.fps, kp.feet_confidence, lengths=given,
                                 sigma_px=float(result.get("pixel_sigma_px") or 2.0))
         result["feet"] = feet.as_dict()
-        arrays = dict(arrays, feet3d=np.stack([feet.points[k] for k in FOOT_POINTS], 1),
-                      feet=np.array(FOOT_POINTS))
+        arrays = dict(arrays, feet3d=feet.stacked, feet=np.array(FOOT_POINTS))
     if floor is not None:
         result["floor"] = floor_report(floor, best, args.quiet or args.json)
     result["joint_limits"] = limit_report(best)          # the answer's frames outside the ranges of motion
