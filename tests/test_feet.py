@@ -14,7 +14,7 @@ from gaitjax._data.mediapipe import read_mediapipe
 from gaitjax._data.openpose import openpose_frames, read_openpose
 from gaitjax._feet.feet import reconstruct_feet
 from gaitjax._feet.fit import start_rotations, template
-from gaitjax._feet.postures import (PRIOR_SHARE, directions, estimate_lengths, foot_candidates,
+from gaitjax._feet.postures import (PRIOR_SHARE, ankle_outside, directions, estimate_lengths, foot_candidates,
                                     knowledge_cost, rays, smoothest)
 from gaitjax._gait.angles import body_frame
 from gaitjax._model.body import FOOT_POINTS, JOINT_INDEX as J
@@ -146,6 +146,26 @@ def test_the_template_and_its_start_rotations_round_trip():
     heel, toe = ankle + q @ tmpl[0], ankle + q @ tmpl[1]
     R = start_rotations(heel, toe, ankle, tmpl)
     np.testing.assert_allclose(R, q, atol=1e-12)
+
+
+def test_an_ankle_beyond_its_range_is_reported_per_frame():
+    """The walker's feet stay inside the ankle's range; a right toe lifted until the ankle reads
+    about 60 degrees of dorsiflexion in frames 4-6 is named there, and only there."""
+    seq = synthetic_walk("front-right", frames=12)
+    truth = _truth(seq)
+    feet = reconstruct_feet(seq.joints3d, seq.feet2d, seq.camera, seq.body, seq.fps)
+    assert not feet.outside.any()
+    assert feet.as_dict()["ankle_outside_range_frames"] == {"R": [], "L": []}
+    bent = dict(truth)
+    kn, ak = seq.joints3d[:, J["RKN"]], seq.joints3d[:, J["RAK"]]
+    up = (kn - ak) / np.linalg.norm(kn - ak, axis=-1, keepdims=True)
+    toe = truth["RTO"].copy()
+    toe[4:7] = ak[4:7] + 0.15 * up[4:7]                   # the toe along the shank: 90 - small angle
+    bent["RTO"] = toe
+    out = ankle_outside(seq.joints3d, bent)
+    assert list(np.flatnonzero(out[:, 0])) == [4, 5, 6] and not out[:, 1].any()
+    nan = dict(truth, LHE=np.full_like(truth["LHE"], np.nan))
+    assert not ankle_outside(seq.joints3d, nan).any()       # a foot not reconstructed is not outside
 
 
 def test_a_missing_foot_point_leaves_that_foot_out_of_those_frames():

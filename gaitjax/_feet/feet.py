@@ -19,7 +19,7 @@ from .._gait.signal import runs
 from .._model.body import FOOT_POINTS, JOINT_INDEX as J, BodyModel
 from .._model.camera import Camera
 from .fit import fit_foot
-from .postures import (PRIOR_SHARE, accel_tol, directions, estimate_lengths, foot_candidates, knowledge_cost, rays,
+from .postures import (PRIOR_SHARE, accel_tol, ankle_outside, directions, estimate_lengths, foot_candidates, knowledge_cost, rays,
                        smoothest)
 
 
@@ -35,6 +35,8 @@ class Feet:
                           then left foot; -1 where the foot is not reconstructed
     cost : float64[2]  each foot's posture cost (knowledge + smoothness), right then left
     fitted : bool  whether the rigid foot was fitted (``fit``), else ``points`` are ``chosen``
+    outside : bool[N, 2]  frames whose right / left ankle angle lies beyond its range
+                          (``postures.ankle_outside``)
     """
 
     points: dict
@@ -44,6 +46,7 @@ class Feet:
     postures: np.ndarray
     cost: np.ndarray
     fitted: bool
+    outside: np.ndarray
 
     @property
     def stacked(self) -> np.ndarray:
@@ -54,7 +57,9 @@ class Feet:
         """result.json's ``"feet"``."""
         return {"lengths_m": {k: round(v, 4) for k, v in self.lengths.items()}, "lengths_from": self.lengths_from,
                 "frames": {k: int(np.isfinite(v).all(-1).sum()) for k, v in self.points.items()},
-                "posture_cost": {s: float(c) for s, c in zip("RL", self.cost)}, "fitted": self.fitted}
+                "posture_cost": {s: float(c) for s, c in zip("RL", self.cost)}, "fitted": self.fitted,
+                "ankle_outside_range_frames": {s: [int(i) for i in np.flatnonzero(self.outside[:, k])]
+                                               for k, s in enumerate("RL")}}
 
 
 def reconstruct_feet(joints3d: np.ndarray, feet2d: np.ndarray, camera: Camera, body: BodyModel, fps: float,
@@ -111,4 +116,5 @@ def reconstruct_feet(joints3d: np.ndarray, feet2d: np.ndarray, camera: Camera, b
             points[f"{s}HE"][a:b], points[f"{s}TO"][a:b] = he, to
             postures[a:b, i] = path
             cost[i] += c
-    return Feet(points, chosen_pts, lengths, "given" if given else "estimated", postures, cost, bool(fit))
+    return Feet(points, chosen_pts, lengths, "given" if given else "estimated", postures, cost, bool(fit),
+                ankle_outside(joints3d, points))

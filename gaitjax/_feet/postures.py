@@ -125,6 +125,19 @@ def knowledge_cost(cand: np.ndarray, ak: np.ndarray, kn: np.ndarray, frame: np.n
     return rigid + behind + out + lateral
 
 
+def ankle_outside(joints3d: np.ndarray, points: dict, margin_deg: float = 1.0) -> np.ndarray:
+    """``bool[N, 2]``: frames whose right / left ankle angle (``joints3d [N, 14, 3]`` and the foot
+    ``points``, ``FOOT_POINTS`` -> ``[N, 3]``) lies outside ``ANKLE_RANGE_DEG`` by more than
+    ``margin_deg`` (the range is a soft term of the search and the fit, not a filter)."""
+    lo, hi = ANKLE_RANGE_DEG
+    out = []
+    for s in "RL":
+        with np.errstate(invalid="ignore"):
+            a = ankle_angle(joints3d[:, J[f"{s}KN"]], joints3d[:, J[f"{s}AK"]], points[f"{s}HE"], points[f"{s}TO"])
+        out.append((a < lo - margin_deg) | (a > hi + margin_deg))
+    return np.stack(out, 1)
+
+
 def directions(cand: np.ndarray, ak: np.ndarray) -> np.ndarray:
     d = cand - ak[:, None, None]
     return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)

@@ -18,6 +18,7 @@ from .._data.model_json import read_head_model, read_segments
 from .._errors import InputError
 from .._export.outputs import gait_outputs
 from .._feet.feet import reconstruct_feet
+from .._feet.postures import ANKLE_RANGE_DEG
 from .._model.distortion import undistort_pixels
 from .._perception.lengths import HEIGHT_RANGE, estimate_lengths, head_depths, scale_head
 from .._model.body import FOOT_POINTS, HEAD_POINTS, JOINTS, LABEL_CHARS, LABELLED_JOINTS, HeadModel
@@ -407,6 +408,12 @@ def run(args) -> int:
                     + f" frame(s); lengths ({f['lengths_from']}) ankle-heel {f['lengths_m']['ankle_heel']:.3f}, "
                     f"ankle-toe {f['lengths_m']['ankle_toe']:.3f}, heel-toe {f['lengths_m']['heel_toe']:.3f} m "
                     "(joints3d.npz: feet3d)")
+        out = {k: len(v) for k, v in f["ankle_outside_range_frames"].items() if v}
+        if out:
+            lo, hi = ANKLE_RANGE_DEG
+            text.append(f"ankle angle outside {lo:g}..{hi:g} degrees in " + ", ".join(
+                f"{n} frame(s) of the {'right' if k == 'R' else 'left'} foot" for k, n in out.items())
+                + " (result.json: feet.ankle_outside_range_frames)")
     text.append(f"wrote {run_.out}/joints3d.csv (the {'refined' if refined else 'discrete'} answer), "
                 "joints3d.npz, result.json, reconstruction.png, angles.png"
                 + (", joints3d_discrete.csv" if "joints3d_discrete" in arrays else "")
