@@ -25,6 +25,7 @@ from gaitjax._batch.runner import run_batch
 from gaitjax._batch.state import Lock, Records, finished
 from gaitjax.cli import main
 from gaitjax.cli.evaluate import export_files
+from _extras import extra
 
 FRAMES = 4
 FLAGS = "--no-refine --traits fixed"
@@ -198,7 +199,7 @@ def test_a_second_batch_on_the_same_folder_is_refused(trials, tmp_path):
 
 
 def test_dask_local_cluster_gives_the_local_pools_summary(batch, tmp_path):
-    pytest.importorskip("distributed")
+    extra("distributed")
     manifest = batch["tmp"] / "dask.csv"                             # t0 and bad: one compiled job, one failure
     manifest.write_text(HEADER + _row("t0", "trial0") + _row("bad", "broken"))
     out = tmp_path / "dask"

@@ -14,6 +14,7 @@ import pytest
 from gaitjax._batch.engines import DaskEngine, LocalEngine
 from gaitjax._batch.job import Job
 from gaitjax._batch.runner import run_batch
+from _extras import extra
 
 HELPERS = "_batch_jobs_helpers"
 
@@ -68,7 +69,7 @@ def test_workers_are_recycled_after_max_tasks(workers_see_tests, tmp_path):
 
 
 def test_dask_restarts_the_worker_of_a_job_past_the_timeout(workers_see_tests, tmp_path):
-    pytest.importorskip("distributed")
+    extra("distributed")
     jobs = [_job("a-slow", "sleepy", 120), _job("b-quick", "quick")]
     s = run_batch(jobs, tmp_path / "out", DaskEngine("local", workers=1, timeout=4.0), quiet=True)
     status = _status(s)

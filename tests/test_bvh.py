@@ -13,6 +13,7 @@ from gaitjax._model.body import JOINTS, TREE_EDGES
 from gaitjax._data.bvh import forward_kinematics, parse_bvh
 from gaitjax._data.bvh_joints import CMU_DAZ, PRESETS, _slerp, load_bvh_joints, load_joint_map
 from gaitjax._errors import InputError
+from _extras import extra
 
 DATA = pathlib.Path(__file__).parent / "data"
 CMU = DATA / "07_03_short.bvh"
@@ -324,7 +325,7 @@ def test_against_bvhio(tmp_path):
     """Reference: bvhio (float32 transforms), on the CMU file and on 6-channel non-root joints."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        bvhio = pytest.importorskip("bvhio")
+        bvhio = extra("bvhio")
     six = CLEAN.replace("CHANNELS 3 Zrotation Xrotation Yrotation",
                         "CHANNELS 6 Xposition Yposition Zposition Yrotation Xrotation Zrotation")
     six = "\n".join(six.split("\n")[:18] + ["0 90 0 10 20 30 1 -12 2 40 50 60",

@@ -11,6 +11,7 @@ from gaitjax._data.calibration import read_calibrated_camera, read_calibration, 
 from gaitjax._data.camera_file import read_camera_file
 from gaitjax._errors import InputError
 from gaitjax.cli._floor import floor_from
+from _extras import extra
 
 CALIB = pathlib.Path(__file__).parent / "data" / "pose2sim" / "Calib_qualisys.toml"
 
@@ -24,7 +25,7 @@ def test_the_values_of_a_pose2sim_calibration():
     assert c.distortion.coefficients.tolist() == [-0.000747609375, 0.00213728125, 1.51875e-05, 4.546875e-06, 0.0]
     assert c.translation.tolist() == [-0.11152829000000014, 0.7766184800000001, 3.0675519599999994]
     assert c.size == (1088.0, 1920.0)
-    cv2 = pytest.importorskip("cv2")
+    cv2 = extra("cv2")
     rv = np.array([1.34975875, 1.5963809099999993, -1.1983285799999999])     # cam_02's, from the file
     np.testing.assert_allclose(cams["cam_02"].rotation, cv2.Rodrigues(rv)[0], atol=1e-12)
     for r in np.random.default_rng(0).normal(0, 1.5, (5, 3)).tolist() + [[0.0, 0.0, 0.0], [1e-14, 0, 0]]:
@@ -44,7 +45,7 @@ def test_the_floor_is_the_world_plane_z_0():
 
 
 def test_projection_matches_opencv():
-    cv2 = pytest.importorskip("cv2")
+    cv2 = extra("cv2")
     c = read_calibrated_camera(CALIB, "cam_01")
     pts = np.array([[0.0, 0.0, 1.0], [0.2, -0.4, 0.1], [-0.3, 0.1, 1.6]])
     ref, _ = cv2.projectPoints(pts, cv2.Rodrigues(c.rotation)[0], c.translation, c.camera.K, c.distortion.coefficients)

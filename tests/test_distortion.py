@@ -10,6 +10,7 @@ from gaitjax._data.camera_file import opencv_json, opencv_yaml, read_camera_file
 from gaitjax._errors import InputError
 from gaitjax._model.camera import Camera
 from gaitjax._model.distortion import Distortion, distort_pixels, undistort_pixels
+from _extras import extra
 
 CAM = Camera(1150.0, 1140.0, 655.0, 352.0)
 LENSES = [Distortion(-0.2), Distortion(-0.28, 0.07, 0.001, -0.0008, 0.02), Distortion(0.1, -0.05, -0.002, 0.001)]
@@ -29,7 +30,7 @@ def test_undistort_inverts_distort(lens):
 
 @pytest.mark.parametrize("lens", LENSES)
 def test_undistort_matches_opencv(lens):
-    cv2 = pytest.importorskip("cv2")
+    cv2 = extra("cv2")
     dist = distort_pixels(pixels(), CAM, lens)
     want = cv2.undistortPoints(dist.reshape(-1, 1, 2), CAM.K, lens.coefficients, None, None, CAM.K,
                                    (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-14)).reshape(-1, 2)
@@ -92,7 +93,7 @@ dist_coeffs: [-0.2, 0, 0, 0]
 """
     (tmp_path / "cam.yaml").write_text(plain)
     assert read_camera_file(tmp_path / "cam.yaml") == (CAM, Distortion(-0.2))
-    yaml = pytest.importorskip("yaml")
+    yaml = extra("yaml")
     assert yaml.safe_load(plain)["camera_matrix"][1] == [0, 1140, 352]          # the same reading as PyYAML
 
 

@@ -26,6 +26,8 @@ from gaitjax._gait.analysis import analyse_gait
 from gaitjax._gait.parameters import CSV_COLUMNS, gait_csv
 from gaitjax.cli import main
 
+from _extras import extra, missing
+
 
 @pytest.fixture(scope="module")
 def gait():
@@ -57,9 +59,7 @@ def test_trc_has_opensim_s_five_header_lines_and_reads_back(gait, tmp_path):
     np.testing.assert_allclose(back, x, atol=1e-6)
     assert np.isnan(back[5, gj.JOINTS.index("LEB")]).all() and trc.frame_numbers[0] == 8
     assert trc.times[0] == pytest.approx(7 / gait.fps, abs=1e-6)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        opensim = pytest.importorskip("opensim")
+    opensim = extra("opensim")
     table = opensim.TimeSeriesTableVec3(str(p))                         # OpenSim's TRCFileAdapter
     assert table.getNumRows() == len(x) and list(table.getColumnLabels()) == [MARKERS[j] for j in gj.JOINTS]
     assert table.getTableMetaDataAsString("Units") == "m"
@@ -82,9 +82,7 @@ def test_mot_counts_the_time_column_and_reads_back(gait, tmp_path):
         np.testing.assert_allclose(back[k], v, atol=1e-6)
     with pytest.raises(gj.InputError, match="nColumns"):
         read_mot(text.replace(f"nColumns={len(gait.angles) + 1}", f"nColumns={len(gait.angles)}"))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        opensim = pytest.importorskip("opensim")
+    opensim = extra("opensim")
     p = tmp_path / "angles.mot"
     p.write_text(text)
     table = opensim.TimeSeriesTable(str(p))
@@ -94,7 +92,7 @@ def test_mot_counts_the_time_column_and_reads_back(gait, tmp_path):
 
 
 def test_c3d_reads_back_with_ezc3d(gait, tmp_path):
-    ezc3d = pytest.importorskip("ezc3d")
+    ezc3d = extra("ezc3d")
     events = [dict(e.as_dict(), time_s=e.time_s) for e in gait.events]
     data = c3d_mod.c3d_bytes(gait.joints_lab, gait.fps, events)
     p = tmp_path / "joints.c3d"
@@ -124,7 +122,7 @@ def test_bvh_reads_back_within_a_millimetre(gait, tmp_path):
     assert b.frame_time == pytest.approx(1 / gait.fps)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        bvhio = pytest.importorskip("bvhio")
+        bvhio = extra("bvhio")
         root = bvhio.readAsHierarchy(str(p))
         for f in (0, len(want) // 2, len(want) - 1):
             root.loadPose(f)
@@ -194,7 +192,7 @@ def _drawn_in_a_browser(page: str, tmp_path) -> dict:
     name resolver and a dead proxy stop any request); skips where no browser exists or starts."""
     exe = next((shutil.which(b) for b in BROWSERS if shutil.which(b)), None)
     if exe is None:
-        pytest.skip("no Chromium/Chrome on PATH")
+        missing("no Chromium/Chrome on PATH (.ci/run installs Debian's chromium)", "browser")
     assert "http://" not in page and "https://" not in page             # self-contained: nothing to fetch
     tmp_path.mkdir(exist_ok=True)
     f = tmp_path / "report.html"
@@ -206,10 +204,10 @@ def _drawn_in_a_browser(page: str, tmp_path) -> dict:
     try:
         run = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     except (OSError, subprocess.TimeoutExpired) as exc:
-        pytest.skip(f"{exe} did not run: {exc}")
+        missing(f"{exe} did not run: {exc}", "browser")
     start = run.stdout.find('data-probe="')
     if start < 0:
-        pytest.skip(f"{exe} gave no page (exit {run.returncode}): {run.stderr.strip()[-200:]}")
+        missing(f"{exe} gave no page (exit {run.returncode}): {run.stderr.strip()[-200:]}", "browser")
     start += len('data-probe="')
     return json.loads(html.unescape(run.stdout[start:run.stdout.index('"', start)]))
 

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from _extras import extra
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 
@@ -27,9 +28,9 @@ def test_notebook_is_committed_without_outputs(name):
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_notebook_executes(name, tmp_path, monkeypatch):
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    kernelspec = pytest.importorskip("ipykernel.kernelspec")
+    nbformat = extra("nbformat")
+    nbclient = extra("nbclient")
+    kernelspec = extra("ipykernel.kernelspec")
     # A kernel spec for *this* interpreter (the venv's python, fresh venvs included), found
     # through JUPYTER_PATH so nothing is installed outside the temporary folder.
     kernels = tmp_path / "jupyter" / "kernels"
