@@ -110,10 +110,18 @@ def program(name: str, fn, args: tuple, statics=(), folder: str | None = None):
     return jax.jit(exported.call).lower(*args).compile()
 
 
+#: LAPACK's Householder products, which optimistix's Levenberg-Marquardt reaches through lineax's
+#: QR (the head pose's and the feet's solves): ``jax.export`` refuses them because their ABI may
+#: change between jaxlib versions.  A stored program is only ever loaded by the versions that
+#: wrote it (``code_hash``), so that guarantee is not needed here.
+SAME_JAXLIB_ONLY = ("lapack_sormqr_ffi", "lapack_dormqr_ffi", "lapack_cunmqr_ffi", "lapack_zunmqr_ffi")
+
+
 def _export(fn, args):
     """``jax.export`` of ``fn`` for ``args``, or None where it cannot be exported (a custom call
-    without a compatibility guarantee, such as LAPACK's QR, or a host callback)."""
+    without a compatibility guarantee beyond ``SAME_JAXLIB_ONLY``, or a host callback)."""
+    checks = [jax.export.DisabledSafetyCheck.custom_call(t) for t in SAME_JAXLIB_ONLY]
     try:
-        return jax.export.export(jax.jit(fn))(*args)
+        return jax.export.export(jax.jit(fn), disabled_checks=checks)(*args)
     except Exception:
         return None

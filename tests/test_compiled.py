@@ -101,3 +101,39 @@ def test_the_refinement_through_the_store_is_the_same_to_the_last_bit(tmp_path, 
     stored = run()
     assert len(list(tmp_path.glob("refine-solve-*.jaxexport"))) == 1
     assert np.array_equal(plain, stored)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_the_head_pose_and_the_feet_are_stored_loaded_and_the_same_to_the_last_bit(tmp_path, monkeypatch):
+    """Both solves reach LAPACK's Householder products through lineax's QR, which ``jax.export``
+    refuses unless told (``SAME_JAXLIB_ONLY``): they are stored, a later process's copy is loaded
+    without tracing, and the head pose and the feet are those of the ordinary compiled solves."""
+    from gaitjax import synthetic_walk
+    from gaitjax._feet import fit as fit_module
+    from gaitjax._feet.feet import reconstruct_feet
+    from gaitjax._perception import headpose
+
+    walk = synthetic_walk("front-right", frames=12, noise_px=1.0, seed=3)
+
+    def run():
+        pose = headpose.estimate_head_pose(walk.head2d, walk.head, walk.camera)
+        feet = reconstruct_feet(walk.joints3d, walk.feet2d, walk.camera, walk.body, walk.fps, sigma_px=1.0)
+        return [pose.R, pose.t, feet.stacked]
+
+    plain = run()
+    monkeypatch.setattr(_compiled, "store_folder", lambda: str(tmp_path))
+    for module in (headpose, fit_module):
+        monkeypatch.setattr(module, "_PROGRAMS", {})
+    stored = run()
+    names = sorted(p.name.split("-" + _compiled.code_hash())[0] for p in tmp_path.glob("*.jaxexport"))
+    assert names == ["feet-fit", "head-pose"]
+
+    def no_export(*a, **kw):
+        raise AssertionError("traced and exported again")
+
+    monkeypatch.setattr(jax.export, "export", no_export)
+    for module in (headpose, fit_module):
+        monkeypatch.setattr(module, "_PROGRAMS", {})
+    loaded = run()
+    for a, b, c in zip(plain, stored, loaded):
+        assert np.array_equal(a, b, equal_nan=True) and np.array_equal(a, c, equal_nan=True)

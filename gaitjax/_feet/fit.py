@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from .. import _compiled
 from .._continuous.windows import blend, windows
 from .._model.camera import Camera, Intrinsics
 from .._model.geometry import so3_exp
@@ -101,6 +102,19 @@ def _solve(R0, ak, kn, frame, px, w, smooth, tmpl, cam, acc, sigma):
     return jax.vmap(one)(R0, ak, kn, frame, px, w, smooth)
 
 
+#: ``_solve`` compiled per arguments' shapes and dtypes (one in practice: every batch is
+#: ``[BATCH, WINDOW, ...]``); stored by ``_compiled`` while the persistent cache is on, so that a
+#: later process loads it instead of tracing optimistix's vmapped solve again.
+_PROGRAMS: dict = {}
+
+
+def _program(args: tuple):
+    key = tuple((x.shape, str(x.dtype)) for x in args)
+    if key not in _PROGRAMS:
+        _PROGRAMS[key] = _compiled.program("feet-fit", _solve, args)
+    return _PROGRAMS[key]
+
+
 def fit_foot(heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, knee: np.ndarray, frame: np.ndarray,
              pixels: np.ndarray, weight: np.ndarray, camera: Camera, lengths: dict, sigma: float,
              accel_tol: float) -> tuple:
@@ -128,9 +142,11 @@ def fit_foot(heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, knee: np.ndar
     inputs = [pad(R0, None), pad(ankle, None), pad(knee, None), pad(frame, None), pad(pixels, None), w, smooth]
     extra = -len(spans) % BATCH
     inputs = [np.concatenate([x, np.repeat(x[-1:], extra, 0)]) for x in inputs]
-    fixed = (jnp.asarray(tmpl), jnp.asarray(camera.as_array()), float(accel_tol), float(sigma))
-    d = np.concatenate([np.asarray(_solve(*(jnp.asarray(x[b: b + BATCH]) for x in inputs), *fixed), dtype=np.float64)
-                        for b in range(0, len(inputs[0]), BATCH)])[:len(spans)]
+    fixed = tuple(jnp.asarray(x, dtype=float) for x in (tmpl, camera.as_array(), accel_tol, sigma))
+    batches = [tuple(jnp.asarray(x[b: b + BATCH], dtype=float) for x in inputs) + fixed
+               for b in range(0, len(inputs[0]), BATCH)]
+    solve = _program(batches[0])
+    d = np.concatenate([np.asarray(solve(*args), dtype=np.float64) for args in batches])[:len(spans)]
     R = so3_exp(d, np) @ pad(R0, None)
     rel = np.einsum("bwij,pj->bwpi", R, tmpl)
     parts = [(a, b, rel[i, : b - a]) for i, (a, b) in enumerate(spans)]
