@@ -111,10 +111,24 @@ def program(name: str, fn, args: tuple, statics=(), folder: str | None = None):
 
 
 #: LAPACK's Householder products, which optimistix's Levenberg-Marquardt reaches through lineax's
-#: QR (the head pose's and the feet's solves): ``jax.export`` refuses them because their ABI may
+#: QR (the head pose's solve): ``jax.export`` refuses them because their ABI may
 #: change between jaxlib versions.  A stored program is only ever loaded by the versions that
 #: wrote it (``code_hash``), so that guarantee is not needed here.
 SAME_JAXLIB_ONLY = ("lapack_sormqr_ffi", "lapack_dormqr_ffi", "lapack_cunmqr_ffi", "lapack_zunmqr_ffi")
+
+
+class Programs:
+    """``fn`` compiled by ``program`` once per its arguments' shapes and dtypes, and kept for the
+    process: ``Programs(name, fn)(args)`` is the compiled callable for ``args``."""
+
+    def __init__(self, name: str, fn):
+        self.name, self.fn, self.compiled = name, fn, {}
+
+    def __call__(self, args: tuple):
+        key = tuple((x.shape, str(x.dtype)) for x in jax.tree_util.tree_leaves(args))
+        if key not in self.compiled:
+            self.compiled[key] = program(self.name, self.fn, args)
+        return self.compiled[key]
 
 
 def _export(fn, args):

@@ -105,9 +105,10 @@ def test_the_refinement_through_the_store_is_the_same_to_the_last_bit(tmp_path, 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_the_head_pose_and_the_feet_are_stored_loaded_and_the_same_to_the_last_bit(tmp_path, monkeypatch):
-    """Both solves reach LAPACK's Householder products through lineax's QR, which ``jax.export``
-    refuses unless told (``SAME_JAXLIB_ONLY``): they are stored, a later process's copy is loaded
-    without tracing, and the head pose and the feet are those of the ordinary compiled solves."""
+    """The head pose's solve reaches LAPACK's Householder products through lineax's QR, which
+    ``jax.export`` refuses unless told (``SAME_JAXLIB_ONLY``): both programs are stored, a later
+    process's copy is loaded without tracing, and the head pose and the feet are those of the
+    ordinary compiled solves."""
     from gaitjax import synthetic_walk
     from gaitjax._feet import fit as fit_module
     from gaitjax._feet.feet import reconstruct_feet
@@ -123,7 +124,7 @@ def test_the_head_pose_and_the_feet_are_stored_loaded_and_the_same_to_the_last_b
     plain = run()
     monkeypatch.setattr(_compiled, "store_folder", lambda: str(tmp_path))
     for module in (headpose, fit_module):
-        monkeypatch.setattr(module, "_PROGRAMS", {})
+        monkeypatch.setattr(module._PROGRAMS, "compiled", {})
     stored = run()
     names = sorted(p.name.split("-" + _compiled.code_hash())[0] for p in tmp_path.glob("*.jaxexport"))
     assert names == ["feet-fit", "head-pose"]
@@ -133,7 +134,7 @@ def test_the_head_pose_and_the_feet_are_stored_loaded_and_the_same_to_the_last_b
 
     monkeypatch.setattr(jax.export, "export", no_export)
     for module in (headpose, fit_module):
-        monkeypatch.setattr(module, "_PROGRAMS", {})
+        monkeypatch.setattr(module._PROGRAMS, "compiled", {})
     loaded = run()
     for a, b, c in zip(plain, stored, loaded):
         assert np.array_equal(a, b, equal_nan=True) and np.array_equal(a, c, equal_nan=True)

@@ -3,7 +3,7 @@
 A foot is a rigid triangle, ankle, heel and toe, of the three lengths, turning about the
 reconstructed ankle: frame t's heel and toe are ``AK_t + R_t h0`` and ``AK_t + R_t t0`` for the
 template ``h0, t0`` (``template``).  ``R_t = Exp(d_t) R0_t`` starts at the chosen posture's
-rotation ``R0_t`` (``start_rotations``); Levenberg-Marquardt (optimistix) finds the corrections
+rotation ``R0_t`` (``start_rotations``); Gauss-Newton (optimistix) finds the corrections
 ``d [W, 3]`` (rad) that minimise
 - the reprojection error of the heel and toe, per pixel noise ``sigma`` (px), times the square
   root of the detector's confidence;
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import lineax as lx
 import numpy as np
 import optimistix as optx
 
@@ -88,31 +89,36 @@ def _residuals(d, args):
     return reproj.ravel(), second.ravel(), out, lateral.ravel(), ahead, RIDGE * d.ravel()
 
 
+def _objective(d, args):
+    return sum(jnp.sum(r * r) for r in _residuals(d, args))
+
+
 @jax.jit
 def _solve(R0, ak, kn, frame, px, w, smooth, tmpl, cam, acc, sigma):
-    """Batched over windows (leading axis): ``d [B, W, 3]``."""
+    """Batched over windows (leading axis): ``d [B, W, 3]``.
+
+    Gauss-Newton (optimistix; the normal equations by Cholesky, which ``RIDGE`` keeps positive
+    definite), not Levenberg-Marquardt: the start is the chosen posture, near the optimum, and
+    Levenberg-Marquardt's trust region doubled the program's compilation (7.1 s against 3.3 s on
+    2 cores) for the same feet (within 0.01 mm on the walker, ``benchmarks/RESULTS.md``).  A
+    window whose answer is not finite or costs more than its start keeps its start."""
     tol = 1e-8 if R0.dtype == jnp.float64 else 1e-5
-    solver = optx.LevenbergMarquardt(rtol=tol, atol=tol)
+    solver = optx.GaussNewton(rtol=tol, atol=tol, linear_solver=lx.Normal(lx.Cholesky()))
 
     def one(R0, ak, kn, frame, px, w, smooth):
         args = (R0, ak, kn, frame, px, w, smooth, tmpl, cam, acc, sigma)
-        return optx.least_squares(_residuals, solver, jnp.zeros_like(ak), args=args, max_steps=MAX_STEPS,
-                                  throw=False).value
+        d0 = jnp.zeros_like(ak)
+        d = optx.least_squares(_residuals, solver, d0, args=args, max_steps=MAX_STEPS, throw=False).value
+        better = jnp.all(jnp.isfinite(d)) & (_objective(d, args) <= _objective(d0, args))
+        return jnp.where(better, d, d0)
 
     return jax.vmap(one)(R0, ak, kn, frame, px, w, smooth)
 
 
-#: ``_solve`` compiled per arguments' shapes and dtypes (one in practice: every batch is
-#: ``[BATCH, WINDOW, ...]``); stored by ``_compiled`` while the persistent cache is on, so that a
-#: later process loads it instead of tracing optimistix's vmapped solve again.
-_PROGRAMS: dict = {}
-
-
-def _program(args: tuple):
-    key = tuple((x.shape, str(x.dtype)) for x in args)
-    if key not in _PROGRAMS:
-        _PROGRAMS[key] = _compiled.program("feet-fit", _solve, args)
-    return _PROGRAMS[key]
+#: ``_solve`` compiled (one program in practice: every batch is ``[BATCH, WINDOW, ...]``) and
+#: stored while the persistent cache is on, so that a later process loads it instead of tracing
+#: the vmapped solve again.
+_PROGRAMS = _compiled.Programs("feet-fit", _solve)
 
 
 def fit_foot(heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, knee: np.ndarray, frame: np.ndarray,
@@ -145,7 +151,7 @@ def fit_foot(heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, knee: np.ndar
     fixed = tuple(jnp.asarray(x, dtype=float) for x in (tmpl, camera.as_array(), accel_tol, sigma))
     batches = [tuple(jnp.asarray(x[b: b + BATCH], dtype=float) for x in inputs) + fixed
                for b in range(0, len(inputs[0]), BATCH)]
-    solve = _program(batches[0])
+    solve = _PROGRAMS(batches[0])
     d = np.concatenate([np.asarray(solve(*args), dtype=np.float64) for args in batches])[:len(spans)]
     R = so3_exp(d, np) @ pad(R0, None)
     rel = np.einsum("bwij,pj->bwpi", R, tmpl)

@@ -187,17 +187,9 @@ def _refine(R0, t0, pts, offset, w, cam):
     return jax.vmap(one)(R0, t0, offset, w)
 
 
-#: ``_refine`` compiled per arguments' shapes and dtypes (frames, head points); stored by
-#: ``_compiled`` while the persistent cache is on, so that a later run of as many frames loads it
-#: instead of tracing optimistix's vmapped solve again.
-_PROGRAMS: dict = {}
-
-
-def _program(args: tuple):
-    key = tuple((x.shape, str(x.dtype)) for x in args)
-    if key not in _PROGRAMS:
-        _PROGRAMS[key] = _compiled.program("head-pose", _refine, args)
-    return _PROGRAMS[key]
+#: ``_refine`` compiled per frame count and stored while the persistent cache is on, so that a
+#: later run of as many frames loads it instead of tracing optimistix's vmapped solve again.
+_PROGRAMS = _compiled.Programs("head-pose", _refine)
 
 
 def estimate_head_pose(image_points, head: HeadModel, camera: Camera, *, partial: bool = False) -> HeadPose:
@@ -254,7 +246,7 @@ def estimate_head_pose(image_points, head: HeadModel, camera: Camera, *, partial
     offset = (cam.project(head.points @ np.swapaxes(R0, -1, -2) + t0[:, None, :]) - uv) * w[..., None]
     args = tuple(jnp.asarray(a, dtype=float)  # JAX's default float width
                  for a in (R0, t0, head.points, offset, w, camera.as_array()))
-    y, ok = _program(args)(*args)
+    y, ok = _PROGRAMS(args)(*args)
     y = np.asarray(y, dtype=np.float64)
     R1, t1 = _so3_exp(y[:, :3], np) @ R0, t0 + y[:, 3:]
     rms1, front1 = _rms(R1, t1, head.points, uv, cam, None if not partial else w)
