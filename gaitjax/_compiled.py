@@ -111,7 +111,7 @@ def program(name: str, fn, args: tuple, statics=(), folder: str | None = None):
 
 
 #: LAPACK's Householder products, which optimistix's Levenberg-Marquardt reaches through lineax's
-#: QR (the head pose's solve): ``jax.export`` refuses them because their ABI may
+#: QR (the head pose's and the feet's solves): ``jax.export`` refuses them because their ABI may
 #: change between jaxlib versions.  A stored program is only ever loaded by the versions that
 #: wrote it (``code_hash``), so that guarantee is not needed here.
 SAME_JAXLIB_ONLY = ("lapack_sormqr_ffi", "lapack_dormqr_ffi", "lapack_cunmqr_ffi", "lapack_zunmqr_ffi")

@@ -105,10 +105,9 @@ def test_the_refinement_through_the_store_is_the_same_to_the_last_bit(tmp_path, 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_the_head_pose_and_the_feet_are_stored_loaded_and_the_same_to_the_last_bit(tmp_path, monkeypatch):
-    """The head pose's solve reaches LAPACK's Householder products through lineax's QR, which
-    ``jax.export`` refuses unless told (``SAME_JAXLIB_ONLY``): both programs are stored, a later
-    process's copy is loaded without tracing, and the head pose and the feet are those of the
-    ordinary compiled solves."""
+    """Both solves reach LAPACK's Householder products through lineax's QR, which ``jax.export``
+    refuses unless told (``SAME_JAXLIB_ONLY``): they are stored, a later process's copy is loaded
+    without tracing, and the head pose and the feet are those of the ordinary compiled solves."""
     from gaitjax import synthetic_walk
     from gaitjax._feet import fit as fit_module
     from gaitjax._feet.feet import reconstruct_feet

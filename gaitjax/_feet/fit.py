@@ -3,7 +3,7 @@
 A foot is a rigid triangle, ankle, heel and toe, of the three lengths, turning about the
 reconstructed ankle: frame t's heel and toe are ``AK_t + R_t h0`` and ``AK_t + R_t t0`` for the
 template ``h0, t0`` (``template``).  ``R_t = Exp(d_t) R0_t`` starts at the chosen posture's
-rotation ``R0_t`` (``start_rotations``); Gauss-Newton (optimistix) finds the corrections
+rotation ``R0_t`` (``start_rotations``); Levenberg-Marquardt (optimistix) finds the corrections
 ``d [W, 3]`` (rad) that minimise
 - the reprojection error of the heel and toe, per pixel noise ``sigma`` (px), times the square
   root of the detector's confidence;
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import lineax as lx
 import numpy as np
 import optimistix as optx
 
@@ -89,28 +88,18 @@ def _residuals(d, args):
     return reproj.ravel(), second.ravel(), out, lateral.ravel(), ahead, RIDGE * d.ravel()
 
 
-def _objective(d, args):
-    return sum(jnp.sum(r * r) for r in _residuals(d, args))
-
-
 @jax.jit
 def _solve(R0, ak, kn, frame, px, w, smooth, tmpl, cam, acc, sigma):
-    """Batched over windows (leading axis): ``d [B, W, 3]``.
-
-    Gauss-Newton (optimistix; the normal equations by Cholesky, which ``RIDGE`` keeps positive
-    definite), not Levenberg-Marquardt: the start is the chosen posture, near the optimum, and
-    Levenberg-Marquardt's trust region doubled the program's compilation (7.1 s against 3.3 s on
-    2 cores) for the same feet (within 0.01 mm on the walker, ``benchmarks/RESULTS.md``).  A
-    window whose answer is not finite or costs more than its start keeps its start."""
+    """Batched over windows (leading axis): ``d [B, W, 3]``.  Levenberg-Marquardt: Gauss-Newton's
+    program compiled in half the time, but its full steps stalled short of the optimum on CMU
+    16_15 from the side (``RESULTS.md``, 2026-12-25)."""
     tol = 1e-8 if R0.dtype == jnp.float64 else 1e-5
-    solver = optx.GaussNewton(rtol=tol, atol=tol, linear_solver=lx.Normal(lx.Cholesky()))
+    solver = optx.LevenbergMarquardt(rtol=tol, atol=tol)
 
     def one(R0, ak, kn, frame, px, w, smooth):
         args = (R0, ak, kn, frame, px, w, smooth, tmpl, cam, acc, sigma)
-        d0 = jnp.zeros_like(ak)
-        d = optx.least_squares(_residuals, solver, d0, args=args, max_steps=MAX_STEPS, throw=False).value
-        better = jnp.all(jnp.isfinite(d)) & (_objective(d, args) <= _objective(d0, args))
-        return jnp.where(better, d, d0)
+        return optx.least_squares(_residuals, solver, jnp.zeros_like(ak), args=args, max_steps=MAX_STEPS,
+                                  throw=False).value
 
     return jax.vmap(one)(R0, ak, kn, frame, px, w, smooth)
 
