@@ -28,6 +28,8 @@ import pathlib
 import tempfile
 
 import jax
+import jax.numpy as jnp
+import numpy as np
 
 #: The store's folder inside JAX's compilation cache folder.
 FOLDER = "gaitjax-programs"
@@ -115,6 +117,18 @@ def program(name: str, fn, args: tuple, statics=(), folder: str | None = None):
 #: change between jaxlib versions.  A stored program is only ever loaded by the versions that
 #: wrote it (``code_hash``), so that guarantee is not needed here.
 SAME_JAXLIB_ONLY = ("lapack_sormqr_ffi", "lapack_dormqr_ffi", "lapack_cunmqr_ffi", "lapack_zunmqr_ffi")
+
+
+def on_device(x, dtype=None):
+    """``x`` as a JAX array of ``dtype`` (default: JAX's default float width), a numpy input
+    converted on the host.  ``jnp.asarray`` of a float64 numpy array to float32 runs a compiled
+    conversion, one program per shape: 42 of the 63 programs of a cached 60-frame demo, each
+    read from the persistent cache and lowered (``RESULTS.md``, 2026-12-25).  The host's cast
+    rounds to nearest, as XLA's does, so the values are the same."""
+    dtype = jnp.result_type(float) if dtype is None else jnp.dtype(dtype)
+    if isinstance(x, jax.Array):
+        return jnp.asarray(x, dtype=dtype)
+    return jax.device_put(np.asarray(x, dtype=dtype))     # jnp.asarray compiles a copy ("stage") per shape
 
 
 class Programs:

@@ -137,3 +137,41 @@ def test_the_head_pose_and_the_feet_are_stored_loaded_and_the_same_to_the_last_b
     loaded = run()
     for a, b, c in zip(plain, stored, loaded):
         assert np.array_equal(a, b, equal_nan=True) and np.array_equal(a, c, equal_nan=True)
+
+
+def test_on_device_keeps_the_values_of_jax_s_own_conversion():
+    """A float64 numpy array to float32, int32 and float64, a Python float and a JAX array: the
+    values and dtypes of ``jnp.asarray``'s conversion."""
+    x = np.random.default_rng(0).normal(size=(7, 5)) * 1e3
+    for dtype in (jnp.float32, jnp.int32, jnp.float64):
+        got = _compiled.on_device(x, dtype)
+        assert got.dtype == dtype and np.array_equal(np.asarray(got), np.asarray(jnp.asarray(x, dtype=dtype)))
+    assert _compiled.on_device(0.5).dtype == jnp.result_type(float)
+    assert _compiled.on_device(jnp.arange(3.0), jnp.float32).dtype == jnp.float32
+
+
+def test_on_device_compiles_nothing_for_numpy_inputs():
+    """``jnp.asarray`` of a numpy array compiles a conversion (or a copy, "stage") per shape;
+    ``on_device`` compiles none (checked through JAX's compile log)."""
+    import logging
+
+    records = []
+
+    class Catch(logging.Handler):
+        def emit(self, record):
+            if "Compiling" in record.getMessage():
+                records.append(record.getMessage())
+
+    handler = Catch()
+    logger = logging.getLogger("jax")
+    logger.addHandler(handler)
+    try:
+        with jax.log_compiles(True):
+            for shape in ((3, 11), (4, 13), (5, 17)):
+                _compiled.on_device(np.zeros(shape), jnp.float32)
+                _compiled.on_device(np.zeros(shape, np.float32))
+            assert records == []
+            jnp.asarray(np.zeros((6, 19)), dtype=jnp.float32)            # the check can fail
+            assert records, "JAX's compile log did not show jnp.asarray's conversion"
+    finally:
+        logger.removeHandler(handler)

@@ -58,7 +58,6 @@ import functools
 import warnings
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
@@ -212,8 +211,7 @@ def _problem(a: int, b: int, size: int, d: _Data, body: BodyModel, camera: Camer
         x = np.asarray(x[a:b], dtype=np.float64)
         return np.concatenate([x, np.full((pad,) + x.shape[1:], fill)], 0) if pad else x
 
-    dtype = jnp.result_type(float)
-    f = lambda x: jnp.asarray(x, dtype=dtype)        # noqa: E731
+    f = _compiled.on_device
     hR = win(d.head_R) if not pad else np.concatenate([d.head_R[a:b], np.broadcast_to(np.eye(3), (pad, 3, 3))], 0)
     return Problem(
         uv=f(win(d.uv)), weight=f(win(d.weight)), head_uv=f(win(d.head_uv)), head_weight=f(win(d.head_weight)),
@@ -250,7 +248,7 @@ def _start(x, level, use_head: bool, size: int, delta=None):
 def _args(y0, p: Problem, s: RefineSettings) -> tuple:
     """The compiled solve's arguments."""
     dt = p.uv.dtype
-    y = tuple(jnp.asarray(v, dtype=dt) for v in y0) if isinstance(y0, tuple) else jnp.asarray(y0, dtype=dt)
+    y = tuple(_compiled.on_device(v, dt) for v in y0) if isinstance(y0, tuple) else _compiled.on_device(y0, dt)
     return y, p, int(s.max_steps), float(s.tol)
 
 

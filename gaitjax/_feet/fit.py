@@ -137,8 +137,8 @@ def fit_foot(heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, knee: np.ndar
     inputs = [pad(R0, None), pad(ankle, None), pad(knee, None), pad(frame, None), pad(pixels, None), w, smooth]
     extra = -len(spans) % BATCH
     inputs = [np.concatenate([x, np.repeat(x[-1:], extra, 0)]) for x in inputs]
-    fixed = tuple(jnp.asarray(x, dtype=float) for x in (tmpl, camera.as_array(), accel_tol, sigma))
-    batches = [tuple(jnp.asarray(x[b: b + BATCH], dtype=float) for x in inputs) + fixed
+    fixed = tuple(_compiled.on_device(x) for x in (tmpl, camera.as_array(), accel_tol, sigma))
+    batches = [tuple(_compiled.on_device(x[b: b + BATCH]) for x in inputs) + fixed
                for b in range(0, len(inputs[0]), BATCH)]
     solve = _PROGRAMS(batches[0])
     d = np.concatenate([np.asarray(solve(*args), dtype=np.float64) for args in batches])[:len(spans)]

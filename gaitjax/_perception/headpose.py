@@ -244,8 +244,7 @@ def estimate_head_pose(image_points, head: HeadModel, camera: Camera, *, partial
     started = np.isfinite(rms0)
     w = (visible & started[:, None]).astype(np.float64)
     offset = (cam.project(head.points @ np.swapaxes(R0, -1, -2) + t0[:, None, :]) - uv) * w[..., None]
-    args = tuple(jnp.asarray(a, dtype=float)  # JAX's default float width
-                 for a in (R0, t0, head.points, offset, w, camera.as_array()))
+    args = tuple(_compiled.on_device(a) for a in (R0, t0, head.points, offset, w, camera.as_array()))
     y, ok = _PROGRAMS(args)(*args)
     y = np.asarray(y, dtype=np.float64)
     R1, t1 = _so3_exp(y[:, :3], np) @ R0, t0 + y[:, 3:]

@@ -28,7 +28,7 @@ import numpy as np
 from jax import lax
 from jaxtyping import Array, Float, Int
 
-from .. import _progress
+from .. import _compiled, _progress
 from .._errors import Result
 from .._model.body import JOINT_INDEX, SEGMENTS
 from .costs import pair_tensor, reachable, triple_rows
@@ -152,7 +152,7 @@ def stage_bounds(ab: np.ndarray, valid: np.ndarray, dt: float) -> tuple[list, li
         if gs is None:
             continue
         states, state_ok, index = gs
-        t = np.asarray(_group_min_tables(jnp.asarray(states), jnp.asarray(state_ok), dt), np.float64)
+        t = np.asarray(_group_min_tables(_compiled.on_device(states), jnp.asarray(state_ok), dt), np.float64)
         tables.append(np.where(np.isfinite(t), t, 0.0))
         maps.append(index)
     return tables, maps
@@ -332,12 +332,13 @@ def bounded_forward(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: flo
     hx = None
     if togo is not None and math.isfinite(ub):
         togo = togo.window(0, ab.shape[0], mp)
-        hx = (tuple(jnp.asarray(t, dtype) for t in togo.tables), tuple(jnp.asarray(x, jnp.int32) for x in togo.maps),
-              jnp.asarray(togo.chain, dtype))
+        dev = _compiled.on_device
+        hx = (tuple(dev(t, dtype) for t in togo.tables), tuple(dev(x, jnp.int32) for x in togo.maps),
+              dev(togo.chain, dtype))
     with _progress.reporting(progress):
         v_last, back, visited = _forward(
-            jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype),
-            tuple(jnp.asarray(t, dtype) for t in tables), tuple(jnp.asarray(x, jnp.int32) for x in maps),
-            dt, block, v0=None if v0 is None else jnp.asarray(v0, dtype),
-            togo=hx, ub=None if hx is None else jnp.asarray(ub, dtype))
+            _compiled.on_device(ab, dtype), _compiled.on_device(pair, dtype), _compiled.on_device(unary, dtype),
+            tuple(_compiled.on_device(t, dtype) for t in tables), tuple(_compiled.on_device(x, jnp.int32) for x in maps),
+            dt, block, v0=None if v0 is None else _compiled.on_device(v0, dtype),
+            togo=hx, ub=None if hx is None else _compiled.on_device(ub, dtype))
     return v_last[:m, :m], back[:, :m, :m], visited, mp

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .. import _compiled
 from .._model.body import segment_vectors
 
 
@@ -27,7 +28,7 @@ def to_kernel_layout(positions: Float[np.ndarray, "*N M 14 3"], dtype=None) -> F
     camera distance.
     """
     ab = segment_vectors(np.asarray(positions, dtype=np.float64))
-    return jnp.asarray(np.moveaxis(ab, -3, -1), dtype=dtype or jnp.result_type(float))
+    return _compiled.on_device(np.moveaxis(ab, -3, -1), dtype)
 
 
 def pair_tensor(ab_i: Float[Array, "17 3 A"], ab_j: Float[Array, "17 3 M"]) -> Float[Array, "17 3 A M"]:

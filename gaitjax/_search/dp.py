@@ -20,7 +20,7 @@ import numpy as np
 from jax import lax
 from jaxtyping import Array, Float
 
-from .. import _progress
+from .. import _compiled, _progress
 from .._errors import Result
 from .costs import stage_tensors, triple_rows_plane
 from .failure import failed_path, no_path_error
@@ -134,7 +134,7 @@ def prepare(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dtype=None):
     dtype = dtype or jnp.result_type(float)
     if mp != m:
         ab, pair, unary = pad_candidates(mp, pair, unary, ab)
-    return jnp.asarray(ab, dtype), jnp.asarray(pair, dtype), jnp.asarray(unary, dtype), block
+    return _compiled.on_device(ab, dtype), _compiled.on_device(pair, dtype), _compiled.on_device(unary, dtype), block
 
 
 class DPResult(NamedTuple):
