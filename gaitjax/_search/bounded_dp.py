@@ -329,16 +329,16 @@ def bounded_forward(ab: np.ndarray, pair: np.ndarray, unary: np.ndarray, dt: flo
         ab, pair, unary = pad_candidates(mp, pair, unary, ab)
         maps = [np.pad(x, ((0, 0), (0, mp - m))) for x in maps]
         v0 = None if v0 is None else np.pad(v0, ((0, mp - m), (0, mp - m)), constant_values=np.inf)
+    dev = _compiled.on_device
     hx = None
     if togo is not None and math.isfinite(ub):
         togo = togo.window(0, ab.shape[0], mp)
-        dev = _compiled.on_device
         hx = (tuple(dev(t, dtype) for t in togo.tables), tuple(dev(x, jnp.int32) for x in togo.maps),
               dev(togo.chain, dtype))
     with _progress.reporting(progress):
         v_last, back, visited = _forward(
-            _compiled.on_device(ab, dtype), _compiled.on_device(pair, dtype), _compiled.on_device(unary, dtype),
-            tuple(_compiled.on_device(t, dtype) for t in tables), tuple(_compiled.on_device(x, jnp.int32) for x in maps),
-            dt, block, v0=None if v0 is None else _compiled.on_device(v0, dtype),
-            togo=hx, ub=None if hx is None else _compiled.on_device(ub, dtype))
+            dev(ab, dtype), dev(pair, dtype), dev(unary, dtype),
+            tuple(dev(t, dtype) for t in tables), tuple(dev(x, jnp.int32) for x in maps),
+            dt, block, v0=None if v0 is None else dev(v0, dtype),
+            togo=hx, ub=None if hx is None else dev(ub, dtype))
     return v_last[:m, :m], back[:, :m, :m], visited, mp

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import InputError, RefineError
-from .._model.body import JOINTS
+from .._model.body import FOOT_POINTS, JOINTS
 from .._perception.root import ROOT_SOURCES
 from .._pipeline import interpret
 from .._report.output import write_outputs
@@ -132,6 +132,22 @@ class Progress:
         if self.bar is not None:
             self.bar.close()
             self.bar = None
+
+
+def read_feet3d(npz: Path, frames: int) -> np.ndarray | None:
+    """``float64[frames, 4, 3]``: the feet (``FOOT_POINTS``) of a reconstruction's ``joints3d.npz``,
+    or None where it has none (or there is no such file); InputError where they cannot be read or
+    their shape does not fit ``frames``."""
+    if not npz.is_file():
+        return None
+    try:
+        with np.load(npz) as z:
+            feet = np.asarray(z["feet3d"], dtype=np.float64) if "feet3d" in z else None
+    except (OSError, ValueError) as err:
+        raise InputError(f"{npz}: cannot read feet3d: {err}") from None
+    if feet is not None and feet.shape != (frames, len(FOOT_POINTS), 3):
+        raise InputError(f"{npz}: feet3d has shape {feet.shape}, expected [{frames}, {len(FOOT_POINTS)}, 3]")
+    return feet
 
 
 def log(msg: str, quiet: bool = False) -> None:

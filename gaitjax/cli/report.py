@@ -15,7 +15,7 @@ from .._export.outputs import gait_files
 from .._gait.analysis import analyse_gait
 from .._model.body import FOOT_POINTS
 from .._model.floor import Floor
-from ._common import log, write_files
+from ._common import log, read_feet3d, write_files
 
 
 def add_parser(sub) -> None:
@@ -47,7 +47,6 @@ def load_result(folder: str) -> tuple[np.ndarray, float, dict, np.ndarray | None
     try:
         with np.load(npz) as z:
             joints, fps = np.asarray(z["joints3d"], dtype=np.float64), float(z["fps"])
-            feet = np.asarray(z["feet3d"], dtype=np.float64) if "feet3d" in z else None
     except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
         raise InputError(f"{npz}: not a reconstruction's joints3d.npz ({exc})") from None
     try:
@@ -56,9 +55,7 @@ def load_result(folder: str) -> tuple[np.ndarray, float, dict, np.ndarray | None
         raise InputError(f"{js}: not readable JSON ({exc})") from None
     if joints.ndim != 3 or joints.shape[1:] != (14, 3):
         raise InputError(f"{npz}: joints3d has shape {joints.shape}, expected [frames, 14, 3]")
-    if feet is not None and feet.shape != (len(joints), len(FOOT_POINTS), 3):
-        raise InputError(f"{npz}: feet3d has shape {feet.shape}, expected [{len(joints)}, {len(FOOT_POINTS)}, 3]")
-    return joints, fps, result, feet
+    return joints, fps, result, read_feet3d(npz, len(joints))
 
 
 def run(args) -> int:

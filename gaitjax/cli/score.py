@@ -21,7 +21,7 @@ from .._errors import InputError
 from .._export.trc import MARKERS as TRC_MARKERS
 from .._model.body import FOOT_POINTS, JOINTS
 from .._scoring import score, score_feet
-from ._common import log, nonneg_float, print_json, write_files
+from ._common import log, nonneg_float, print_json, read_feet3d, write_files
 
 
 def add_parser(sub) -> None:
@@ -65,19 +65,6 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout, nothing else")
     p.add_argument("--quiet", action="store_true", help="no log on stderr")
     p.set_defaults(func=run)
-
-
-def read_feet3d(folder: str | os.PathLike) -> np.ndarray | None:
-    """``float64[frames, 4, 3]``: a reconstruction folder's feet (``joints3d.npz``'s ``feet3d``), or
-    None where it has none."""
-    npz = Path(folder) / "joints3d.npz"
-    if not npz.is_file():
-        return None
-    try:
-        with np.load(npz) as z:
-            return np.asarray(z["feet3d"], dtype=np.float64) if "feet3d" in z else None
-    except (OSError, ValueError) as err:
-        raise InputError(f"{npz}: cannot read feet3d: {err}") from None
 
 
 def read_joints3d(folder: str | os.PathLike) -> np.ndarray:
@@ -213,7 +200,7 @@ def run(args) -> int:
     result = {"result": os.fspath(args.result), "camera": camera.name, "frames_offset": args.frames_offset,
               "reference": what}
     result.update(score(joints, reference, args.frames_offset))
-    feet = read_feet3d(args.result)
+    feet = read_feet3d(Path(args.result) / "joints3d.npz", len(joints))
     if feet is not None and reference_feet is not None:
         result["feet"] = score_feet(joints, feet, reference, reference_feet, args.frames_offset)
     out = Path(args.out if args.out is not None else args.result)
