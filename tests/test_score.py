@@ -160,3 +160,19 @@ def test_the_command_errors(tmp_path, capsys):
         for w in words:
             assert w in err, (w, err)
         assert not (res / "score.json").exists()
+
+
+def test_one_reader_of_the_feet_checks_their_shape(tmp_path):
+    """``cli._common.read_feet3d``, which ``gaitjax score`` and ``gaitjax report`` share: None
+    without the file or the array, the feet where they fit the frames, one line naming the file
+    where they do not."""
+    from gaitjax.cli._common import read_feet3d
+
+    npz = tmp_path / "joints3d.npz"
+    assert read_feet3d(npz, 5) is None
+    np.savez(npz, joints3d=np.zeros((5, 14, 3)))
+    assert read_feet3d(npz, 5) is None
+    np.savez(npz, joints3d=np.zeros((5, 14, 3)), feet3d=np.ones((5, 4, 3)))
+    assert read_feet3d(npz, 5).shape == (5, 4, 3)
+    with pytest.raises(InputError, match=r"joints3d.npz: feet3d has shape \(5, 4, 3\), expected \[6, 4, 3\]"):
+        read_feet3d(npz, 6)
