@@ -16,7 +16,7 @@ from gaitjax import InputError
 from gaitjax._continuous.banded import TimeBandedNormal, linear_triples
 from gaitjax._continuous.refine import refine
 from gaitjax._continuous.refine_problem import bound_excess
-from gaitjax._continuous.segment_fit import GROUP_NAMES, length_prior
+from gaitjax._continuous.segment_fit import GIRDLES, GROUP_NAMES, anatomical, length_prior
 from gaitjax._data.walker import WalkerParams, camera_pose, parse_view, walk_world
 from gaitjax._model.body import JOINT_INDEX as J
 from gaitjax._model.body import SEGMENT_NAMES, BodyModel, HeadModel
@@ -88,13 +88,57 @@ def wide():
 
 @pytest.fixture(scope="module")
 def fits(wide):
-    """The refinements of ``wide`` from its truth: ``(held, fitted)`` lengths."""
+    """The refinements of ``wide`` from its truth: ``(held, fitted)`` lengths (the girdles held,
+    and every length fitted)."""
     given, x, uv, cam = wide
     kw = dict(pixel_sigma=1.0, head=False, rounds=1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)                  # held: stiff, out of steps
-        held = refine(x, uv, given, cam, 30.0, **kw)
+        held = refine(x, uv, given, cam, 30.0, girdles="hold", **kw)
     return held, refine(x, uv, given, cam, 30.0, fit_lengths=True, **kw)
+
+
+def test_the_default_fits_the_girdles_and_answers_at_the_given_widths(wide, fits):
+    """By default (``girdles="fit"``) the girdles of ``wide``'s points are fitted and the rest
+    held: the torso stands (under 1.5 degrees, against the held girdles' lean), the widths come
+    back within 1 cm of the points' +60 mm, no other group moves, and the answer is the points'
+    body with its shoulders and hips moved 30 mm inwards to the given widths (``anatomical``),
+    the fitted body beside it."""
+    given, x, uv, cam = wide
+    held, _ = fits
+    res = refine(x, uv, given, cam, 30.0, pixel_sigma=1.0, head=False, rounds=1)
+    change = res.lengths["length_change_mm"]
+    assert res.lengths["girdles_only"] and res.converged
+    delta = np.array([change[n] for n in GROUP_NAMES]) / 1000.0
+    for name in ("shoulder width", "hip width"):
+        assert abs(change[name] - 60.0) < 10.0, change
+    assert all(abs(change[n]) < 0.5 for n in GROUP_NAMES if n not in GIRDLES), change
+    assert lean_deg(res.joints3d, x).mean() < 1.5 < 2.5 < lean_deg(held.joints3d, x).mean()
+    np.testing.assert_allclose(res.joints3d, anatomical(res.detector_joints3d, delta), atol=1e-12)
+    inner = anatomical(x, np.where(np.isin(GROUP_NAMES, ("shoulder width", "hip width")), 0.06, 0.0))
+    err = lambda a, b: 1000 * np.linalg.norm(a - b, axis=-1).mean()         # noqa: E731
+    assert err(res.detector_joints3d, x) < 30.0 and err(res.joints3d, inner) < 30.0 < 100.0 < err(held.joints3d, x)
+    for a, b in (("RSH", "LSH"), ("RHP", "LHP")):
+        width = np.linalg.norm(res.joints3d[:, J[a]] - res.joints3d[:, J[b]], axis=-1)
+        np.testing.assert_allclose(width, given.length(f"{a}-{b}"), atol=0.005)
+    assert held.detector_joints3d is None and held.lengths is None
+
+
+def test_anatomical_moves_the_shoulders_and_hips_along_their_axes():
+    """``anatomical``: each shoulder and hip moves by half its width's change towards the other,
+    the rest stay; a negative change moves them apart; a zero change is the identity."""
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(5, 14, 3))
+    d = np.zeros(len(GROUP_NAMES))
+    np.testing.assert_array_equal(anatomical(x, d), x)
+    d[GROUP_NAMES.index("shoulder width")], d[GROUP_NAMES.index("hip width")] = 0.04, -0.02
+    y = anatomical(x, d)
+    for (a, b), change in ((("RSH", "LSH"), 0.04), (("RHP", "LHP"), -0.02)):
+        before = np.linalg.norm(x[:, J[a]] - x[:, J[b]], axis=-1)
+        np.testing.assert_allclose(np.linalg.norm(y[:, J[a]] - y[:, J[b]], axis=-1), before - change)
+        np.testing.assert_allclose(0.5 * (y[:, J[a]] + y[:, J[b]]), 0.5 * (x[:, J[a]] + x[:, J[b]]))
+    rest = [i for i in range(14) if i not in (J["RSH"], J["LSH"], J["RHP"], J["LHP"])]
+    np.testing.assert_array_equal(y[:, rest], x[:, rest])
 
 
 def test_fitted_lengths_undo_the_lean_of_a_girdle_mismatch(wide, fits):

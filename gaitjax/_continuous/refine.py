@@ -31,7 +31,9 @@ residuals, each in units of its tolerance (``refine_problem``):
   -30..45 of abduction, measured as the discrete stage measures them; zero inside, the excess
   beyond in units of ``limit_sigma_deg``, so they never move a possible posture;
 - with ``fit_lengths``, the **segment lengths** are unknowns too, one set for the sequence held
-  to the given ones (or a detector's, ``detector_format``) within a few cm (``segment_fit``).
+  to the given ones (or a detector's, ``detector_format``) within a few cm (``segment_fit``);
+  by default (``girdles="fit"``) the girdles' alone, the answer then moved back to the given
+  widths (``segment_fit.anatomical``).
 
 Noise-free this is a fixed point of the truth to a few mm; at sigma = 5 px on the CMU walks it
 takes the discrete path's 400-500 mm to 35-50 mm (docs/design.md, "Accuracy").
@@ -94,7 +96,7 @@ UNRELIABLE_SHARE = 0.5
 class RefineResult:
     """Outcome of ``refine``.
 
-    joints3d : float64[N, 14, 3]      refined joints (camera frame, m)
+    joints3d : float64[N, 14, 3]      refined joints (camera frame, m), at the given girdles
     sigma_px : float                  the pixel noise the fit used (given or estimated)
     up : float64[3]; forward : float64[N, 3]   the walker frame after the last round
     objective_before, objective_after : float  half the sum of squared residuals at the start
@@ -106,13 +108,18 @@ class RefineResult:
     reprojection_rms_px : float       RMS reprojection error of the observed joints
     stop : dict                       why the last round stopped, by what its objective is made
                                       of, the frames it trusts less (``diagnose.combine``)
-    lengths : dict | None             with ``fit_lengths``: the fitted lengths and their changes
-                                      (``segment_fit.report``); the held segments' residuals
-                                      are then against the fitted lengths
+    lengths : dict | None             with ``fit_lengths`` or ``girdles="fit"``: the fitted
+                                      lengths and their changes (``segment_fit.report``; the
+                                      latter with ``girdles_only``); the held segments'
+                                      residuals and the reprojection are then of the fitted
+                                      joints
     knowledge : dict                  where the walking knowledge did not hold in the answer:
                                       ``walker_priors.knowledge_held`` of the settings' priors
                                       (their own tolerances, not widened), in the walker frame
                                       of the answer
+    detector_joints3d : float64[N, 14, 3] | None   with ``girdles="fit"`` alone: the fitted
+                                      joints, whose shoulders and hips are the points' (joints3d
+                                      moves them to the given widths, ``segment_fit.anatomical``)
     result : Result                   ``successful``, or ``not_converged`` (what ``strict`` raises
                                       ``RefineError`` for)
     """
@@ -131,6 +138,7 @@ class RefineResult:
     stop: dict = dataclasses.field(default_factory=dict)
     lengths: dict | None = None
     knowledge: dict = dataclasses.field(default_factory=dict)
+    detector_joints3d: np.ndarray | None = None
 
     @property
     def result(self) -> Result:
@@ -229,10 +237,21 @@ def _problem(a: int, b: int, size: int, d: _Data, body: BodyModel, camera: Camer
         length_centre=f(prior.centre), length_bound=f(prior.bound))
 
 
+def _fits(s: RefineSettings) -> bool:
+    """Whether some lengths are unknowns of the fit: ``fit_lengths``, or the girdles."""
+    return bool(s.fit_lengths or s.girdles == "fit")
+
+
+def _girdles_only(s: RefineSettings) -> bool:
+    """Whether the fit's lengths are the girdles alone (the answer then moved back to the given
+    widths, ``segment_fit.anatomical``)."""
+    return bool(s.girdles == "fit" and not s.fit_lengths)
+
+
 def _length_prior(body: BodyModel, s: RefineSettings) -> segment_fit.LengthPrior:
     """The lengths' prior: the given lengths plus ``s.detector_format``'s offsets, within the
-    groups' tolerances."""
-    return segment_fit.length_prior(body, s, prior_lengths(body, s.detector_format))
+    groups' tolerances (the girdles' alone with ``girdles="fit"``)."""
+    return segment_fit.length_prior(body, s, prior_lengths(body, s.detector_format), _girdles_only(s))
 
 
 def _start(x, level, use_head: bool, size: int, delta=None):
@@ -317,9 +336,9 @@ def compile_ahead(frames: int, body: BodyModel, camera: Camera, fps: float, sett
     prior = _length_prior(body, s)
     for size, (a, b) in first.items():
         y0 = _start(np.zeros((b - a, N_JOINTS, 3)), np.zeros((b - a, 1)), use_head, size,
-                    prior.mean if s.fit_lengths else None)
+                    prior.mean if _fits(s) else None)
         p = _problem(a, b, size, d, body, camera, fps, 1.0, up, forward, ACCEL_REFERENCE_SPEED,
-                     y0[0] if s.fit_lengths else y0, s, prior)
+                     y0[0] if _fits(s) else y0, s, prior)
         args = _args(y0, p, s)
         if _key(*args) not in _PROGRAMS:
             missing.append(args)
@@ -354,13 +373,13 @@ def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: Refine
     for a, b in windows(n, s.window, s.overlap):
         size = -(-(b - a) // PAD_TO) * PAD_TO
         level = np.full((b - a, 1), np.median(stance_height(x[a:b], up)))
-        y0 = _start(x[a:b], level, use_head, size, delta if s.fit_lengths else None)
+        y0 = _start(x[a:b], level, use_head, size, delta if _fits(s) else None)
         p = _problem(a, b, size, d, body, camera, fps, sigma, up, forward, speed,
-                     y0[0] if s.fit_lengths else y0, s, prior)
+                     y0[0] if _fits(s) else y0, s, prior)
         args = _args(y0, p, s)
         u, result, k, o0, o1, stats = _program(args)(*args)
         o0, o1 = float(o0), float(o1)
-        y, dw = (u[0], np.asarray(u[1], dtype=np.float64)) if s.fit_lengths else (u, None)
+        y, dw = (u[0], np.asarray(u[1], dtype=np.float64)) if _fits(s) else (u, None)
         xw = np.asarray(joints_of(y), dtype=np.float64)[: b - a]
         stats = jax.tree_util.tree_map(np.asarray, stats)
         _memory.release()
@@ -431,19 +450,20 @@ def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, sett
     sigma = s.pixel_sigma if s.pixel_sigma is not None else track_sigma(uv, d.weight > 0)
     steps, ok, obj = 0, True, (0.0, 0.0)
     prior = _length_prior(body, s)
-    delta = np.zeros(len(segment_fit.GROUP_NAMES)) if s.fit_lengths else None
+    delta = np.zeros(len(segment_fit.GROUP_NAMES)) if _fits(s) else None
     several = len(windows(x.shape[0], s.window, s.overlap)) > 1
     _memory.release()                                # the first window compiles: from a trimmed heap
     for r in range(s.rounds):
         frame_up, forward = frame_from_posture(x, up, window_half(fps))
         # the last round of several windows holds each to the sequence's lengths (one set)
-        held = prior.held(delta) if s.fit_lengths and several and r == s.rounds - 1 and r > 0 else prior
+        held = prior.held(delta) if _fits(s) and several and r == s.rounds - 1 and r > 0 else prior
         x, delta, k, ok, obj, diag = _solve_windows(x, d, body, camera, fps, sigma, frame_up, forward, s, use_head,
                                                     held, delta, progress)
         steps += k                                   # an earlier round's frame is provisional: the last
         #                                              round's convergence is the one that counts
     frame_up, forward = frame_from_posture(x, up, window_half(fps))
-    res = _result(x, d, body, camera, sigma, frame_up, forward, obj, steps, ok, diag, delta, prior, s.priors)
+    res = _result(x, d, body, camera, sigma, frame_up, forward, obj, steps, ok, diag, delta, prior, s.priors,
+                  _girdles_only(s))
     if not ok:
         msg = f"refinement stopped without converging in {steps} Levenberg-Marquardt steps ({res.stop['detail']})"
         if s.strict:
@@ -453,7 +473,9 @@ def refine(joints3d, joints2d, body: BodyModel, camera: Camera, fps: float, sett
 
 
 def _result(x, d: _Data, body, camera, sigma, up, forward, obj, steps, ok, diag, delta, prior,
-            priors) -> RefineResult:
+            priors, girdles_only: bool = False) -> RefineResult:
+    """The result of the fitted joints ``x``: reprojection and lengths measured on them, the
+    answer and its knowledge at the given girdles where only those were fitted."""
     proj = camera.intrinsics().project(x)
     seen = d.weight > 0
     err = np.linalg.norm(proj - d.uv, axis=-1)
@@ -467,6 +489,10 @@ def _result(x, d: _Data, body, camera, sigma, up, forward, obj, steps, ok, diag,
         repro = np.sqrt((np.where(seen, err, 0.0) ** 2).sum(1) / seen.sum(1)) / sigma
     stop = diagnose.combine(diag[0], diag[1], diag[2], repro)
     lengths = None if delta is None else segment_fit.report(body, delta, prior)
+    fitted = None
+    if girdles_only and delta is not None:
+        fitted, x = x, segment_fit.anatomical(x, delta)
+        lengths = dict(lengths, girdles_only=True)
     return RefineResult(x, float(sigma), up, forward, obj[0], obj[1], int(steps), bool(ok),
                         [int(f) for f in unreliable], worst, rms, stop, lengths,
-                        knowledge_held(x, up, forward, priors))
+                        knowledge_held(x, up, forward, priors), fitted)

@@ -36,7 +36,7 @@ import dataclasses
 
 import numpy as np
 
-from .._model.body import SEGMENT_NAMES, BodyModel
+from .._model.body import JOINT_INDEX, SEGMENT_NAMES, BodyModel
 from .refine_problem import HELD
 
 #: ``(name, segments, kind)``: the groups whose lengths change together; ``kind`` picks the
@@ -53,6 +53,8 @@ LENGTH_GROUPS = (
     ("shank", ("RKN-RAK", "LKN-LAK"), "limb"),
 )
 GROUP_NAMES = tuple(name for name, _, _ in LENGTH_GROUPS)
+#: The groups ``RefineSettings.girdles="fit"`` fits (the rest held at the given lengths).
+GIRDLES = tuple(name for name, _, kind in LENGTH_GROUPS if kind == "girdle")
 #: The groups whose sum is the stature the prior holds (the walker's size).
 STATURE = ("neck-pelvis", "thigh", "shank")
 #: Tolerance (m) to which the last round of a multi-window sequence holds each window's change
@@ -96,11 +98,13 @@ class LengthPrior:
         return LengthPrior(d, np.full_like(self.tol, HOLD_TOL), HOLD_TOL, self.centre, self.bound)
 
 
-def length_prior(body: BodyModel, settings, prior_lengths: BodyModel | None = None) -> LengthPrior:
+def length_prior(body: BodyModel, settings, prior_lengths: BodyModel | None = None,
+                 girdles_only: bool = False) -> LengthPrior:
     """The changes' prior: the mean change of each group from ``body`` to ``prior_lengths`` (the
     given lengths themselves when None, e.g. ``detector_offsets.prior_lengths``), and each
     group's tolerance and the stature's from ``settings`` (``RefineSettings``), and each change's
-    bound, ``settings.length_bound`` tolerances about the mean."""
+    bound, ``settings.length_bound`` tolerances about the mean.  ``girdles_only``: the groups
+    outside ``GIRDLES`` are held at the given lengths (mean 0 within ``HOLD_TOL``)."""
     tol = {"girdle": settings.girdle_tol, "torso": settings.torso_tol, "limb": settings.limb_tol}
     mean = np.zeros(len(LENGTH_GROUPS))
     if prior_lengths is not None:
@@ -108,12 +112,33 @@ def length_prior(body: BodyModel, settings, prior_lengths: BodyModel | None = No
         for g, (_, segs, _) in enumerate(LENGTH_GROUPS):
             mean[g] = np.mean([diff[SEGMENT_NAMES.index(s)] for s in segs])
     t = np.array([tol[kind] for _, _, kind in LENGTH_GROUPS], dtype=np.float64)
+    if girdles_only:
+        held = np.array([n not in GIRDLES for n in GROUP_NAMES])
+        mean[held], t[held] = 0.0, HOLD_TOL
     return LengthPrior(mean, t, float(settings.stature_tol), mean.copy(), float(settings.length_bound) * t)
 
 
 def held_lengths(body: BodyModel, delta) -> np.ndarray:
     """The HELD segments' lengths ``[len(HELD)]`` (m) after the changes ``delta [G]``."""
     return np.asarray(body.lengths)[HELD] + group_matrix() @ np.asarray(delta, dtype=np.float64)
+
+
+def anatomical(joints3d, delta) -> np.ndarray:
+    """The joints at the given girdles: ``joints3d [..., 14, 3]`` (m) fitted with the changes
+    ``delta [G]``, each shoulder moved inwards along RSH-LSH by half the shoulder width's change
+    and each hip along RHP-LHP by half the hip width's (outwards where a change is negative).
+    The neck and the pelvis stay, so NCK-RSH and PEL-RHP come back with the widths (exactly
+    where their fitted changes agree with the widths'); a limb's first segment changes by about
+    ``offset^2 / (2 length)`` (2 mm for a 4 cm offset on a 0.4 m thigh)."""
+    x = np.array(joints3d, dtype=np.float64)
+    d = dict(zip(GROUP_NAMES, np.asarray(delta, dtype=np.float64)))
+    for (r, l), name in ((("RSH", "LSH"), "shoulder width"), (("RHP", "LHP"), "hip width")):
+        i, j = JOINT_INDEX[r], JOINT_INDEX[l]
+        axis = x[..., i, :] - x[..., j, :]
+        axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+        x[..., i, :] -= 0.5 * d[name] * axis
+        x[..., j, :] += 0.5 * d[name] * axis
+    return x
 
 
 def combine(parts) -> np.ndarray:
@@ -132,7 +157,7 @@ def report(body: BodyModel, delta, prior: LengthPrior) -> dict:
             "length_prior_mm": {n: float(1000 * m) for n, m in zip(GROUP_NAMES, prior.mean)},
             "stature_change_mm": float(1000 * sum(d for n, d in zip(GROUP_NAMES, delta) if n in STATURE)),
             "length_bound_mm": {n: float(1000 * b) for n, b in zip(GROUP_NAMES, prior.bound)},
-            "at_bound": [n for n, d, c, b in zip(GROUP_NAMES, delta, prior.centre, prior.bound)
-                         if abs(d - c) >= 0.99 * b],   # at it, or beyond by the hinge's give
+            "at_bound": [n for n, d, c, b, t in zip(GROUP_NAMES, delta, prior.centre, prior.bound, prior.tol)
+                         if t > HOLD_TOL and abs(d - c) >= 0.99 * b],   # at it, or beyond by the hinge's give
             "length_change_sigmas": {n: float((d - m) / t) for n, d, m, t in zip(GROUP_NAMES, delta, prior.mean,
                                                                                   prior.tol)}}

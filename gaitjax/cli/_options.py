@@ -28,7 +28,8 @@ INTERPRET = ("search.k", "search.solver", "search.dp", "search.prune", "search.w
 #: The revised A* and the transition rule (paper V-A).
 PATHS = ("search.paths", "search.delta", "search.transitions", "search.fr_threshold")
 #: The continuous refinement (on by default; ``--no-refine``).
-REFINE = ("refine.enabled", "refine.pixel_sigma", "refine.noise_floor", "refine.strict", "refine.fit_lengths")
+REFINE = ("refine.enabled", "refine.pixel_sigma", "refine.noise_floor", "refine.strict", "refine.fit_lengths",
+          "refine.girdles")
 #: The neck's position (``evaluate`` adds a third choice, ``oracle``).
 ROOT = ("candidates.root",)
 #: The synthetic walker of ``demo``.
