@@ -89,7 +89,16 @@ def _pass(obs, rays, neck, body, camera, head, settings: Settings, forward, walk
         timings["refine_s"] = time.perf_counter() - t0
     return dict(joints3d=joints3d, path=path, labels=labels, cost=cost, summary=summary, cands=cands, pair=pair,
                 exact=exact, astar=a_res, revised=revised, dp_method=dp_method, refined=refined,
-                best=refined.joints3d if refined is not None else joints3d)
+                best=refined.joints3d if refined is not None else joints3d, fitted=fitted_joints(refined, joints3d))
+
+
+def fitted_joints(refined, joints3d) -> np.ndarray:
+    """The joints the refinement fitted to the points (``RefineResult.detector_joints3d``: their
+    girdles the points', where it fitted them), else its answer, else ``joints3d``: what the walker's
+    traits are read from, since the refinement's knowledge sees the fitted joints."""
+    if refined is None:
+        return joints3d
+    return refined.joints3d if refined.detector_joints3d is None else refined.detector_joints3d
 
 
 def _candidates(rays, neck, body: BodyModel, settings: CandidateSettings, forward, truth, progress,

@@ -22,7 +22,7 @@ from ._errors import InputError
 from ._model.body import JOINTS, BodyModel, HeadModel
 from ._model.camera import Camera
 from ._model.walker_priors import WalkerPriors
-from ._passes import PASS_TIMINGS, _pass, first_pass_frames
+from ._passes import PASS_TIMINGS, _pass, first_pass_frames, fitted_joints
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
 from ._perception.neck import with_model_neck
 from ._perception.root import TORSO_SMOOTH_S, head_orientation, root_track, torso_root
@@ -184,6 +184,13 @@ class Interpretation:
         the chosen path's."""
         return self.refined.joints3d if self.refined is not None else self.joints3d
 
+    @property
+    def fitted(self) -> np.ndarray:
+        """float64[frames, 14, 3]: the joints the refinement fitted to the points, their girdles the
+        points' where it fitted them (``RefineResult.detector_joints3d``), else ``best``: what a
+        later pass reads the walker's traits from (``FirstAnswer``)."""
+        return fitted_joints(self.refined, self.joints3d)
+
 
 def interpret(
     obs: Observations,
@@ -263,7 +270,7 @@ def interpret(
                 first = _pass(obs.take(idx, stride), rays[idx], neck[idx], body, camera, head, settings, forward,
                               (walker[0], walker[1][idx]), dt * stride, None if truth is None else truth[idx],
                               progress, stream, sigma, _take(pose, idx), up, priors, timings)
-            x1, cost1 = first["best"], first["cost"]
+            x1, cost1 = first["fitted"], first["cost"]
         t0 = time.perf_counter()
         knowledge = settings.candidates.knowledge or default_knowledge(rules=settings.candidates.walking_rules)
         _, priors2, flipped, costs = choose_sides(x1, body, knowledge, settings.refine.priors,

@@ -275,7 +275,7 @@ def _lengths_second_pass(run_, args, kp, body, camera, head, settings, floor):
         sigma = track_noise(obs, settings.refine)[0]
         here = dataclasses.replace(first, refine=dataclasses.replace(first.refine, pixel_sigma=sigma))
         x = run_.interpret(obs.take(idx, stride), body, camera, head, here,
-                           up=None if floor is None else floor.up).best
+                           up=None if floor is None else floor.up).fitted
         answers.append(FirstAnswer(x, idx, stride))
         seen.append(obs.joints2d[idx])
     uv = _seen(kp.joints2d, kp)
