@@ -59,18 +59,21 @@ def first_pass_frames(frames: int, fps: float, seconds: float = 4.0) -> tuple[np
 
 
 def _pass(obs, rays, neck, body, camera, head, settings: Settings, forward, walker, dt, truth, progress, stream,
-          sigma, pose, up, priors, timings):
+          sigma, pose, up, priors, timings, girdles=None):
     """One pass of the candidates, the search and the refinement under the walker-frame knowledge
-    ``priors`` (the refinement's; the discrete stage's are ``discrete_priors`` of them)."""
+    ``priors`` (the refinement's; the discrete stage's are ``discrete_priors`` of them).
+    ``girdles``: the lengths the candidates take (a fitted pass's girdles, ``segment_fit.girdled``;
+    default ``body``); the refinement is always held to ``body``'s."""
     cand_priors = discrete_priors(priors)
+    cbody = body if girdles is None else girdles
     if stream:
         cands = pair = a_res = revised = None
-        exact, joints3d, labels, summary, dp_method = _streamed(rays, neck, body, settings, forward, walker, dt,
+        exact, joints3d, labels, summary, dp_method = _streamed(rays, neck, cbody, settings, forward, walker, dt,
                                                                 timings, progress, cand_priors)
         cost, path = exact
     else:
         t0 = time.perf_counter()
-        cands = _candidates(rays, neck, body, settings.candidates, forward, truth,
+        cands = _candidates(rays, neck, cbody, settings.candidates, forward, truth,
                             stage(progress, "candidates", obs.frames), walker, priors=cand_priors)
         pair = _transitions(cands, settings.search)
         timings["candidates_s"] = time.perf_counter() - t0

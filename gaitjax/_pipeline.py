@@ -17,6 +17,7 @@ import numpy as np
 from ._candidates.candidate_set import CandidateSet, CandidateSummary
 from ._candidates.knowledge import default_knowledge
 from ._continuous.refine import RefineResult, compile_ahead, uses_head
+from ._continuous.segment_fit import GROUP_NAMES, girdled
 from ._data.people import MIN_FRAMES
 from ._errors import InputError
 from ._model.body import JOINTS, BodyModel, HeadModel
@@ -281,7 +282,9 @@ def interpret(
         priors = priors2
         first_t = {f"first_pass_{k}": v for k, v in timings.items() if k in PASS_TIMINGS}
         timings["traits_s"] = time.perf_counter() - t0
-        out = run(priors, timings)
+        girdles = None if first_answer is not None else _girdles(body, first["refined"])
+        first_pass["girdles"] = girdles
+        out = run(priors, timings, girdles=girdles)
         timings.update(first_t)
     return Interpretation(
         joints3d=out["joints3d"], path=np.asarray(out["path"]), labels=out["labels"], cost=float(out["cost"]),
@@ -291,6 +294,15 @@ def interpret(
         replaced=replaced, priors=priors, traits=traits, first_pass=first_pass, root_source=source,
         inferred=~(obs.confidence > 0),
     )
+
+
+def _girdles(body: BodyModel, refined) -> BodyModel | None:
+    """The lengths of the girdles a first pass fitted (``RefineSettings.girdles="fit"``), for the
+    second pass's candidates (``segment_fit.girdled``); None where it fitted none."""
+    lengths = None if refined is None else refined.lengths
+    if lengths is None or not lengths.get("girdles_only"):
+        return None
+    return girdled(body, np.array([lengths["length_change_mm"][n] for n in GROUP_NAMES]) / 1000.0)
 
 
 def _take(pose: HeadPose, idx: np.ndarray) -> HeadPose:

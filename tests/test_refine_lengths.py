@@ -16,7 +16,7 @@ from gaitjax import InputError
 from gaitjax._continuous.banded import TimeBandedNormal, linear_triples
 from gaitjax._continuous.refine import refine
 from gaitjax._continuous.refine_problem import bound_excess
-from gaitjax._continuous.segment_fit import GIRDLES, GROUP_NAMES, anatomical, length_prior
+from gaitjax._continuous.segment_fit import GIRDLES, GROUP_NAMES, anatomical, girdled, length_prior
 from gaitjax._data.walker import WalkerParams, camera_pose, parse_view, walk_world
 from gaitjax._model.body import JOINT_INDEX as J
 from gaitjax._model.body import SEGMENT_NAMES, BodyModel, HeadModel
@@ -250,3 +250,23 @@ def test_windows_share_one_set_of_lengths():
                  window=64, overlap=16, fit_lengths=True)
     assert abs(res.lengths["length_change_mm"]["hip width"] - 60.0) < 10.0
     assert res.max_length_residual_mm < 3.0
+
+
+@pytest.mark.parametrize("drops", [(0.0, 0.0), (0.05, 0.03)])
+def test_girdled_widens_the_rigid_torso_and_hip(drops):
+    """``girdled``: the lengths of the body whose shoulders and hips sit half each width's
+    change further out, against ``BodyModel.from_tree_lengths``'s planar torso built with the
+    wider half-widths (shoulder and hip drops kept); no change is the body itself."""
+    given = BodyModel.default(1.75)
+    tree = {name: given.length(name) for name in SEGMENT_NAMES[:13]}
+    sd, hd = drops
+    body = BodyModel.from_tree_lengths(tree, shoulder_drop=sd, hip_drop=hd)
+    np.testing.assert_allclose(girdled(body, np.zeros(len(GROUP_NAMES))).lengths, body.lengths, atol=1e-12)
+    d = np.zeros(len(GROUP_NAMES))
+    d[GROUP_NAMES.index("shoulder width")], d[GROUP_NAMES.index("hip width")] = 0.05, -0.02
+    ws = 0.5 * body.length("RSH-LSH") + 0.025
+    wh = 0.5 * body.length("RHP-LHP") - 0.01
+    wide = dict(tree, **{"NCK-RSH": np.hypot(ws, sd), "NCK-LSH": np.hypot(ws, sd), "PEL-RHP": np.hypot(wh, hd),
+                         "PEL-LHP": np.hypot(wh, hd)})
+    want = BodyModel.from_tree_lengths(wide, shoulder_drop=sd, hip_drop=hd)
+    np.testing.assert_allclose(girdled(body, d).lengths, want.lengths, atol=1e-9)

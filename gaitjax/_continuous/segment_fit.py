@@ -141,6 +141,37 @@ def anatomical(joints3d, delta) -> np.ndarray:
     return x
 
 
+def girdled(body: BodyModel, delta) -> BodyModel:
+    """``body`` with the girdles of ``delta [G]`` as ``anatomical`` undoes them: each shoulder moved
+    outwards along RSH-LSH by half the shoulder width's change and each hip along RHP-LHP by half
+    the hip width's, in the rigid torso and hip that ``body``'s lengths make; every length through
+    them (NCK-RSH, RSH-PEL, PEL-RHP, ...) follows, the limbs stay.  The lengths a later pass's
+    candidates take from a fitted pass (the points' girdles)."""
+    d = dict(zip(GROUP_NAMES, np.asarray(delta, dtype=np.float64)))
+    L = {n: body.length(n) for n in SEGMENT_NAMES}
+    n = L["NCK-PEL"]
+
+    def shoulder(a, b):                              # NCK at 0, PEL at (0, -n, 0): (height, radius)
+        y = (b * b - a * a - n * n) / (2.0 * n)
+        return y, float(np.sqrt(max(a * a - y * y, 0.0)))
+
+    (yr, rr), (yl, rl) = shoulder(L["NCK-RSH"], L["RSH-PEL"]), shoulder(L["NCK-LSH"], L["LSH-PEL"])
+    c = np.clip((rr * rr + rl * rl + (yr - yl) ** 2 - L["RSH-LSH"] ** 2) / max(2.0 * rr * rl, 1e-12), -1.0, 1.0)
+    rsh, lsh = np.array([rr, yr, 0.0]), np.array([rl * c, yl, rl * np.sqrt(1.0 - c * c)])
+    u = (rsh - lsh) / max(np.linalg.norm(rsh - lsh), 1e-12)
+    rsh, lsh = rsh + 0.5 * d["shoulder width"] * u, lsh - 0.5 * d["shoulder width"] * u
+    pel = np.array([0.0, -n, 0.0])
+    h, cr, cl = L["RHP-LHP"], L["PEL-RHP"], L["PEL-LHP"]   # RHP at (h/2, 0), LHP at (-h/2, 0), PEL at (p, q)
+    p = (cl * cl - cr * cr) / (2.0 * h)
+    q2 = max(cr * cr - (p - 0.5 * h) ** 2, 0.0)
+    h2 = h + d["hip width"]
+    L.update({"NCK-RSH": float(np.linalg.norm(rsh)), "NCK-LSH": float(np.linalg.norm(lsh)),
+              "RSH-LSH": float(np.linalg.norm(rsh - lsh)), "RSH-PEL": float(np.linalg.norm(rsh - pel)),
+              "LSH-PEL": float(np.linalg.norm(lsh - pel)), "RHP-LHP": float(h2),
+              "PEL-RHP": float(np.sqrt((p - 0.5 * h2) ** 2 + q2)), "PEL-LHP": float(np.sqrt((p + 0.5 * h2) ** 2 + q2))})
+    return BodyModel.from_dict(L)
+
+
 def combine(parts) -> np.ndarray:
     """The sequence's change ``[G]`` from the windows' ``[(frames, delta)]``: frame-weighted."""
     w = np.array([f for f, _ in parts], dtype=np.float64)
