@@ -50,6 +50,9 @@ def point_error_px(seq, obs) -> float:
 
 def main(spec: dict) -> dict:
     t0 = time.perf_counter()
+    from gaitjax.cli._cache import enable_compilation_cache
+
+    enable_compilation_cache()          # as the command line does; off under GAITJAX_NO_CACHE (``fidelity._run_one``)
     from gaitjax._metrics import evaluate
     from gaitjax._pipeline import interpret
 

@@ -24,6 +24,7 @@ from gaitjax._model.camera import Camera
 from gaitjax._model.detector_offsets import OFFSETS, prior_lengths
 from gaitjax._settings import RefineSettings
 from gaitjax.cli._options import REFINE, add_flags, settings_from
+from gaitjax.cli.reconstruct import girdle_lines
 
 
 @pytest.mark.parametrize("read_once", [False, True])
@@ -218,6 +219,26 @@ def test_fit_and_hold_flags():
     add_flags(parser, "reconstruct", REFINE)
     for argv, want in (([], False), (["--fit-lengths"], True), (["--fit-lengths", "--hold-lengths"], False)):
         assert settings_from(parser.parse_args(argv), "reconstruct", REFINE).refine.fit_lengths is want
+    for argv, want in (([], "fit"), (["--girdles", "hold"], "hold")):
+        assert settings_from(parser.parse_args(argv), "reconstruct", REFINE).refine.girdles == want
+    with pytest.raises(InputError, match="girdles"):
+        RefineSettings(girdles="free")
+
+
+def test_the_summary_names_the_fitted_girdles(fits, wide):
+    """``reconstruct``'s summary line on the girdles: the widths' changes, the groups at their
+    bound, the first segment's of several; nothing where the girdles were held or all lengths fitted."""
+    given, x, uv, cam = wide
+    held, fitted = fits
+    res = refine(x, uv, given, cam, 30.0, pixel_sigma=1.0, head=False, rounds=1)
+    block = json.loads(json.dumps(res.summary()))
+    (line,) = girdle_lines(block)
+    c = block["lengths"]["length_change_mm"]
+    assert f"shoulder width {c['shoulder width']:+.0f} mm, hip width {c['hip width']:+.0f} mm" in line
+    assert "at the bound" not in line and "segment" not in line
+    two = dict(block, lengths=[dict(block["lengths"], at_bound=["hip width"]), block["lengths"]])
+    assert "(segment 1 of 2)" in girdle_lines(two)[0] and "at the bound: hip width" in girdle_lines(two)[0]
+    assert girdle_lines(held.summary()) == [] and girdle_lines(fitted.summary()) == []
 
 
 def test_a_solve_out_of_steps_says_why_and_a_converged_one_says_so(fits):

@@ -110,6 +110,8 @@ def combine_continuous(parts, n: int) -> tuple[dict, dict]:
         }
         out["refine"]["unreliable_frames"] = [int(f) + a for (a, _, _, _), x in zip(parts, r)
                                               for f in x["unreliable_frames"]]
+        if len(r) > 1 and "lengths" in r[0]:    # each segment fits its own (the girdles, or all)
+            out["refine"]["lengths"] = [dict(x["lengths"], first_frame=a) for (a, _, _, _), x in zip(parts, r)]
         if "knowledge" in r[0]:                 # over all n frames, also from one segment of several
             rows = [None] * n                       # frames of no segment reconstructed: None
             by_item: dict = {}

@@ -298,6 +298,21 @@ def _head_depths(args, kp, camera, head, settings):
     return head_depths(head, _seen(kp.joints2d, kp), np.concatenate(heads), camera, kp.neck_midpoint)
 
 
+def girdle_lines(refine: dict) -> list[str]:
+    """The summary's line on the girdles the refinement fitted (``RefineSettings.girdles``): the
+    points' widths against the given ones, the first segment's where there are several."""
+    lengths = refine.get("lengths")
+    first = lengths[0] if isinstance(lengths, list) else lengths
+    if not first or not first.get("girdles_only"):
+        return []
+    c = first["length_change_mm"]
+    more = f" (segment 1 of {len(lengths)})" if isinstance(lengths, list) else ""
+    return [f"girdles of the 2-D points{more}: shoulder width {c['shoulder width']:+.0f} mm, hip width "
+            f"{c['hip width']:+.0f} mm against the given lengths"
+            + (f", at the bound: {', '.join(first['at_bound'])}" if first["at_bound"] else "")
+            + "; the joints are given at the given widths (result.json: refine.lengths)"]
+
+
 def _head_text(result: dict) -> str:
     """The summary's words on the head pose and the root's sources."""
     rms = result["head_pose_rms_px"]
@@ -397,6 +412,7 @@ def run(args) -> int:
         text.append(f"refined: reprojection rms {r['reprojection_rms_px']:.2f} px, {r['iterations']} steps, "
                     f"{len(r['unreliable_frames'])} unreliable frame(s)"
                     + (f" {r['unreliable_frames']}" if r["unreliable_frames"] else ""))
+        text += girdle_lines(r)
     lim = result["joint_limits"]
     if lim["frames"]:
         text.append(f"outside the joints' ranges of motion in {lim['frames']} frame(s), up to {lim['worst_deg']:.0f} "
