@@ -175,7 +175,8 @@ class Interpretation:
     replaced: np.ndarray | None = None  # bool[frames, 14]: points filled in for the discrete stage
     priors: WalkerPriors | None = None  # the walker-frame knowledge's means and tolerances (the refinement's)
     traits: str = "fixed"              # where they came from (``CandidateSettings.traits``)
-    first_pass: dict | None = None     # traits "walker": the first pass's priors, cost and answer
+    first_pass: dict | None = None     # traits "walker": the first pass's priors, cost, answer and "girdles" (the
+    #                                    lengths the second pass's candidates took, ``_girdles``; None: the given)
     root_source: tuple | None = None   # per frame, where the root came from (``root.ROOT_SOURCES``)
     inferred: np.ndarray | None = None  # bool[frames, 14]: joints not observed (confidence 0), inferred
 

@@ -314,13 +314,13 @@ class RefineSettings:
         width, hip width, neck-shoulder, pelvis-hip), torso_tol (neck-pelvis) and limb_tol (upper
         arm, forearm, thigh, shank), their sum neck-pelvis + thigh + shank (the walker's size, which
         one camera does not see) within stature_tol; off: every frame held to the given lengths
-    girdles : "fit": the girdles the points show (shoulder width, hip width, neck-shoulder,
+    girdles : "hold": every frame held to the given girdles; "fit": the girdles the points show (shoulder width, hip width, neck-shoulder,
         pelvis-hip) are unknowns of the fit, one set for the sequence, within girdle_tol of the
         given ones (``segment_fit.GIRDLES``), and the answer's shoulders and hips are moved back
         along their axes to the given widths (``segment_fit.anatomical``): a detector's hip and
         shoulder points are not the joint centres, and a rigid torso held to the given widths
-        tilts to fit them; "hold": every frame held to the given girdles.  fit_lengths fits them
-        with the rest and moves nothing back
+        tilts to fit them.  Off by default: on a real detector's error the fitted widths wander
+        (docs/design.md).  fit_lengths fits them with the rest and moves nothing back
     length_bound : with fit_lengths, no group's change leaves the prior's mean by more than this
         many of its tolerances (a stiff hinge: ``refine_problem.bound_excess``)
     detector_format : whose joints the 2-D points are; the prior's mean is the given (anatomical)
@@ -366,10 +366,12 @@ class RefineSettings:
                                "answer worse than the given ones (RESULTS.md in the source repository); "
                                "--hold-lengths holds every frame to the given lengths",
                                flag="--fit-lengths/--hold-lengths")
-    girdles: Girdles = option("fit", "the girdles (shoulder and hip widths) of the 2-D points: 'fit' estimates "
-                              "them over the sequence within a few cm of the given ones (a detector's hip and "
-                              "shoulder points lie outside the joint centres) and gives the joints at the given "
-                              "widths; 'hold' holds every frame to the given widths", flag="--girdles")
+    girdles: Girdles = option("hold", "the girdles (shoulder and hip widths) of the 2-D points: 'hold' holds every "
+                              "frame to the given widths; 'fit' estimates them over the sequence within a few cm of "
+                              "the given ones (a detector's hip and shoulder points lie outside the joint centres) "
+                              "and gives the joints at the given widths. Experimental: it helps where the points' "
+                              "girdles are centimetres off and the noise small, and made a real OpenPose trial "
+                              "worse (RESULTS.md in the source repository)", flag="--girdles")
     girdle_tol: float = 0.03
     torso_tol: float = 0.02
     limb_tol: float = 0.015

@@ -99,15 +99,14 @@ def fits(wide):
     return held, refine(x, uv, given, cam, 30.0, fit_lengths=True, **kw)
 
 
-def test_the_default_fits_the_girdles_and_answers_at_the_given_widths(wide, fits):
-    """By default (``girdles="fit"``) the girdles of ``wide``'s points are fitted and the rest
-    held: the torso stands (under 1.5 degrees, against the held girdles' lean), the widths come
+def test_fitted_girdles_answer_at_the_given_widths(wide, fits):
+    """With ``girdles="fit"`` the girdles of ``wide``'s points are fitted and the rest held: the torso stands (under 1.5 degrees, against the held girdles' lean), the widths come
     back within 1 cm of the points' +60 mm, no other group moves, and the answer is the points'
     body with its shoulders and hips moved 30 mm inwards to the given widths (``anatomical``),
     the fitted body beside it."""
     given, x, uv, cam = wide
     held, _ = fits
-    res = refine(x, uv, given, cam, 30.0, pixel_sigma=1.0, head=False, rounds=1)
+    res = refine(x, uv, given, cam, 30.0, pixel_sigma=1.0, head=False, rounds=1, girdles="fit")
     change = res.lengths["length_change_mm"]
     assert res.lengths["girdles_only"] and res.converged
     delta = np.array([change[n] for n in GROUP_NAMES]) / 1000.0
@@ -219,7 +218,7 @@ def test_fit_and_hold_flags():
     add_flags(parser, "reconstruct", REFINE)
     for argv, want in (([], False), (["--fit-lengths"], True), (["--fit-lengths", "--hold-lengths"], False)):
         assert settings_from(parser.parse_args(argv), "reconstruct", REFINE).refine.fit_lengths is want
-    for argv, want in (([], "fit"), (["--girdles", "hold"], "hold")):
+    for argv, want in (([], "hold"), (["--girdles", "fit"], "fit")):
         assert settings_from(parser.parse_args(argv), "reconstruct", REFINE).refine.girdles == want
     with pytest.raises(InputError, match="girdles"):
         RefineSettings(girdles="free")
@@ -230,7 +229,7 @@ def test_the_summary_names_the_fitted_girdles(fits, wide):
     bound, the first segment's of several; nothing where the girdles were held or all lengths fitted."""
     given, x, uv, cam = wide
     held, fitted = fits
-    res = refine(x, uv, given, cam, 30.0, pixel_sigma=1.0, head=False, rounds=1)
+    res = refine(x, uv, given, cam, 30.0, pixel_sigma=1.0, head=False, rounds=1, girdles="fit")
     block = json.loads(json.dumps(res.summary()))
     (line,) = girdle_lines(block)
     c = block["lengths"]["length_change_mm"]
@@ -291,3 +290,22 @@ def test_girdled_widens_the_rigid_torso_and_hip(drops):
                          "PEL-LHP": np.hypot(wh, hd)})
     want = BodyModel.from_tree_lengths(wide, shoulder_drop=sd, hip_drop=hd)
     np.testing.assert_allclose(girdled(body, d).lengths, want.lengths, atol=1e-9)
+
+
+@pytest.mark.parametrize("argv, want", [([], "hold"), (["--detector", "synthetic-openpose"], "hold"),
+                                        (["--girdles", "fit"], "fit"),
+                                        (["--detector", "openpose-real", "--girdles", "fit"], "fit")])
+def test_evaluate_holds_the_girdles_unless_told_and_its_reconstruct_command_says_so(argv, want):
+    """evaluate holds the girdles by default, as reconstruct and demo do; ``--girdles fit``
+    fits them, and evaluate's reconstruct command passes that on."""
+    from gaitjax.cli import build_parser
+    from gaitjax.cli.demo import FLAGS as DEMO
+    from gaitjax.cli.evaluate import evaluate_settings, reconstruct_command
+    from gaitjax.cli.reconstruct import FLAGS
+    args = build_parser().parse_args(["evaluate", "walk.bvh", *argv])
+    girdles = evaluate_settings(args).refine.girdles
+    assert girdles == want
+    cmd = reconstruct_command("exp", 30.0, args, 0.0, None, girdles)
+    assert ("--girdles fit" in cmd) is (want == "fit")
+    assert settings_from(build_parser().parse_args(cmd.split()[1:]), "reconstruct", FLAGS).refine.girdles == want
+    assert settings_from(build_parser().parse_args(["demo"]), "demo", DEMO).refine.girdles == "hold"

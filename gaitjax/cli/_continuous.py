@@ -57,15 +57,7 @@ def add_continuous_flags(parser, command: str) -> None:
         floor_help = {"refine.noise_floor": "the least pixel noise the refinement assumes, in per cent of the "
                       "person's image height; 0: none; --pixel-sigma overrides it (default: 1 with a --detector "
                       "profile, whose points are a detector's; 0 on the anatomical points)"
-                      "%(default).0s",          # (that says the default; the formatter's would say None)
-                      "refine.girdles": "the girdles (shoulder and hip widths) of the 2-D points: 'fit' estimates "
-                      "them over the sequence within a few cm of the given ones and gives the joints at the given "
-                      "widths; 'hold' holds every frame to them (default: fit with a --detector profile, whose hip "
-                      "and shoulder points are not the joint centres; hold on the anatomical points)%(default).0s"}
-    elif command == "demo":
-        floor_help = {"refine.girdles": "the girdles (shoulder and hip widths) of the 2-D points: 'fit' estimates "
-                      "them within a few cm of the given ones, 'hold' holds every frame to them (default: hold, "
-                      "the walker's points being its joint centres)"}
+                      "%(default).0s"}          # (that says the default; the formatter's would say None)
     add_flags(g, command, REFINE, help=floor_help)
     g.add_argument("--refine", nargs=0, action=_Deprecated, help=argparse.SUPPRESS)
     g.add_argument("--soft", type=_gamma, default=None, metavar="GAMMA",

@@ -44,9 +44,8 @@ WALKER = ("walker.height", "walker.speed", "walker.cadence", "walker.turn_deg_s"
 REAL_WALKER = {"candidates.walking_rules": "walker", "candidates.root": "pnp", "search.stance_weight": 1000.0,
                "candidates.traits": "walker"}
 COMMAND_DEFAULTS: dict[str, dict] = {
-    "demo": {"refine.girdles": "hold"},          # the walker's points are its joint centres
-    # None: 1 % with a --detector profile, else 0; the girdles fitted with one, else held
-    "evaluate": dict(REAL_WALKER, **{"refine.noise_floor": None, "refine.girdles": None}),
+    "demo": {},
+    "evaluate": dict(REAL_WALKER, **{"refine.noise_floor": None}),   # None: 1 % with a --detector profile, else 0
     "reconstruct": dict(REAL_WALKER, **{"refine.noise_floor": 0.01}),
     "paper": {"search.paths": 8, "refine.enabled": False},
 }

@@ -201,7 +201,7 @@ def export_files(seq, obs) -> dict[str, str]:
 
 
 def reconstruct_command(export_dir: str, fps: float, args, noise_floor: float = 0.0, feet: dict | None = None,
-                        girdles: str = "fit") -> str:
+                        girdles: str = "hold") -> str:
     """The ``reconstruct`` command that runs the same on the OpenPose export (``noise_floor``: the
     share of the person's image height evaluate floored the pixel noise at; ``feet``: the
     capture's foot lengths, ``measured_foot_lengths``; ``girdles``: evaluate's choice, which
@@ -213,7 +213,7 @@ def reconstruct_command(export_dir: str, fps: float, args, noise_floor: float = 
             f"--merge-mm {args.merge_mm:g} --stance-weight {args.stance_weight:g} --traits {args.traits} "
             f"--noise-floor {100 * noise_floor:g}"
             + (f" --k {args.k}" if args.k is not None else "") + (" --no-refine" if args.no_refine else "")
-            + ("" if girdles == "fit" else f" --girdles {girdles}")
+            + ("" if girdles == "hold" else f" --girdles {girdles}")
             + ("" if feet is None else " --foot-lengths "
                + " ".join(f"{feet[k]:.5f}" for k in ("ankle_heel", "ankle_toe", "heel_toe"))))
 
@@ -231,16 +231,13 @@ def measured_foot_lengths(seq) -> dict | None:
 
 
 def evaluate_settings(args, **fixed):
-    """``evaluate``'s ``Settings`` of its parsed ``args``: where ``--detector`` names a detector
-    profile (its points are a detector's) ``--noise-floor`` defaults to 1 % of the person's image
-    height and ``--girdles`` to fit; on the anatomical points (the synthetic camera's exact
-    pixels, the joint centres themselves) to none and to hold."""
-    anatomical = getattr(args, "detector", "anatomical") == "anatomical"
+    """``evaluate``'s ``Settings`` of its parsed ``args``: ``--noise-floor`` defaults to 1 % of
+    the person's image height where ``--detector`` names a detector profile (its points are a
+    detector's), to none on the anatomical points (the synthetic camera's exact pixels)."""
     floor = getattr(args, "noise_floor", None)
     if floor is None:
-        floor = 0.0 if anatomical else 1.0
-    girdles = getattr(args, "girdles", None) or ("hold" if anatomical else "fit")
-    refine = dict(fixed.pop("refine", {}), noise_floor=floor / 100.0, girdles=girdles)
+        floor = 0.0 if getattr(args, "detector", "anatomical") == "anatomical" else 1.0
+    refine = dict(fixed.pop("refine", {}), noise_floor=floor / 100.0)
     return settings_from(args, "evaluate", FLAGS, refine=refine, **fixed)
 
 
