@@ -17,7 +17,7 @@ import numpy as np
 from ._candidates.candidate_set import CandidateSet, CandidateSummary
 from ._candidates.knowledge import default_knowledge
 from ._continuous.refine import RefineResult, compile_ahead, uses_head
-from ._continuous.segment_fit import GROUP_NAMES, girdled
+from ._continuous.segment_fit import girdled
 from ._data.people import MIN_FRAMES
 from ._errors import InputError
 from ._model.body import JOINTS, BodyModel, HeadModel
@@ -303,7 +303,7 @@ def _girdles(body: BodyModel, refined) -> BodyModel | None:
     lengths = None if refined is None else refined.lengths
     if lengths is None or not lengths.get("girdles_only"):
         return None
-    return girdled(body, np.array([lengths["length_change_mm"][n] for n in GROUP_NAMES]) / 1000.0)
+    return girdled(body, refined.length_changes)
 
 
 def _take(pose: HeadPose, idx: np.ndarray) -> HeadPose:

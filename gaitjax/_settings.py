@@ -314,8 +314,8 @@ class RefineSettings:
         width, hip width, neck-shoulder, pelvis-hip), torso_tol (neck-pelvis) and limb_tol (upper
         arm, forearm, thigh, shank), their sum neck-pelvis + thigh + shank (the walker's size, which
         one camera does not see) within stature_tol; off: every frame held to the given lengths
-    girdles : "hold": every frame held to the given girdles; "fit": the girdles the points show (shoulder width, hip width, neck-shoulder,
-        pelvis-hip) are unknowns of the fit, one set for the sequence, within girdle_tol of the
+    girdles : "hold": every frame held to the given girdles; "fit": the girdles the points show
+        (shoulder width, hip width, neck-shoulder, pelvis-hip) are unknowns of the fit, one set for the sequence, within girdle_tol of the
         given ones (``segment_fit.GIRDLES``), and the answer's shoulders and hips are moved back
         along their axes to the given widths (``segment_fit.anatomical``): a detector's hip and
         shoulder points are not the joint centres, and a rigid torso held to the given widths

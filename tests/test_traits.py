@@ -3,6 +3,7 @@ hypotheses, and the population's priors (``_perception/traits.py``, ``_walker_tr
 
 import dataclasses
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -193,3 +194,33 @@ def test_arms_that_go_out_as_they_swing_are_not_mirrored(monkeypatch):
     m = _discrete_metrics(params, 30, "walker")
     assert max(m["limb_label_accuracy"][a] for a in arms) < 0.3
     assert m["discrete"]["mpjpe_mm"] > 20.0
+
+
+def test_fitted_girdles_reach_the_second_pass_and_the_answer_is_at_the_given_widths():
+    """``girdles="fit"`` on points whose hips sit 4 cm and shoulders 3 cm outside the joints
+    (noise-free): the first pass's fitted widths, wider than given, reach the second pass's
+    candidates (``first_pass["girdles"]``, the limbs as given), and the answer is the fitted joints moved back
+    to the given widths; held, neither happens."""
+    from gaitjax import BodyModel, Observations, Settings, interpret
+    from gaitjax._continuous.segment_fit import anatomical
+    from gaitjax._data.corruption import detector_points
+    from gaitjax._settings import CandidateSettings, RefineSettings
+    seq = synthetic_walk("front-right", frames=16)
+    uv = seq.camera.project(detector_points(seq.joints3d, 0.04, 0.03, neck="joint"), "joint")
+    obs = Observations(uv, seq.head2d, seq.fps)
+    s = Settings(candidates=CandidateSettings(walking_rules="walker", traits="walker"),
+                 refine=RefineSettings(girdles="fit", head=False, rounds=1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)          # a stiff window may run out of steps
+        res = interpret(obs, seq.body, seq.camera, seq.head, s)
+        held = interpret(obs, seq.body, seq.camera, seq.head, dataclasses.replace(
+            s, refine=dataclasses.replace(s.refine, girdles="hold")))
+    g = res.first_pass["girdles"]
+    assert isinstance(g, BodyModel)
+    for name in ("RHP-LHP", "RSH-LSH"):              # wider, as the points are (16 frames see it roughly)
+        assert 0.01 < g.length(name) - seq.body.length(name) < 0.09
+    for name in ("RSH-REB", "REB-RWR", "RHP-RKN", "RKN-RAK", "NCK-PEL"):
+        assert g.length(name) == seq.body.length(name)
+    r = res.refined
+    np.testing.assert_allclose(r.joints3d, anatomical(r.detector_joints3d, r.length_changes), atol=1e-12)
+    assert held.first_pass["girdles"] is None and held.refined.detector_joints3d is None

@@ -32,8 +32,8 @@ residuals, each in units of its tolerance (``refine_problem``):
   beyond in units of ``limit_sigma_deg``, so they never move a possible posture;
 - with ``fit_lengths``, the **segment lengths** are unknowns too, one set for the sequence held
   to the given ones (or a detector's, ``detector_format``) within a few cm (``segment_fit``);
-  by default (``girdles="fit"``) the girdles' alone, the answer then moved back to the given
-  widths (``segment_fit.anatomical``).
+  with ``girdles="fit"`` (off by default) the girdles' alone, the answer then moved back to
+  the given widths (``segment_fit.anatomical``).
 
 Noise-free this is a fixed point of the truth to a few mm; at sigma = 5 px on the CMU walks it
 takes the discrete path's 400-500 mm to 35-50 mm (docs/design.md, "Accuracy").
@@ -139,6 +139,14 @@ class RefineResult:
     lengths: dict | None = None
     knowledge: dict = dataclasses.field(default_factory=dict)
     detector_joints3d: np.ndarray | None = None
+
+    @property
+    def length_changes(self) -> np.ndarray | None:
+        """float64[G]: the fitted change of each ``segment_fit.GROUP_NAMES`` group (m), None
+        where no length was fitted."""
+        if self.lengths is None:
+            return None
+        return np.array([self.lengths["length_change_mm"][n] for n in segment_fit.GROUP_NAMES]) / 1000.0
 
     @property
     def result(self) -> Result:
