@@ -60,6 +60,11 @@ STATURE = ("neck-pelvis", "thigh", "shank")
 #: Tolerance (m) to which the last round of a multi-window sequence holds each window's change
 #: to the sequence's.
 HOLD_TOL = 1e-4
+#: Tolerance (m) of the girdles' ties (``girdle_ties``): the neck stays on the shoulders' girdle and
+#: the pelvis on the hips', as in the rigid torso the given lengths make.
+TIE_TOL = 1e-3
+#: ``(side, width)``: the groups each tie holds together.
+TIES = (("neck-shoulder", "shoulder width"), ("pelvis-hip", "hip width"))
 
 
 def group_matrix() -> np.ndarray:
@@ -84,18 +89,21 @@ class LengthPrior:
     stature_tol: float
     centre: np.ndarray
     bound: np.ndarray
+    ties: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, len(LENGTH_GROUPS))))
 
     def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The prior's residuals ``(A delta - b) / t`` as ``(A [G+1, G], b [G+1], t [G+1])``: one row
-        per group, then the stature."""
+        """The prior's residuals ``(A delta - b) / t`` as ``(A [R, G], b [R], t [R])``: one row per
+        group, then the stature, then each of ``ties [T, G]`` (``ties @ delta = 0`` within
+        ``TIE_TOL``)."""
         s = np.array([1.0 if n in STATURE else 0.0 for n in GROUP_NAMES])
         A = np.vstack([np.eye(len(GROUP_NAMES)), s])
-        return A, A @ self.mean, np.r_[self.tol, self.stature_tol]
+        return (np.vstack([A, self.ties]), np.r_[A @ self.mean, np.zeros(len(self.ties))],
+                np.r_[self.tol, self.stature_tol, np.full(len(self.ties), TIE_TOL)])
 
     def held(self, delta) -> "LengthPrior":
-        """The prior that holds every group at ``delta`` (``HOLD_TOL``)."""
+        """The prior that holds every group at ``delta`` (``HOLD_TOL``), with the same ties."""
         d = np.asarray(delta, dtype=np.float64)
-        return LengthPrior(d, np.full_like(self.tol, HOLD_TOL), HOLD_TOL, self.centre, self.bound)
+        return LengthPrior(d, np.full_like(self.tol, HOLD_TOL), HOLD_TOL, self.centre, self.bound, self.ties)
 
 
 def length_prior(body: BodyModel, settings, prior_lengths: BodyModel | None = None,
@@ -104,7 +112,8 @@ def length_prior(body: BodyModel, settings, prior_lengths: BodyModel | None = No
     given lengths themselves when None, e.g. ``detector_offsets.prior_lengths``), and each
     group's tolerance and the stature's from ``settings`` (``RefineSettings``), and each change's
     bound, ``settings.length_bound`` tolerances about the mean.  ``girdles_only``: the groups
-    outside ``GIRDLES`` are held at the given lengths (mean 0 within ``HOLD_TOL``)."""
+    outside ``GIRDLES`` are held at the given lengths (mean 0 within ``HOLD_TOL``), and each side
+    of a girdle is tied to its width (``girdle_ties``)."""
     tol = {"girdle": settings.girdle_tol, "torso": settings.torso_tol, "limb": settings.limb_tol}
     mean = np.zeros(len(LENGTH_GROUPS))
     if prior_lengths is not None:
@@ -112,10 +121,32 @@ def length_prior(body: BodyModel, settings, prior_lengths: BodyModel | None = No
         for g, (_, segs, _) in enumerate(LENGTH_GROUPS):
             mean[g] = np.mean([diff[SEGMENT_NAMES.index(s)] for s in segs])
     t = np.array([tol[kind] for _, _, kind in LENGTH_GROUPS], dtype=np.float64)
+    ties = np.zeros((0, len(LENGTH_GROUPS)))
     if girdles_only:
         held = np.array([n not in GIRDLES for n in GROUP_NAMES])
         mean[held], t[held] = 0.0, HOLD_TOL
-    return LengthPrior(mean, t, float(settings.stature_tol), mean.copy(), float(settings.length_bound) * t)
+        ties = girdle_ties(body)
+    return LengthPrior(mean, t, float(settings.stature_tol), mean.copy(), float(settings.length_bound) * t, ties)
+
+
+def girdle_ties(body: BodyModel, eps: float = 1e-4) -> np.ndarray:
+    """``[2, G]``: the rows ``side - c * width`` of ``TIES``, ``c`` the change of the side's mean
+    length (NCK-RSH and NCK-LSH; PEL-RHP and PEL-LHP) per metre of the width's change, where the
+    shoulders and the hips move out along their axes in ``body``'s rigid torso (``girdled``,
+    linearised at no change: 1/2 where the neck or the pelvis lies on its girdle's line).  Held to
+    0, a girdle's sides and width change as one point moved along the girdle, which is how a
+    detector's hip and shoulder points lie off the joint centres (``anatomical`` undoes exactly
+    that); untied, one camera's correlated error moved pelvis-hip by 69 mm with the hip width
+    at -14."""
+    rows = np.zeros((len(TIES), len(LENGTH_GROUPS)))
+    segs = {name: s for name, s, _ in LENGTH_GROUPS}
+    for k, (side, width) in enumerate(TIES):
+        d = np.zeros(len(LENGTH_GROUPS))
+        d[GROUP_NAMES.index(width)] = eps
+        up, down = girdled(body, d), girdled(body, -d)
+        c = np.mean([(up.length(s) - down.length(s)) / (2.0 * eps) for s in segs[side]])
+        rows[k, GROUP_NAMES.index(side)], rows[k, GROUP_NAMES.index(width)] = 1.0, -c
+    return rows
 
 
 def held_lengths(body: BodyModel, delta) -> np.ndarray:
