@@ -16,7 +16,8 @@ from gaitjax import InputError
 from gaitjax._continuous.banded import TimeBandedNormal, linear_triples
 from gaitjax._continuous.refine import refine
 from gaitjax._continuous.refine_problem import bound_excess
-from gaitjax._continuous.segment_fit import GIRDLES, GROUP_NAMES, anatomical, girdled, length_prior
+from gaitjax._continuous.segment_fit import (GIRDLES, GROUP_NAMES, TIE_TOL, TIES, anatomical, girdle_ties, girdled,
+                                            length_prior)
 from gaitjax._data.walker import WalkerParams, camera_pose, parse_view, walk_world
 from gaitjax._model.body import JOINT_INDEX as J
 from gaitjax._model.body import SEGMENT_NAMES, BodyModel, HeadModel
@@ -121,6 +122,8 @@ def test_fitted_girdles_answer_at_the_given_widths(wide, fits):
     for a, b in (("RSH", "LSH"), ("RHP", "LHP")):
         width = np.linalg.norm(res.joints3d[:, J[a]] - res.joints3d[:, J[b]], axis=-1)
         np.testing.assert_allclose(width, given.length(f"{a}-{b}"), atol=0.005)
+    for side, width in TIES:            # tied: each side follows its width (the default body: by half)
+        assert abs(change[side] - 0.5 * change[width]) < 2.0, change
     assert held.detector_joints3d is None and held.lengths is None
 
 
@@ -290,6 +293,29 @@ def test_girdled_widens_the_rigid_torso_and_hip(drops):
                          "PEL-LHP": np.hypot(wh, hd)})
     want = BodyModel.from_tree_lengths(wide, shoulder_drop=sd, hip_drop=hd)
     np.testing.assert_allclose(girdled(body, d).lengths, want.lengths, atol=1e-9)
+
+
+@pytest.mark.parametrize("drops", [(0.0, 0.0), (0.05, 0.03)])
+def test_girdle_ties_move_each_side_with_its_width(drops):
+    """``girdle_ties``: each side's length changes with its width as a shoulder or hip moved out
+    along its girdle does (d/dw of hypot(w/2, drop) = (w/4) / hypot(w/2, drop): 1/2 without a
+    drop), and the prior holds the rows at 0 within ``TIE_TOL``; the groups held or fitted alone
+    have no ties."""
+    given = BodyModel.default(1.75)
+    tree = {name: given.length(name) for name in SEGMENT_NAMES[:13]}
+    sd, hd = drops
+    body = BodyModel.from_tree_lengths(tree, shoulder_drop=sd, hip_drop=hd)
+    rows = girdle_ties(body)
+    for k, ((side, width), drop) in enumerate(zip(TIES, drops)):
+        half = 0.5 * body.length("RSH-LSH" if width == "shoulder width" else "RHP-LHP")
+        want = np.zeros(len(GROUP_NAMES))
+        want[GROUP_NAMES.index(side)], want[GROUP_NAMES.index(width)] = 1.0, -0.5 * half / np.hypot(half, drop)
+        np.testing.assert_allclose(rows[k], want, atol=1e-6)
+    s = RefineSettings()
+    A, b, t = length_prior(body, s, girdles_only=True).rows()
+    np.testing.assert_allclose(A[-2:], rows)
+    assert (b[-2:] == 0).all() and (t[-2:] == TIE_TOL).all()
+    assert len(length_prior(body, s).rows()[0]) == len(GROUP_NAMES) + 1
 
 
 @pytest.mark.parametrize("argv, want", [([], "hold"), (["--detector", "synthetic-openpose"], "hold"),
