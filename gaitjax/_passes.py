@@ -84,15 +84,21 @@ def _pass(obs, rays, neck, body, camera, head, settings: Settings, forward, walk
     refined = None
     if settings.refine.enabled:
         t0 = time.perf_counter()
-        refined = refine(joints3d, obs.joints2d, body, camera, obs.fps,
-                         dataclasses.replace(settings.refine, pixel_sigma=sigma, priors=priors),
-                         confidence=obs.confidence, head=head, head2d=obs.head2d,
-                         head_confidence=obs.head_confidence, head_R=pose.R, up=up,
-                         progress=stage(progress, "refinement", settings.refine.rounds * obs.frames))
+        refined = refine_pass(joints3d, obs, body, camera, head, settings, sigma, pose, up, priors, progress)
         timings["refine_s"] = time.perf_counter() - t0
     return dict(joints3d=joints3d, path=path, labels=labels, cost=cost, summary=summary, cands=cands, pair=pair,
                 exact=exact, astar=a_res, revised=revised, dp_method=dp_method, refined=refined,
                 best=refined.joints3d if refined is not None else joints3d, fitted=fitted_joints(refined, joints3d))
+
+
+def refine_pass(joints3d, obs, body, camera, head, settings: Settings, sigma, pose, up, priors, progress=None):
+    """The refinement of a pass from ``joints3d [N, 14, 3]``: ``obs``' points, the head ``pose``,
+    the pixel noise ``sigma`` and the walker-frame knowledge ``priors`` (``RefineResult``)."""
+    return refine(joints3d, obs.joints2d, body, camera, obs.fps,
+                  dataclasses.replace(settings.refine, pixel_sigma=sigma, priors=priors),
+                  confidence=obs.confidence, head=head, head2d=obs.head2d,
+                  head_confidence=obs.head_confidence, head_R=pose.R, up=up,
+                  progress=stage(progress, "refinement", settings.refine.rounds * obs.frames))
 
 
 def fitted_joints(refined, joints3d) -> np.ndarray:

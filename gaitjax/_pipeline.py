@@ -23,7 +23,7 @@ from ._errors import InputError
 from ._model.body import JOINTS, BodyModel, HeadModel
 from ._model.camera import Camera
 from ._model.walker_priors import WalkerPriors
-from ._passes import PASS_TIMINGS, _pass, first_pass_frames, fitted_joints
+from ._passes import PASS_TIMINGS, _pass, first_pass_frames, fitted_joints, refine_pass
 from ._perception.headpose import HeadPose, estimate_head_pose, walking_direction
 from ._perception.neck import with_model_neck
 from ._perception.root import TORSO_SMOOTH_S, head_orientation, root_track, torso_root
@@ -33,7 +33,7 @@ from ._perception.walker_frame import frame_from_head, window_half
 from ._search.astar import AStarResult
 from ._search.revised_astar import RevisedAStarResult
 from ._settings import CandidateSettings, RefineSettings, Settings
-from ._walker_traits import choose_sides
+from ._walker_traits import choose_sides, settle_traits
 
 
 class FirstAnswer(NamedTuple):
@@ -175,7 +175,8 @@ class Interpretation:
     replaced: np.ndarray | None = None  # bool[frames, 14]: points filled in for the discrete stage
     priors: WalkerPriors | None = None  # the walker-frame knowledge's means and tolerances (the refinement's)
     traits: str = "fixed"              # where they came from (``CandidateSettings.traits``)
-    first_pass: dict | None = None     # traits "walker": the first pass's priors, cost, answer and "girdles" (the
+    first_pass: dict | None = None     # traits "walker": the first pass's priors, cost, answer, "settled" (the
+    #                                    traits of each of settle_traits' rounds; None: none ran) and "girdles" (the
     #                                    lengths the second pass's candidates took, ``_girdles``; None: the given)
     root_source: tuple | None = None   # per frame, where the root came from (``root.ROOT_SOURCES``)
     inferred: np.ndarray | None = None  # bool[frames, 14]: joints not observed (confidence 0), inferred
@@ -275,11 +276,22 @@ def interpret(
             x1, cost1 = first["fitted"], first["cost"]
         t0 = time.perf_counter()
         knowledge = settings.candidates.knowledge or default_knowledge(rules=settings.candidates.walking_rules)
-        _, priors2, flipped, costs = choose_sides(x1, body, knowledge, settings.refine.priors,
-                                                  (walker[0], walker[1][idx]), forward, dt * stride,
-                                                  settings.search.stance_weight, obs.fps / stride, up)
+        y1, priors2, flipped, costs = choose_sides(x1, body, knowledge, settings.refine.priors,
+                                                   (walker[0], walker[1][idx]), forward, dt * stride,
+                                                   settings.search.stance_weight, obs.fps / stride, up)
+        settled = None
+        if settings.refine.enabled and settings.candidates.trait_rounds:
+            whole = len(idx) == obs.frames and stride == 1
+            sub, psub = (obs, pose) if whole else (obs.take(idx, stride), _take(pose, idx))
+
+            def refit(start, pri):
+                res = refine_pass(start, sub, body, camera, head, settings, sigma, psub, up, pri)
+                return fitted_joints(res, start)
+
+            priors2, settled = settle_traits(y1, priors2, settings.refine.priors, refit, obs.fps / stride, up,
+                                             settings.candidates.trait_rounds)
         first_pass = {"priors": priors, "cost": cost1, "joints3d": x1, "frames": idx, "stride": stride,
-                      "mirrored": list(flipped), "side_costs": costs}
+                      "mirrored": list(flipped), "side_costs": costs, "settled": settled}
         priors = priors2
         first_t = {f"first_pass_{k}": v for k, v in timings.items() if k in PASS_TIMINGS}
         timings["traits_s"] = time.perf_counter() - t0

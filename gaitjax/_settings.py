@@ -155,6 +155,10 @@ class CandidateSettings:
     first_pass_s : the seconds of the recording the first pass of ``traits="walker"`` (and
         ``--height``'s lengths pass) sees: its middle ones at about 30 fps
         (``_passes.first_pass_frames``); 0: every frame at the recording's own rate
+    trait_rounds : with ``traits="walker"``, how many refinements of the first pass's frames
+        settle the walker's traits before the second pass (``_walker_traits.settle_traits``: each
+        under the traits read off the last answer, then extrapolated); 0: the traits of the first
+        answer as they are
     """
 
     merge_below: float = option(0.01, "merge the two depths of a joint closer than this into one D candidate",
@@ -179,10 +183,17 @@ class CandidateSettings:
                                  "at about 30 fps; also --height's lengths pass): a long recording then pays one "
                                  "pass a frame; 0: every frame", flag="--first-pass-s", check="nonneg",
                                  metavar="S")
+    trait_rounds: int = option(2, "with --traits walker: refinements of the first pass's frames that settle the "
+                               "walker's own means (each under the means read off the last answer, then "
+                               "extrapolated), so that a lean or an arm's hang the images say little of is not "
+                               "pulled to the ordinary walker's; 0: the first answer's means as they are",
+                               flag="--trait-rounds", check="int>=0", metavar="N")
 
     def __post_init__(self):
         check_number("merge_below", self.merge_below, what="a {} number of metres")
         check_number("first_pass_s", self.first_pass_s, what="a {} number of seconds")
+        if not _is_int(self.trait_rounds) or self.trait_rounds < 0:
+            raise InputError(f"trait_rounds must be a whole number >= 0, got {self.trait_rounds!r}")
         _check_choices(self)
 
 

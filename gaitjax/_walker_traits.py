@@ -11,9 +11,19 @@ will hold it to: the paper's smoothness, the stance foot's cost and the knowledg
 under the traits that hypothesis itself implies (``estimate_traits``), plus what the walk says
 of those traits (``traits.walk_terms``: their distance from the population's, and the two sides'
 agreement).  The best hypothesis gives the traits of the second pass.
+
+Read off an answer that was held to the population's means, a trait is pulled towards them
+wherever the images say little of it (Bandai "not confident" leans 15 degrees forwards; at 2 px
+the first pass's answer leans 9, the second pass's, held to 7, leans 9.5).  So the traits are
+settled first (``settle_traits``): the first pass's frames are refined under the traits read off
+the last answer, and the traits read again, an expectation-maximisation of the walker's means
+whose fixed point is an answer whose own means are the ones it was held to; its slow,
+geometric approach is extrapolated (Aitken's delta-squared, per trait).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
@@ -22,7 +32,7 @@ from ._candidates.knowledge import WALKER_WEIGHT, discrete_priors
 from ._candidates.transitions import path_stance_cost
 from ._model.body import TREE_EDGES, BodyModel
 from ._model.walker_priors import WalkerPriors
-from ._perception.traits import estimate_traits, side_hypotheses, walk_terms
+from ._perception.traits import TRAITS, estimate_traits, side_hypotheses, walk_terms
 from ._perception.walker_frame import frame_from_posture, window_half
 from ._search.costs import path_cost_np
 
@@ -66,3 +76,33 @@ def choose_sides(x: np.ndarray, body: BodyModel, knowledge, base: WalkerPriors, 
         if best is None or c < best[0]:
             best = (c, y, priors, flipped)
     return best[1], best[2], best[3], costs
+
+
+#: The largest ratio of two successive steps of a trait's mean that ``settle_traits``
+#: extrapolates with (the step ``d r / (1 - r)`` at most 4 times the last one).
+MAX_RATIO = 0.8
+
+
+def settle_traits(x: np.ndarray, priors: WalkerPriors, base: WalkerPriors, refit, fps: float, up=None,
+                  rounds: int = 2) -> tuple[WalkerPriors, list[dict]]:
+    """``(priors, means)``: the walker's traits settled from ``priors`` (``choose_sides``' traits of
+    the first answer ``x [N, 14, 3]``) by ``rounds`` refinements: ``refit(start, priors) ->
+    joints [N, 14, 3]`` (the fitted joints of a refinement of the first pass's frames from
+    ``start`` under ``priors``), each followed by ``estimate_traits`` on ``base`` of its answer.
+    With two rounds or more, each trait's mean is then extrapolated from its last three values
+    ``m0, m1, m2`` (steps ``d1, d2``, ratio ``r = d2 / d1`` clipped to [0, ``MAX_RATIO``]):
+    ``m2 + d2 r / (1 - r)``, where the iteration would go.  ``means``: each value's traits by
+    name (degrees), the extrapolation last.  ``rounds=0`` returns ``priors`` itself."""
+    fields = [t.field for t in TRAITS]
+    seen = [priors]
+    for _ in range(rounds):
+        x = refit(x, seen[-1])
+        seen.append(estimate_traits(x, fps, up, base=base))
+    out = seen[-1]
+    if rounds >= 2:
+        m = np.array([[getattr(p, f) for f in fields] for p in seen[-3:]], dtype=np.float64)
+        d1, d2 = m[1] - m[0], m[2] - m[1]
+        r = np.clip(np.divide(d2, d1, out=np.zeros_like(d2), where=np.abs(d1) > 1e-9), 0.0, MAX_RATIO)
+        out = dataclasses.replace(out, **{f: float(v) for f, v in zip(fields, m[2] + d2 * r / (1.0 - r))})
+        seen.append(out)
+    return out, [{f: round(float(getattr(p, f)), 3) for f in fields} for p in seen]

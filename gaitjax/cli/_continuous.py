@@ -84,7 +84,8 @@ def continuous_outputs(args, interp) -> tuple[dict, dict]:
 
 def traits_report(interp) -> dict:
     """Where the walker-frame knowledge was centred (``CandidateSettings.traits``): the means and
-    tolerances used (degrees), and for ``walker`` the sides the first pass had mirrored."""
+    tolerances used (degrees), and for ``walker`` the sides the first pass had mirrored and the
+    traits of each round that settled them (``settled_deg``, the extrapolation last)."""
     out = {"from": interp.traits,
            "priors_deg": {k: round(float(v), 3) for k, v in dataclasses.asdict(interp.priors).items()}}
     if interp.first_pass is not None:
@@ -93,4 +94,6 @@ def traits_report(interp) -> dict:
         f = np.asarray(interp.first_pass["frames"])
         out["first_pass_frames"] = {"first": int(f[0]), "last": int(f[-1]), "stride": int(interp.first_pass["stride"]),
                                     "frames": int(len(f))}
+        if interp.first_pass.get("settled") is not None:
+            out["settled_deg"] = interp.first_pass["settled"]
     return out

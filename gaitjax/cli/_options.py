@@ -50,7 +50,7 @@ COMMAND_DEFAULTS: dict[str, dict] = {
     "paper": {"search.paths": 8, "refine.enabled": False},
 }
 
-_TYPES = {"positive": positive_float, "nonneg": nonneg_float, "int>=1": int_at_least(1), "int>=3": int_at_least(3), "finite": float_where(lambda v: True, "a finite number")}
+_TYPES = {"positive": positive_float, "nonneg": nonneg_float, "int>=0": int_at_least(0), "int>=1": int_at_least(1), "int>=3": int_at_least(3), "finite": float_where(lambda v: True, "a finite number")}
 
 
 def _field(name: str) -> tuple[type, dataclasses.Field]:
