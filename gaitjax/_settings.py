@@ -157,8 +157,9 @@ class CandidateSettings:
         (``_passes.first_pass_frames``); 0: every frame at the recording's own rate
     trait_rounds : with ``traits="walker"``, how many refinements of the first pass's frames
         settle the walker's traits before the second pass (``_walker_traits.settle_traits``: each
-        under the traits read off the last answer, then extrapolated); 0: the traits of the first
-        answer as they are
+        under the traits read off the last answer, then extrapolated); 0 (the default): the
+        traits of the first answer as they are.  Off by default: a detector's conventions bias
+        the means it settles on (docs/design.md, "Knowledge that generalises")
     """
 
     merge_below: float = option(0.01, "merge the two depths of a joint closer than this into one D candidate",
@@ -183,10 +184,13 @@ class CandidateSettings:
                                  "at about 30 fps; also --height's lengths pass): a long recording then pays one "
                                  "pass a frame; 0: every frame", flag="--first-pass-s", check="nonneg",
                                  metavar="S")
-    trait_rounds: int = option(2, "with --traits walker: refinements of the first pass's frames that settle the "
+    trait_rounds: int = option(0, "with --traits walker: refinements of the first pass's frames that settle the "
                                "walker's own means (each under the means read off the last answer, then "
                                "extrapolated), so that a lean or an arm's hang the images say little of is not "
-                               "pulled to the ordinary walker's; 0: the first answer's means as they are",
+                               "pulled to the ordinary walker's; 0: the first answer's means as they are. "
+                               "Experimental: 2 helps where the points are the joint centres with noise, and made "
+                               "a detector's points worse, whose conventions bias the means it settles on "
+                               "(RESULTS.md in the source repository)",
                                flag="--trait-rounds", check="int>=0", metavar="N")
 
     def __post_init__(self):

@@ -14,11 +14,13 @@ agreement).  The best hypothesis gives the traits of the second pass.
 
 Read off an answer that was held to the population's means, a trait is pulled towards them
 wherever the images say little of it (Bandai "not confident" leans 15 degrees forwards; at 2 px
-the first pass's answer leans 9, the second pass's, held to 7, leans 9.5).  So the traits are
-settled first (``settle_traits``): the first pass's frames are refined under the traits read off
-the last answer, and the traits read again, an expectation-maximisation of the walker's means
-whose fixed point is an answer whose own means are the ones it was held to; its slow,
-geometric approach is extrapolated (Aitken's delta-squared, per trait).
+the first pass's answer leans 9, the second pass's, held to 7, leans 9.5).  With
+``CandidateSettings.trait_rounds`` the traits are settled first (``settle_traits``): the first
+pass's frames are refined under the traits read off the last answer, and the traits read again,
+an expectation-maximisation of the walker's means whose fixed point is an answer whose own means
+are the ones it was held to; its slow, geometric approach is extrapolated (Aitken's
+delta-squared, per trait).  Off by default: on a detector's points the means it settles on are
+the detector's bias (docs/design.md, "Knowledge that generalises").
 """
 
 from __future__ import annotations

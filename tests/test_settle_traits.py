@@ -101,3 +101,18 @@ def test_settled_traits_bring_a_leaning_walker_nearer_its_lean():
     assert abs(lean[2] - truth) < abs(lean[0] - truth) - 1.0, (lean, truth)
 
     assert rootrel(out[2].refined.joints3d) < rootrel(out[0].refined.joints3d)
+
+
+def test_trait_rounds_are_off_by_default_and_evaluate_passes_them_on():
+    """Off by default (a detector's conventions bias the means it settles on); ``--trait-rounds``
+    reaches the settings, and evaluate's reconstruct command carries it where it is not 0."""
+    from gaitjax.cli import build_parser
+    from gaitjax.cli.evaluate import evaluate_settings, reconstruct_command
+    assert CandidateSettings().trait_rounds == 0
+    for argv, want in (([], 0), (["--trait-rounds", "2"], 2)):
+        args = build_parser().parse_args(["evaluate", "walk.bvh", *argv])
+        assert evaluate_settings(args).candidates.trait_rounds == want
+        cmd = reconstruct_command("exp", 30.0, args)
+        assert ("--trait-rounds 2" in cmd) == (want == 2), cmd
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["evaluate", "walk.bvh", "--trait-rounds", "-1"])

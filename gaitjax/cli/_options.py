@@ -24,7 +24,8 @@ GROUPS = {"candidates": CandidateSettings, "search": SearchSettings, "refine": R
 
 #: Flags of the commands that run ``interpret`` (in the order ``--help`` lists them).
 INTERPRET = ("search.k", "search.solver", "search.dp", "search.prune", "search.window", "candidates.merge_below",
-             "candidates.walking_rules", "candidates.traits", "candidates.first_pass_s", "candidates.strict", "search.stance_weight")
+             "candidates.walking_rules", "candidates.traits", "candidates.first_pass_s", "candidates.trait_rounds",
+             "candidates.strict", "search.stance_weight")
 #: The revised A* and the transition rule (paper V-A).
 PATHS = ("search.paths", "search.delta", "search.transitions", "search.fr_threshold")
 #: The continuous refinement (on by default; ``--no-refine``).

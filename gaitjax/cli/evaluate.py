@@ -214,6 +214,7 @@ def reconstruct_command(export_dir: str, fps: float, args, noise_floor: float = 
             f"--noise-floor {100 * noise_floor:g}"
             + (f" --k {args.k}" if args.k is not None else "") + (" --no-refine" if args.no_refine else "")
             + ("" if girdles == "hold" else f" --girdles {girdles}")
+            + ("" if getattr(args, "trait_rounds", 0) == 0 else f" --trait-rounds {args.trait_rounds}")
             + ("" if feet is None else " --foot-lengths "
                + " ".join(f"{feet[k]:.5f}" for k in ("ankle_heel", "ankle_toe", "heel_toe"))))
 
