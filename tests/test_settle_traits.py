@@ -96,8 +96,12 @@ def test_settled_traits_bring_a_leaning_walker_nearer_its_lean():
             warnings.simplefilter("ignore", RuntimeWarning)        # a refinement out of steps
             out[rounds] = interpret(obs, seq.body, seq.camera, seq.head, s)
     assert out[0].first_pass["settled"] is None and len(out[2].first_pass["settled"]) == 4
+    from gaitjax.cli._continuous import traits_report
+    assert "settled_deg" not in traits_report(out[0])
+    assert traits_report(out[2])["settled_deg"] == out[2].first_pass["settled"]
+    assert out[2].first_pass["settled"][-1]["lean_forward_deg"] == pytest.approx(out[2].priors.lean_forward_deg,
+                                                                                 abs=1e-3)
     lean = {k: r.priors.lean_forward_deg for k, r in out.items()}
-    print(lean, truth, [rootrel(r.refined.joints3d) for r in out.values()])
     assert abs(lean[2] - truth) < abs(lean[0] - truth) - 1.0, (lean, truth)
 
     assert rootrel(out[2].refined.joints3d) < rootrel(out[0].refined.joints3d)
