@@ -70,7 +70,7 @@ def test_population_priors_cover_the_walkers():
     p = population_priors()
     assert p.arm_out_deg == WalkerPriors().arm_out_deg and p.lean_forward_deg == WalkerPriors().lean_forward_deg
     assert p.arm_deg == pytest.approx(np.hypot(7.8, 4.6))
-    assert p.girdle_deg == WalkerPriors().girdle_deg                  # not a trait: unchanged
+    assert p.shoulder_girdle_deg == WalkerPriors().shoulder_girdle_deg  # not a trait: unchanged
 
 
 def test_side_hypotheses_are_every_combination():

@@ -202,10 +202,16 @@ REAL_WALKING_PENALTIES = (
 #: 08_08's right one): at 12 degrees the head-on view of 08_08 took a flat, mirrored wrist for it
 #: (noise-free 3.1 -> 5.4 mm, 1 px 17.2 -> 23.9 mm); at 24 it is 3.1 and 17.4 mm, while the
 #: wrist flips seen from the back-right stay caught (07_03 from 120 degrees 10.4 mm either way).
+#: The shoulder girdle's tolerance is twice as wide too (15.4 degrees): its turn swings with the
+#: arms, by up to 26 degrees on Bandai's "giant" (``walker_priors``), and at the refinement's 7.7
+#: the discrete stage took a shoulder's other depth head-on and from behind wherever the girdle
+#: turned far (noise-free from 1 m: "giant" head-on 15.9 -> 8.7 mm, "sad" 11.7 -> 4.3); a flipped
+#: girdle, 2 radians off, still costs about 280 a frame.
 def discrete_priors(priors: WalkerPriors) -> WalkerPriors:
     """The discrete stage's tolerances of the refinement's ``priors`` (see ``DISCRETE_PRIORS``)."""
     return dataclasses.replace(priors, arm_swing_deg=2.0 * priors.arm_swing_deg,
-                               thigh_swing_deg=2.0 * priors.thigh_swing_deg, forearm_deg=2.0 * priors.forearm_deg)
+                               thigh_swing_deg=2.0 * priors.thigh_swing_deg, forearm_deg=2.0 * priors.forearm_deg,
+                               shoulder_girdle_deg=2.0 * priors.shoulder_girdle_deg)
 
 
 DISCRETE_PRIORS = discrete_priors(WalkerPriors())

@@ -31,9 +31,14 @@ forearms (2 + 2)       forearm (elbow to wrist) outwards of the sagittal        
                        20-80 deg out of the plane from the back-right
                        (120-135 deg)
 torso (2)              NCK-PEL from up, sideways and forwards: lean 0-1 deg      3.4 deg (1.15 fwd)
-girdles (6)            RSH->LSH and RHP->LHP along -lateral: yaw 4 +- 3 deg;     5.7 deg
-                       a flipped girdle (the far shoulder taken for the near
-                       one) is off by 2 (radians), not by an angle
+girdles (6)            RSH->LSH and RHP->LHP along -lateral: yaw 4 +- 3 deg;     shoulders 7.7,
+                       a flipped girdle (the far shoulder taken for the near     hips 5.7 deg
+                       one) is off by 2 (radians), not by an angle.  Over the
+                       15 walks of the sweeps (CMU and Bandai Namco's 12
+                       styles, mocap truth) the shoulders' RMS about the
+                       walker's left is 3.7-15.6 deg, pooled 7.7; the hips'
+                       3.5-12.5, pooled 7.1 (kept at CMU's 5.7: at 7.1 CMU
+                       16_15 walking away lost 1 mm)
 swings (2)             the mean fore-aft swing of the two upper arms, and of     -5 +- 6 deg (arms)
                        the two thighs (rules 1-2 in the walker's frame: the      9 +- 12 deg
                        sides swing in anti-phase about a mean): arms -1.6 to     (thighs)
@@ -90,7 +95,8 @@ class WalkerPriors:
     arm_deg: float = 6.0
     lean_deg: float = 3.4
     lean_forward_deg: float = 1.15
-    girdle_deg: float = 5.7
+    pelvis_girdle_deg: float = 5.7
+    shoulder_girdle_deg: float = 7.7
     arm_swing_mean_deg: float = -5.0
     arm_swing_deg: float = 6.0
     thigh_swing_mean_deg: float = 9.0
@@ -109,7 +115,8 @@ class WalkerPriors:
     def widened(self, factor: float) -> "WalkerPriors":
         """Every tolerance times ``factor`` (the means stay)."""
         return dataclasses.replace(self, plane_deg=self.plane_deg * factor, arm_deg=self.arm_deg * factor,
-                                   lean_deg=self.lean_deg * factor, girdle_deg=self.girdle_deg * factor,
+                                   lean_deg=self.lean_deg * factor, pelvis_girdle_deg=self.pelvis_girdle_deg * factor,
+                                   shoulder_girdle_deg=self.shoulder_girdle_deg * factor,
                                    arm_swing_deg=self.arm_swing_deg * factor,
                                    thigh_swing_deg=self.thigh_swing_deg * factor,
                                    forearm_deg=self.forearm_deg * factor, elbow_back_deg=self.elbow_back_deg * factor,
@@ -149,10 +156,10 @@ def walker_residuals(pos, up, forward, priors: WalkerPriors = WalkerPriors(), xp
         out.append(xp.maximum(-xp.sum(fore * front, -1), 0.0) / (priors.elbow_back_deg * rad))
     out.append(xp.sum(t * lat, -1) / (priors.lean_deg * rad))
     out.append((xp.sum(t * forward, -1) - xp.sin(priors.lean_forward_deg * rad)) / (priors.lean_forward_tol_deg * rad))
-    for a, b in GIRDLES:
+    for (a, b), tol in zip(GIRDLES, (priors.shoulder_girdle_deg, priors.pelvis_girdle_deg)):
         g = seg(a, b) + lat
         for k in range(3):
-            out.append(g[..., k] / (priors.girdle_deg * rad))
+            out.append(g[..., k] / (tol * rad))
     swings = ((priors.arm_swing_mean_deg, priors.arm_swing_deg), (priors.thigh_swing_mean_deg, priors.thigh_swing_deg))
     for (right, left), (mean, tol) in zip(SWINGS, swings):
         half = 0.5 * (xp.sum(seg(*right) * forward, -1) + xp.sum(seg(*left) * forward, -1))
