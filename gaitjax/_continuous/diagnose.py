@@ -7,6 +7,11 @@ next) and its objective split by residual group and frame (``refine_problem.solv
 ``stats``).  ``window_stop`` turns that into a reason:
 
 - ``converged``: the solve met its tolerance;
+- ``settled``: it ran out of steps, but the step it would have tried next changes the objective
+  by less than the tolerance (a share of it) and moves no joint by more than ``SETTLED_M``: the
+  answer is where the solve would have stopped, and counts as converged (an optimistix stop needs
+  the unknowns' step within the tolerance too, and a slow drift along a flat direction, e.g. a
+  padding frame's or the floor level's, can hold that off to the last step);
 - ``max_steps``: it ran out of steps while still descending; ``detail`` says by how much the
   objective fell per accepted step and how much the next step would have lowered it (shares of
   it);
@@ -38,24 +43,36 @@ FRAME_SHARE = 4.0
 #: ...or its observed points' reprojection RMS over this many sigmas.
 REPROJECTION_SIGMAS = 3.0
 MAX_FRAMES = 10
-_ORDER = {"converged": 0, "max_steps": 1, "stalled": 2, "failed": 3}
+#: The largest joint move (m) of the next step for a solve out of steps to count as settled.
+SETTLED_M = 1e-4
+_ORDER = {"converged": 0, "settled": 1, "max_steps": 2, "stalled": 3, "failed": 4}
+#: The reasons that count as converged.
+CONVERGED = ("converged", "settled")
 
 
 def window_stop(converged: bool, failed: bool, steps: int, max_steps: int, stats: dict, o0: float, o1: float,
-                start: int, stop: int) -> dict:
+                start: int, stop: int, tol: float = 0.0) -> dict:
     """The stop of one window ``[start, stop)`` whose objective went from ``o0`` to ``o1``:
     ``reason``, a one-line ``detail``, ``mean_step_decrease`` (the objective's fall per accepted
-    step, a share of ``o1``) and ``next_step_decrease`` (the fall the next step would have
-    given, a share of ``o1``; 0 if it would not have lowered it)."""
+    step, a share of ``o1``), ``next_step_decrease`` (the fall the next step would have given, a
+    share of ``o1``; 0 if it would not have lowered it) and ``next_joint_step_mm``; ``tol``: the
+    solve's relative tolerance (``settled`` needs the next step's change of the objective within
+    it)."""
     since, accepted = int(stats["since_accepted"]), int(stats["accepted"])
     nxt = float(stats["next_objective"])
+    move = float(stats.get("next_joint_step", np.inf))
     fall = (o1 - nxt) / o1 if o1 > 0 and np.isfinite(nxt) else 0.0
+    change = abs(fall) if np.isfinite(nxt) else np.inf
     mean = (o0 - o1) / max(accepted, 1) / o1 if o1 > 0 else 0.0
     ran = f"{steps} of {max_steps} steps ({accepted} accepted)"
     if failed:
         reason, detail = "failed", "the solve broke down (non-finite or above its start); the window kept its start"
     elif converged:
         reason, detail = "converged", f"converged in {steps} steps"
+    elif steps >= max_steps and change <= tol and move <= SETTLED_M:
+        reason = "settled"
+        detail = (f"{ran}; settled: the next step would change the objective by {100 * change:.2g} % and move "
+                  f"no joint by more than {1e3 * move:.2g} mm")
     elif since >= STALLED_AFTER:
         reason, detail = "stalled", f"{ran}, the last {since} rejected"
     elif steps >= max_steps:
@@ -66,6 +83,7 @@ def window_stop(converged: bool, failed: bool, steps: int, max_steps: int, stats
         reason, detail = "failed", f"the solve stopped after {steps} steps without converging"
     return {"reason": reason, "detail": detail, "steps": int(steps), "accepted": accepted, "rejected_at_end": since,
             "mean_step_decrease": float(max(mean, 0.0)), "next_step_decrease": float(max(fall, 0.0)),
+            "next_joint_step_mm": float(1e3 * move) if np.isfinite(move) else None,
             "window": [int(start), int(stop)]}
 
 
@@ -94,7 +112,7 @@ def combine(stops: list, by_group: np.ndarray, per_frame: np.ndarray, repro_sigm
     share = per_frame / max(per_frame.sum(), 1e-300)
     flagged = np.flatnonzero((per_frame > FRAME_SHARE * fair) | (np.nan_to_num(repro_sigma) > REPROJECTION_SIGMAS))
     flagged = flagged[np.argsort(-per_frame[flagged], kind="stable")][:MAX_FRAMES]
-    out = {"converged": worst["reason"] == "converged", "reason": worst["reason"],
+    out = {"converged": worst["reason"] in CONVERGED, "reason": worst["reason"],
            "detail": worst["detail"] + (f" (frames {worst['window'][0]}-{worst['window'][1] - 1})" if len(stops) > 1
                                         else ""),
            "steps": sum(s["steps"] for s in stops), "rejected_at_end": worst["rejected_at_end"],

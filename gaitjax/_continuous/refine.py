@@ -401,10 +401,10 @@ def _solve_windows(x, d: _Data, body, camera, fps, sigma, up, forward, s: Refine
         if progress is not None:
             progress(b - max(a, parts[-2][1] if len(parts) > 1 else 0))
         steps += int(k)
-        converged = bool(result)
-        ok &= converged and not failed
+        stops.append(diagnose.window_stop(bool(result), failed, int(k), int(s.max_steps), stats, o0, o1, a, b,
+                                          tol=float(s.tol)))
+        ok &= stops[-1]["reason"] in diagnose.CONVERGED
         obj = (o0, o1)
-        stops.append(diagnose.window_stop(converged, failed, int(k), int(s.max_steps), stats, o0, o1, a, b))
         g, f = diagnose.frame_objective(stats, b - a)
         by_group += g
         per_frame[a:b] = np.maximum(per_frame[a:b], f)

@@ -176,13 +176,20 @@ def objective(r) -> Array:
     return 0.5 * sum(jnp.sum(x ** 2) for x in r)
 
 
+def _joint_step(a, b):
+    """The largest move of a joint (m) from unknowns ``b`` to ``a`` (``y`` or ``(y, delta)``)."""
+    ya, yb = (a[0], b[0]) if isinstance(a, tuple) else (a, b)
+    d = (ya - yb)[:, :3 * N_JOINTS].reshape(ya.shape[0], N_JOINTS, 3)
+    return jnp.max(jnp.linalg.norm(d, axis=-1))
+
+
 @eqx.filter_jit
 def solve(y0, p: Problem, max_steps: int, tol: float):
     """optimistix Levenberg-Marquardt from ``y0`` (``y``, or ``(y, delta)``): ``(y, result, steps,
     objective at y0, at y, stats)``; ``stats``: ``accepted`` steps, ``since_accepted`` (steps
     rejected since the last accepted one), ``next_objective``, the objective at the step the
-    solver would have tried next (how far it was still falling), and ``objective_parts`` of the
-    answer."""
+    solver would have tried next (how far it was still falling), ``next_joint_step`` (m), the
+    largest joint move of that step, and ``objective_parts`` of the answer."""
     # the accelerations and the level's steps are linear in y: their Jacobian is read once
     if isinstance(y0, tuple):
         triples = linear_triples(lambda y: residuals((y, y0[1]), p)[1], y0[0])
@@ -192,6 +199,7 @@ def solve(y0, p: Problem, max_steps: int, tol: float):
     sol = optx.least_squares(residuals, solver, y0, args=p, max_steps=max_steps, throw=False)
     st = sol.state
     stats = {"accepted": st.num_accepted_steps, "since_accepted": st.num_steps_since_acceptance,
-             "next_objective": objective(residuals(st.y_eval, p)), **objective_parts(sol.value, p)}
+             "next_objective": objective(residuals(st.y_eval, p)),
+             "next_joint_step": _joint_step(st.y_eval, sol.value), **objective_parts(sol.value, p)}
     return (sol.value, sol.result, sol.stats["num_steps"], objective(residuals(y0, p)),
             objective(residuals(sol.value, p)), stats)
