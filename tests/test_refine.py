@@ -384,8 +384,8 @@ def test_floor_holds_on_real_walks_and_sees_a_stance_ankle_moved_in_depth(walk_n
     assert np.all(r - floor_rows(moved) > 3.0)
 
 
-# Not about convergence: with the shoulders' own tolerance (7.7 degrees) the head's run of this
-# 12-frame walk ends its 300 steps a hair from the stopping test (the next step 3e-8 % lower).
+# Not about convergence: with the head, this 12-frame walk once ended its 300 steps a hair from
+# the stopping test (the next step 3e-8 % lower, a joint 0.07 mm; now "settled", counted as converged).
 @pytest.mark.filterwarnings("ignore:refinement stopped without converging:RuntimeWarning")
 @pytest.mark.parametrize("head", [True, False])
 def test_interpret_compiles_the_refinement_before_the_search(monkeypatch, head):
