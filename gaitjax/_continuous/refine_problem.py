@@ -179,8 +179,7 @@ def objective(r) -> Array:
 def _joint_step(a, b):
     """The largest move of a joint (m) from unknowns ``b`` to ``a`` (``y`` or ``(y, delta)``)."""
     ya, yb = (a[0], b[0]) if isinstance(a, tuple) else (a, b)
-    d = (ya - yb)[:, :3 * N_JOINTS].reshape(ya.shape[0], N_JOINTS, 3)
-    return jnp.max(jnp.linalg.norm(d, axis=-1))
+    return jnp.max(jnp.linalg.norm(joints_of(ya) - joints_of(yb), axis=-1))
 
 
 @eqx.filter_jit
